@@ -1,0 +1,41 @@
+# gelgrain: the two commands a newcomer types are `make run` and `make test`.
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+STAMP   = $(VENV)/.installed
+TSTAMP  = $(VENV)/.installed-test
+SRC     = pyproject.toml
+
+.PHONY: run test lint bench clean install
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+
+$(STAMP): $(VENV)/bin/python $(SRC)
+	$(PY) -m pip install -e .
+	touch $@
+
+$(TSTAMP): $(STAMP)
+	$(PY) -m pip install -e ".[test]"
+	touch $@
+
+install: $(STAMP)
+
+## make run: set up .venv if needed, then run the main job on its default settings
+run: $(STAMP)
+	$(VENV)/bin/gelgrain pack --n 10000 --seed 1 --out results/packing.gsd
+
+## make test: set up .venv with the test extras, then run the whole test suite
+test: $(TSTAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(PY) -m pytest -q
+
+lint: $(TSTAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_fire.py
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

@@ -1,0 +1,44 @@
+"""Numba decorator flags shared by every kernel, and a thread-count context manager.
+
+Kernels import ``NJIT`` and ``NJIT_PAR`` from here so that caching and fastmath flags are set in
+one place. ``fastmath`` is enabled without ``nnan``/``ninf`` so that a non-finite value is still
+detected by the wrappers (STUMPY's convention).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+import numba
+
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
+
+NJIT = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
+NJIT_PAR = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True, "parallel": True}
+
+
+def get_num_threads() -> int:
+    """Number of threads numba's parallel kernels use."""
+    return numba.get_num_threads()
+
+
+@contextlib.contextmanager
+def num_threads(n: int):
+    """Temporarily run numba's parallel kernels on ``n`` threads.
+
+    Args:
+        n (int): number of threads, between 1 and ``numba.config.NUMBA_NUM_THREADS``.
+    """
+    n = int(n)
+    if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(
+            f"num_threads: n = {n}; expected 1 <= n <= {numba.config.NUMBA_NUM_THREADS}"
+        )
+    old = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)

@@ -1,0 +1,264 @@
+"""Cell lists and Verlet neighbour lists in a triclinic periodic box.
+
+A neighbour list is stored in CSR form: ``start`` (N + 1), ``nbr`` (M) and ``code`` (M, int8).
+``code`` encodes the periodic image of the neighbour, k = 9 (ix + 1) + 3 (iy + 1) + (iz + 1) with
+ix, iy, iz in {-1, 0, 1}: the pair vector is ``pos[j] + h @ (ix, iy, iz) - pos[i]``. Because the
+image is stored, the inner force loop needs no minimum-image arithmetic, and the same list stays
+valid while the box deforms (the 27 shift vectors are recomputed from the current ``h``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .._config import NJIT, NJIT_PAR
+
+
+@njit(**NJIT)
+def perpendicular_widths(h):
+    """Distances between opposite faces of the box ``h`` (3, 3), as an array (3,)."""
+    a1 = h[:, 0]
+    a2 = h[:, 1]
+    a3 = h[:, 2]
+    vol = abs(np.dot(a1, np.cross(a2, a3)))
+    w = np.empty(3)
+    w[0] = vol / np.linalg.norm(np.cross(a2, a3))
+    w[1] = vol / np.linalg.norm(np.cross(a3, a1))
+    w[2] = vol / np.linalg.norm(np.cross(a1, a2))
+    return w
+
+
+@njit(**NJIT)
+def shift_table(h):
+    """The 27 image shift vectors h @ (ix, iy, iz), indexed by the image code, shape (27, 3)."""
+    t = np.empty((27, 3))
+    for ix in range(-1, 2):
+        for iy in range(-1, 2):
+            for iz in range(-1, 2):
+                k = 9 * (ix + 1) + 3 * (iy + 1) + (iz + 1)
+                for a in range(3):
+                    t[k, a] = h[a, 0] * ix + h[a, 1] * iy + h[a, 2] * iz
+    return t
+
+
+@njit(**NJIT)
+def code_to_image(code):
+    """Integer image (3,) of an image code."""
+    c = np.int64(code)
+    out = np.empty(3, np.int64)
+    out[0] = c // 9 - 1
+    out[1] = (c // 3) % 3 - 1
+    out[2] = c % 3 - 1
+    return out
+
+
+@njit(**NJIT)
+def _bin_particles(pos, h, nc):
+    """Cell index of every particle and a counting sort of the particles by cell."""
+    n = pos.shape[0]
+    hinv = np.linalg.inv(h)
+    cell = np.empty(n, np.int64)
+    ncell = nc[0] * nc[1] * nc[2]
+    counts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        c = np.empty(3, np.int64)
+        for a in range(3):
+            s = hinv[a, 0] * pos[i, 0] + hinv[a, 1] * pos[i, 1] + hinv[a, 2] * pos[i, 2]
+            ca = np.int64(np.floor((s + 0.5) * nc[a]))
+            if ca < 0:
+                ca = 0
+            elif ca >= nc[a]:
+                ca = nc[a] - 1
+            c[a] = ca
+        idx = (c[0] * nc[1] + c[1]) * nc[2] + c[2]
+        cell[i] = idx
+        counts[idx + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return cell, counts, order
+
+
+@njit(**NJIT)
+def _pair_cut2(di, dj, factor, skin):
+    c = 0.5 * (di + dj) * factor + skin
+    return c * c
+
+
+@njit(**NJIT_PAR)
+def _cell_pass(pos, diam, h, nc, cell, cstart, order, factor, skin, half, start, nbr, code, fill):
+    """Count (``fill`` False) or store (``fill`` True) the neighbours of every particle."""
+    n = pos.shape[0]
+    t = shift_table(h)
+    for i in prange(n):
+        ci = cell[i]
+        cz = ci % nc[2]
+        cy = (ci // nc[2]) % nc[1]
+        cx = ci // (nc[1] * nc[2])
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        di = diam[i]
+        cnt = 0
+        p = start[i]
+        for ox in range(-1, 2):
+            jx = cx + ox
+            ix = 0
+            if jx < 0:
+                jx += nc[0]
+                ix = -1
+            elif jx >= nc[0]:
+                jx -= nc[0]
+                ix = 1
+            for oy in range(-1, 2):
+                jy = cy + oy
+                iy = 0
+                if jy < 0:
+                    jy += nc[1]
+                    iy = -1
+                elif jy >= nc[1]:
+                    jy -= nc[1]
+                    iy = 1
+                for oz in range(-1, 2):
+                    jz = cz + oz
+                    iz = 0
+                    if jz < 0:
+                        jz += nc[2]
+                        iz = -1
+                    elif jz >= nc[2]:
+                        jz -= nc[2]
+                        iz = 1
+                    k = 9 * (ix + 1) + 3 * (iy + 1) + (iz + 1)
+                    cj = (jx * nc[1] + jy) * nc[2] + jz
+                    for q in range(cstart[cj], cstart[cj + 1]):
+                        j = order[q]
+                        if half:
+                            if j <= i:
+                                continue
+                        elif j == i:
+                            continue
+                        dx = pos[j, 0] + t[k, 0] - xi
+                        dy = pos[j, 1] + t[k, 1] - yi
+                        dz = pos[j, 2] + t[k, 2] - zi
+                        if dx * dx + dy * dy + dz * dz < _pair_cut2(di, diam[j], factor, skin):
+                            if fill:
+                                nbr[p] = j
+                                code[p] = k
+                                p += 1
+                            else:
+                                cnt += 1
+        if not fill:
+            start[i + 1] = cnt
+
+
+@njit(**NJIT_PAR)
+def _brute_pass(pos, diam, h, factor, skin, half, start, nbr, code, fill):
+    """Same as :func:`_cell_pass` by an all-pairs search (boxes with fewer than 3 cells)."""
+    n = pos.shape[0]
+    hinv = np.linalg.inv(h)
+    t = shift_table(h)
+    for i in prange(n):
+        cnt = 0
+        p = start[i]
+        for j in range(n):
+            if half:
+                if j <= i:
+                    continue
+            elif j == i:
+                continue
+            m = np.empty(3, np.int64)
+            for a in range(3):
+                ds = 0.0
+                for b in range(3):
+                    ds += hinv[a, b] * (pos[j, b] - pos[i, b])
+                m[a] = -np.int64(np.rint(ds))
+                if m[a] > 1:
+                    m[a] = 1
+                elif m[a] < -1:
+                    m[a] = -1
+            k = 9 * (m[0] + 1) + 3 * (m[1] + 1) + (m[2] + 1)
+            dx = pos[j, 0] + t[k, 0] - pos[i, 0]
+            dy = pos[j, 1] + t[k, 1] - pos[i, 1]
+            dz = pos[j, 2] + t[k, 2] - pos[i, 2]
+            if dx * dx + dy * dy + dz * dz < _pair_cut2(diam[i], diam[j], factor, skin):
+                if fill:
+                    nbr[p] = j
+                    code[p] = k
+                    p += 1
+                else:
+                    cnt += 1
+        if not fill:
+            start[i + 1] = cnt
+
+
+@njit(**NJIT)
+def build_list(pos, diam, h, factor, skin, half):
+    """Build a CSR neighbour list of all pairs with r < factor (d_i + d_j)/2 + skin.
+
+    ``pos`` must already be wrapped into the box. Returns ``(start, nbr, code, status)``; status
+    is 2 when the largest cutoff exceeds half of a perpendicular box width.
+    """
+    n = pos.shape[0]
+    rmax = factor * np.max(diam) + skin
+    w = perpendicular_widths(h)
+    start = np.zeros(n + 1, np.int64)
+    if rmax >= 0.5 * np.min(w):
+        return start, np.empty(0, np.int64), np.empty(0, np.int8), 2
+    nc = np.empty(3, np.int64)
+    for a in range(3):
+        nc[a] = max(1, np.int64(np.floor(w[a] / rmax)))
+    dummy_i = np.empty(0, np.int64)
+    dummy_c = np.empty(0, np.int8)
+    use_cells = nc[0] >= 3 and nc[1] >= 3 and nc[2] >= 3
+    if use_cells:
+        cell, cstart, order = _bin_particles(pos, h, nc)
+        _cell_pass(pos, diam, h, nc, cell, cstart, order, factor, skin, half, start, dummy_i,
+                   dummy_c, False)
+    else:
+        _brute_pass(pos, diam, h, factor, skin, half, start, dummy_i, dummy_c, False)
+    for i in range(n):
+        start[i + 1] += start[i]
+    m = start[n]
+    nbr = np.empty(m, np.int64)
+    code = np.empty(m, np.int8)
+    if use_cells:
+        _cell_pass(pos, diam, h, nc, cell, cstart, order, factor, skin, half, start, nbr, code,
+                   True)
+    else:
+        _brute_pass(pos, diam, h, factor, skin, half, start, nbr, code, True)
+    return start, nbr, code, 0
+
+
+@njit(**NJIT_PAR)
+def max_displacement2(pos, ref):
+    """Largest squared displacement between ``pos`` and ``ref`` (N, 3)."""
+    n = pos.shape[0]
+    best = np.zeros(n)
+    for i in prange(n):
+        dx = pos[i, 0] - ref[i, 0]
+        dy = pos[i, 1] - ref[i, 1]
+        dz = pos[i, 2] - ref[i, 2]
+        best[i] = dx * dx + dy * dy + dz * dz
+    return np.max(best) if n > 0 else 0.0
+
+
+@njit(**NJIT)
+def list_to_pairs(start, nbr, code):
+    """Expand a CSR list to pair arrays ``(i, j, image)`` with image (M, 3) int64."""
+    m = nbr.shape[0]
+    n = start.shape[0] - 1
+    ii = np.empty(m, np.int64)
+    img = np.empty((m, 3), np.int64)
+    for i in range(n):
+        for p in range(start[i], start[i + 1]):
+            ii[p] = i
+            c = np.int64(code[p])
+            img[p, 0] = c // 9 - 1
+            img[p, 1] = (c // 3) % 3 - 1
+            img[p, 2] = c % 3 - 1
+    return ii, nbr.copy(), img

@@ -1,0 +1,56 @@
+"""Overdamped (Brownian-free, T = 0) dynamics: dx/dt = F / gamma, explicit Euler steps."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .._config import NJIT, NJIT_PAR
+from .box import wrap_positions
+from .cells import build_list, max_displacement2, shift_table
+from .pair import forces_full
+
+
+@njit(**NJIT_PAR)
+def _euler(pos, f, ext, c):
+    n = pos.shape[0]
+    for i in prange(n):
+        for d in range(3):
+            pos[i, d] += c * (f[i, d] + ext[i, d])
+
+
+@njit(**NJIT)
+def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
+                   dt, gamma, n_steps, ext):
+    """Advance ``n_steps`` Euler steps in place with a constant external force ``ext`` (N, 3).
+
+    Returns (energy, rebuilds, status).
+    """
+    n = pos.shape[0]
+    t = shift_table(h)
+    wrap_positions(pos, images, h)
+    start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+    if status != 0:
+        return np.nan, 0, status
+    ref = pos.copy()
+    f = np.zeros((n, 3))
+    ep = np.zeros(n)
+    lim2 = (0.5 * skin) ** 2
+    rebuilds = 1
+    c = dt / gamma
+    e = 0.0
+    for _ in range(n_steps):
+        e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+        if not np.isfinite(e):
+            return e, rebuilds, 1
+        _euler(pos, f, ext, c)
+        if max_displacement2(pos, ref) > lim2:
+            wrap_positions(pos, images, h)
+            start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+            if status != 0:
+                return e, rebuilds, status
+            ref[:, :] = pos
+            rebuilds += 1
+    wrap_positions(pos, images, h)
+    e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+    return e, rebuilds, 0

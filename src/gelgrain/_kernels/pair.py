@@ -1,0 +1,162 @@
+"""Pair interactions of soft spheres with a short-ranged attractive well, over a CSR list.
+
+For a pair at distance r with contact distance s = (d_i + d_j)/2 and species (a, b):
+
+    u(r) = k/2 (r - s)^2 - e_ab              for r < s
+    u(r) = k_att/2 (r - s)^2 - e_ab          for s <= r < r_c s   (only where k_att[a, b] > 0)
+    u(r) = 0                                 otherwise
+
+with e_ab = 0 (the paper's form, default) or e_ab = k_att/2 ((r_c - 1) s)^2 when ``shift`` is
+set (a continuous well; the forces are the same). Parameters are (S, S) matrices indexed by
+species, so they are data, not constants.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .._config import NJIT, NJIT_PAR
+
+
+@njit(**NJIT)
+def pair_terms(r, s, k, ka, rc, shift):
+    """Energy u, first derivative du/dr and second derivative d2u/dr2 of one pair."""
+    eps = 0.0
+    if shift and ka > 0.0:
+        g = (rc - 1.0) * s
+        eps = 0.5 * ka * g * g
+    if r < s:
+        x = r - s
+        return 0.5 * k * x * x - eps, k * x, k
+    if ka > 0.0 and r < rc * s:
+        x = r - s
+        return 0.5 * ka * x * x - eps, ka * x, ka
+    return 0.0, 0.0, 0.0
+
+
+@njit(**NJIT_PAR)
+def forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, epart):
+    """Forces ``f`` (N, 3) and per-particle half energies ``epart`` (N,) from a full list.
+
+    Returns the total energy. Each pair appears twice in a full list, so every particle only
+    writes its own force: no atomics, no per-thread buffers.
+    """
+    n = pos.shape[0]
+    for i in prange(n):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        di = diam[i]
+        si = species[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        e = 0.0
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            k = code[p]
+            dx = pos[j, 0] + t[k, 0] - xi
+            dy = pos[j, 1] + t[k, 1] - yi
+            dz = pos[j, 2] + t[k, 2] - zi
+            r2 = dx * dx + dy * dy + dz * dz
+            s = 0.5 * (di + diam[j])
+            sj = species[j]
+            if r2 < s * s:
+                kk = kmat[si, sj]
+                r = np.sqrt(r2)
+                ov = s - r
+                c = kk * ov / r
+                fx -= c * dx
+                fy -= c * dy
+                fz -= c * dz
+                e += 0.5 * kk * ov * ov
+                if shift:
+                    ka = kamat[si, sj]
+                    if ka > 0.0:
+                        g = (rcmat[si, sj] - 1.0) * s
+                        e -= 0.5 * ka * g * g
+            else:
+                ka = kamat[si, sj]
+                if ka > 0.0:
+                    rc = rcmat[si, sj] * s
+                    if r2 < rc * rc:
+                        r = np.sqrt(r2)
+                        ext = r - s
+                        c = ka * ext / r
+                        fx += c * dx
+                        fy += c * dy
+                        fz += c * dz
+                        e += 0.5 * ka * ext * ext
+                        if shift:
+                            g = (rcmat[si, sj] - 1.0) * s
+                            e -= 0.5 * ka * g * g
+        f[i, 0] = fx
+        f[i, 1] = fy
+        f[i, 2] = fz
+        epart[i] = 0.5 * e
+    return np.sum(epart)
+
+
+@njit(**NJIT)
+def pair_vector(pos, t, i, j, k):
+    """Pair vector r_j + shift - r_i."""
+    return (pos[j, 0] + t[k, 0] - pos[i, 0], pos[j, 1] + t[k, 1] - pos[i, 1],
+            pos[j, 2] + t[k, 2] - pos[i, 2])
+
+
+@njit(**NJIT)
+def virial_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t):
+    """Pair virial W_ab = sum over pairs of r_ij^a f_ij^b (f_ij: force on j from i), (3, 3).
+
+    With the pair vector r_ij = r_j - r_i and the force on j, W is positive for compressed
+    contacts; the pressure tensor is W / V.
+    """
+    n = pos.shape[0]
+    w = np.zeros((3, 3))
+    for i in range(n):
+        di = diam[i]
+        si = species[i]
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            dx, dy, dz = pair_vector(pos, t, i, j, code[p])
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            sj = species[j]
+            s = 0.5 * (di + diam[j])
+            _, du, _ = pair_terms(r, s, kmat[si, sj], kamat[si, sj], rcmat[si, sj], shift)
+            if du != 0.0:
+                # force on j: -du/dr * rhat
+                c = -du / r
+                v = (dx, dy, dz)
+                for a in range(3):
+                    for b in range(3):
+                        w[a, b] += 0.5 * v[a] * c * v[b]
+    return w
+
+
+@njit(**NJIT_PAR)
+def contact_counts_full(pos, diam, species, kamat, rcmat, start, nbr, code, t):
+    """Per-particle counts of overlapping contacts (r < s) and of bonds (r < r_c s, k_att > 0)."""
+    n = pos.shape[0]
+    nc = np.zeros(n, np.int64)
+    nb = np.zeros(n, np.int64)
+    for i in prange(n):
+        di = diam[i]
+        si = species[i]
+        a = 0
+        b = 0
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            dx, dy, dz = pair_vector(pos, t, i, j, code[p])
+            r2 = dx * dx + dy * dy + dz * dz
+            s = 0.5 * (di + diam[j])
+            if r2 < s * s:
+                a += 1
+            ka = kamat[si, species[j]]
+            if ka > 0.0:
+                rc = rcmat[si, species[j]] * s
+                if r2 < rc * rc:
+                    b += 1
+        nc[i] = a
+        nb[i] = b
+    return nc, nb

@@ -1,0 +1,1 @@
+"""Analysis of packings: contacts, clusters, percolation, rigidity, elasticity."""

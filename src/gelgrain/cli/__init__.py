@@ -1,0 +1,53 @@
+"""Command-line interface: ``gelgrain <command> ...``.
+
+Each subcommand lives in its own module of this package and registers itself through
+``add_parser(subparsers)``; it only parses arguments, calls the public API and writes files.
+Errors print ``Error: ...`` and exit 1; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .._version import __version__
+
+# module names inside gelgrain.cli providing add_parser(subparsers)
+COMMANDS = ["pack"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gelgrain",
+        description="Simulate and analyse gel-like granular mixtures (coated + uncoated grains).",
+    )
+    parser.add_argument("--version", action="version", version=f"gelgrain {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"{__name__}.{name.replace('-', '_')}").add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        rc = args.func(args)
+    except KeyboardInterrupt:
+        print("Interrupted.", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the CLI turns every error into a message
+        if args.debug:
+            raise
+        print(f"Error: {exc}", file=sys.stderr)
+        return 1
+    return 0 if rc is None else int(rc)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""``gelgrain pack``: build a random close packing and write it as GSD."""
+
+from __future__ import annotations
+
+import json
+import time
+
+
+def add_parser(sub):
+    p = sub.add_parser("pack", help="generate a random close packing (GSD output)",
+                       description="Generate a polydisperse soft-sphere random close packing.")
+    p.add_argument("--n", type=int, default=10000, help="number of grains (default 10000)")
+    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument("--out", default="packing.gsd", help="output GSD file (default packing.gsd)")
+    p.add_argument("--distribution", choices=["gaussian", "mono", "bidisperse"], default="gaussian")
+    p.add_argument("--polydispersity", type=float, default=0.2,
+                   help="std/mean of the Gaussian diameters (default 0.2)")
+    p.add_argument("--protocol", choices=["paper", "bisection"], default="paper")
+    p.add_argument("--phi0", type=float, default=0.645,
+                   help="initial packing fraction of the paper protocol (default 0.645)")
+    p.add_argument("--energy-tol", type=float, default=1e-3,
+                   help="paper protocol: target total energy (default 1e-3)")
+    p.add_argument("--variant", choices=["fire2", "fire"], default="fire2", help="FIRE variant")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..protocols import bisection_protocol, paper_protocol
+
+    t0 = time.perf_counter()
+    progress = None
+    if not args.quiet:
+        def progress(stage, phi, e):
+            print(f"  stage {stage:3d}  phi = {phi:.5f}  E = {e:.3e}", flush=True)
+    if args.protocol == "paper":
+        pk = paper_protocol(args.n, distribution=args.distribution,
+                            polydispersity=args.polydispersity, phi0=args.phi0,
+                            energy_tol=args.energy_tol, seed=args.seed, variant=args.variant,
+                            progress=progress)
+    else:
+        pk = bisection_protocol(args.n, distribution=args.distribution,
+                                polydispersity=args.polydispersity, seed=args.seed,
+                                variant=args.variant, progress=progress)
+    pk.metadata["command"] = "gelgrain pack"
+    pk.metadata["total_time_s"] = time.perf_counter() - t0
+    pk.save(args.out)
+    m = pk.metadata
+    summary = {k: m[k] for k in ("phi", "energy", "pressure", "z_mean", "z_backbone",
+                                 "rattler_fraction", "steps", "wall_time_s") if k in m}
+    print(f"wrote {args.out}: N = {pk.n}, phi = {m['phi']:.5f}, E = {m['energy']:.3e}, "
+          f"Z = {m['z_mean']:.3f} (backbone {m['z_backbone']:.3f}), time = "
+          f"{m['total_time_s']:.2f} s")
+    if not args.quiet:
+        print(json.dumps(summary, indent=None))
+    return 0

@@ -1,0 +1,53 @@
+"""Overdamped dynamics at T = 0: gamma dx/dt = F(x) + F_ext, explicit Euler.
+
+Reduced units: drag gamma = 1 by default, so time is gamma / k. The force code is the one the
+minimiser uses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernels import dynamics as _kdyn
+from ._validate import check_int, check_real, convert_array
+from .errors import raise_for_status
+from .packing import Packing, from_system
+from .potentials import Harmonic
+
+
+def overdamped(system, potential: Harmonic | None = None, *, dt: float = 0.05, n_steps: int = 1000,
+               gamma: float = 1.0, external_force=None, skin: float = 0.3) -> tuple[Packing, float]:
+    """Run ``n_steps`` overdamped Euler steps.
+
+    Args:
+        system: starting configuration (not modified).
+        potential (Harmonic): interaction.
+        dt (float): time step [time = gamma/k]; stable for dt < 2 gamma / (z k) roughly.
+        n_steps (int): number of steps.
+        gamma (float): drag coefficient [force * time / length].
+        external_force: (N, 3) or (3,) constant force on every particle [energy/length], e.g.
+            gravity.
+        skin (float): Verlet skin [length].
+
+    Returns:
+        (packing, energy): the new packing and its final potential energy [energy].
+    """
+    p = from_system(system).copy()
+    potential = potential or Harmonic()
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
+    gamma = check_real(gamma, "gamma", low=0.0, low_open=True)
+    n_steps = check_int(n_steps, "n_steps", low=0)
+    skin = check_real(skin, "skin", low=0.0)
+    if external_force is None:
+        ext = np.zeros((p.n, 3))
+    else:
+        ext = np.asarray(external_force, dtype=np.float64)
+        if ext.shape == (3,):
+            ext = np.broadcast_to(ext, (p.n, 3))
+        ext = convert_array(ext, "external_force", (p.n, 3))
+    kmat, kamat, rcmat = potential.matrices(p.types)
+    e, _rebuilds, status = _kdyn.overdamped_run(
+        p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
+        p.box.to_matrix(), potential.cutoff_factor(p), skin, dt, gamma, n_steps, ext)
+    raise_for_status(status, "overdamped")
+    return p, float(e)

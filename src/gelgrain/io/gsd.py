@@ -1,0 +1,135 @@
+"""GSD (HOOMD schema) input and output of :class:`~gelgrain.packing.Packing`.
+
+Standard chunks (read by OVITO, freud, HOOMD): ``configuration/box``, ``particles/position``
+(float32), ``particles/diameter``, ``particles/typeid``, ``particles/types``,
+``particles/image``. The exact float64 state goes into log chunks ``gelgrain/position`` and
+``gelgrain/diameter`` so that a round trip is bit-exact, and the metadata dict is stored as JSON
+bytes in ``gelgrain/metadata_json``. Extra per-particle arrays (cluster ids, flags) go to
+``log/particles/<name>``, which OVITO shows as particle properties.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gsd
+import gsd.hoomd
+import numpy as np
+
+from ..box import Box
+from ..packing import Packing
+from .atomic import atomic_write
+
+
+def packing_to_frame(packing: Packing, step: int = 0, extra: dict | None = None) -> gsd.hoomd.Frame:
+    """Build a ``gsd.hoomd.Frame`` from a packing.
+
+    Args:
+        packing (Packing): the configuration.
+        step (int): the frame's step number.
+        extra (dict): per-particle arrays (N,) or (N, k) written to ``log/particles/<name>``.
+    """
+    fr = gsd.hoomd.Frame()
+    fr.configuration.step = int(step)
+    fr.configuration.box = np.array(packing.box.to_list(), dtype=np.float32)
+    fr.configuration.dimensions = 3
+    fr.particles.N = packing.n
+    fr.particles.types = list(packing.types)
+    fr.particles.typeid = packing.typeid.astype(np.uint32)
+    fr.particles.position = packing.positions.astype(np.float32)
+    fr.particles.diameter = packing.diameters.astype(np.float32)
+    fr.particles.image = packing.images.astype(np.int32)
+    fr.log["gelgrain/position"] = np.ascontiguousarray(packing.positions, dtype=np.float64)
+    fr.log["gelgrain/diameter"] = np.ascontiguousarray(packing.diameters, dtype=np.float64)
+    fr.log["gelgrain/box"] = np.array(packing.box.to_list(), dtype=np.float64)
+    meta = json.dumps(packing.metadata, sort_keys=True, default=_json_default).encode()
+    fr.log["gelgrain/metadata_json"] = np.frombuffer(meta, dtype=np.uint8).copy()
+    for name, arr in (extra or {}).items():
+        a = np.ascontiguousarray(arr)
+        if a.shape[0] != packing.n:
+            raise ValueError(f"extra[{name!r}]: length {a.shape[0]}; expected N = {packing.n}")
+        if a.dtype == bool:
+            a = a.astype(np.uint8)
+        fr.log[f"particles/{name}"] = a
+    return fr
+
+
+def _json_default(o):
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"metadata value {o!r} of type {type(o).__name__} is not JSON-serialisable")
+
+
+def write_packing(path, packing: Packing, mode: str = "w", extra: dict | None = None) -> None:
+    """Write ``packing`` as one GSD frame.
+
+    Args:
+        path: output file.
+        packing (Packing): configuration.
+        mode (str): ``"w"`` writes a new file atomically (temporary file then rename);
+            ``"a"`` appends a frame to an existing trajectory.
+        extra (dict): per-particle arrays for ``log/particles/<name>``.
+    """
+    frame = packing_to_frame(packing, extra=extra)
+    if mode == "w":
+        with atomic_write(path) as tmp:
+            with gsd.hoomd.open(tmp, mode="w") as f:
+                f.append(frame)
+    elif mode == "a":
+        with gsd.hoomd.open(path, mode="a") as f:
+            f.append(frame)
+    else:
+        raise ValueError(f"mode: got {mode!r}; expected 'w' or 'a'")
+
+
+def frame_to_packing(frame) -> Packing:
+    """Convert a ``gsd.hoomd.Frame`` to a packing, using exact float64 chunks when present."""
+    log = getattr(frame, "log", {}) or {}
+    if "gelgrain/position" in log:
+        pos = np.asarray(log["gelgrain/position"], dtype=np.float64).reshape(-1, 3)
+        diam = np.asarray(log["gelgrain/diameter"], dtype=np.float64)
+        box = Box(*np.asarray(log["gelgrain/box"], dtype=np.float64).tolist())
+    else:
+        pos = np.asarray(frame.particles.position, dtype=np.float64)
+        d = frame.particles.diameter
+        diam = np.ones(len(pos)) if d is None else np.asarray(d, dtype=np.float64)
+        box = Box(*np.asarray(frame.configuration.box, dtype=np.float64).tolist())
+    meta = {}
+    if "gelgrain/metadata_json" in log:
+        meta = json.loads(bytes(np.asarray(log["gelgrain/metadata_json"], dtype=np.uint8)).decode())
+    types = tuple(frame.particles.types) if frame.particles.types else ("A",)
+    typeid = frame.particles.typeid
+    typeid = np.zeros(len(pos), np.int64) if typeid is None else np.asarray(typeid, np.int64)
+    img = frame.particles.image
+    img = None if img is None else np.asarray(img, np.int64)
+    return Packing(box, pos, diam, typeid, types, img, meta)
+
+
+def read_packing(path, frame: int = -1) -> Packing:
+    """Read one frame of a GSD file as a :class:`Packing`.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        ValueError: the file is not a readable GSD file, or ``frame`` is out of range.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"packing file {str(path)!r} does not exist")
+    try:
+        with gsd.hoomd.open(path, mode="r") as f:
+            n = len(f)
+            if n == 0:
+                raise ValueError(f"{path}: GSD file has no frames")
+            if not -n <= frame < n:
+                raise ValueError(f"frame: got {frame}; {path} has {n} frame(s)")
+            fr = f[frame]
+    except (RuntimeError, OSError) as exc:
+        raise ValueError(f"{path}: not a readable GSD file ({exc})") from exc
+    return frame_to_packing(fr)

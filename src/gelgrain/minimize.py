@@ -1,0 +1,128 @@
+"""Energy minimisation with FIRE; the whole loop (and neighbour-list rebuilds) runs in numba.
+
+References: Bitzek et al., PRL 97, 170201 (2006), doi:10.1103/PhysRevLett.97.170201 (FIRE);
+Guenole et al., Comput. Mater. Sci. 175, 109584 (2020), doi:10.1016/j.commatsci.2020.109584
+(FIRE 2.0). Time is in units of sqrt(m / k) with m = 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ._kernels import fire as _kfire
+from ._validate import check_int, check_real
+from .errors import raise_for_status
+from .packing import Packing, from_system
+from .potentials import Harmonic
+
+REASONS = {_kfire.REASON_FORCE: "force", _kfire.REASON_ENERGY: "energy",
+           _kfire.REASON_MAX_STEPS: "max_steps"}
+VARIANTS = {"fire": 0, "fire2": 1}
+
+
+@dataclass(frozen=True)
+class FireParams:
+    """FIRE parameters (Bitzek 2006 / Guenole 2020 defaults).
+
+    Args:
+        dt (float): initial time step [time].
+        dt_max (float): largest time step [time].
+        dt_min (float): smallest time step (FIRE 2.0) [time].
+        n_min (int): steps with P > 0 before dt grows (N_delay in FIRE 2.0).
+        f_inc, f_dec (float): time-step growth and cut factors.
+        alpha (float): initial mixing parameter (0.1 FIRE, 0.25 FIRE 2.0 recommended).
+        f_alpha (float): mixing decay factor.
+        mass (float): particle mass [mass].
+    """
+
+    dt: float = 0.1
+    dt_max: float = 0.4
+    dt_min: float = 0.002
+    n_min: int = 5
+    f_inc: float = 1.1
+    f_dec: float = 0.5
+    alpha: float = 0.1
+    f_alpha: float = 0.99
+    mass: float = 1.0
+
+    def to_array(self) -> np.ndarray:
+        for name in ("dt", "dt_max", "dt_min", "f_inc", "mass"):
+            check_real(getattr(self, name), name, low=0.0, low_open=True)
+        check_real(self.f_dec, "f_dec", low=0.0, high=1.0, low_open=True, high_open=True)
+        check_real(self.alpha, "alpha", low=0.0, high=1.0)
+        check_real(self.f_alpha, "f_alpha", low=0.0, high=1.0, low_open=True)
+        check_int(self.n_min, "n_min", low=0)
+        if self.dt_max < self.dt:
+            raise ValueError(f"dt_max: got {self.dt_max}; expected dt_max >= dt = {self.dt}")
+        return np.array([self.dt, self.dt_max, self.dt_min, self.n_min, self.f_inc, self.f_dec,
+                         self.alpha, self.f_alpha, self.mass], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class MinimizeResult:
+    """Outcome of a minimisation.
+
+    Attributes:
+        converged (bool): True when the stop was on the force or energy criterion, never on the
+            step cap.
+        reason (str): ``"force"`` (max |F_i| < ftol), ``"energy"`` (E < etol) or ``"max_steps"``.
+        steps (int): FIRE iterations.
+        energy (float): final total energy [energy].
+        fmax (float): final max |F_i| [energy/length].
+        rebuilds (int): neighbour-list builds.
+    """
+
+    converged: bool
+    reason: str
+    steps: int
+    energy: float
+    fmax: float
+    rebuilds: int
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
+         etol: float = -np.inf, max_steps: int = 1_000_000, variant: str = "fire2",
+         params: FireParams | None = None, skin: float = 0.3) -> tuple[Packing, MinimizeResult]:
+    """Minimise the energy of a packing with FIRE at fixed box and diameters.
+
+    Args:
+        system: the starting configuration (not modified).
+        potential (Harmonic): the interaction (default :class:`Harmonic()`).
+        ftol (float): stop when max_i |F_i| < ftol [energy/length].
+        etol (float): stop when the total energy < etol [energy] (the paper's protocol uses 1e-3).
+        max_steps (int): iteration cap; reaching it gives ``converged=False``.
+        variant (str): ``"fire2"`` (FIRE 2.0, default) or ``"fire"`` (Bitzek 2006).
+        params (FireParams): FIRE constants; FIRE 2.0 defaults use alpha = 0.25 and n_min = 20
+            unless given.
+        skin (float): Verlet skin [length]; the list is rebuilt when a particle moved > skin/2.
+
+    Returns:
+        (packing, result): a new packing and a :class:`MinimizeResult`.
+    """
+    p = from_system(system).copy()
+    potential = potential or Harmonic()
+    ftol = check_real(ftol, "ftol", low=0.0)
+    if not (isinstance(etol, int | float) and not np.isnan(etol)):
+        raise ValueError(f"etol: got {etol!r}; expected a number (or -inf to disable)")
+    max_steps = check_int(max_steps, "max_steps", low=0)
+    skin = check_real(skin, "skin", low=0.0)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant: got {variant!r}; expected one of {sorted(VARIANTS)}")
+    if params is None:
+        params = FireParams(alpha=0.25, n_min=20) if variant == "fire2" else FireParams()
+    kmat, kamat, rcmat = potential.matrices(p.types)
+    factor = potential.cutoff_factor(p)
+    steps, reason, e, fmax, rebuilds, status = _kfire.fire_minimize(
+        p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
+        p.box.to_matrix(), factor, skin, ftol, float(etol), max_steps, params.to_array(),
+        VARIANTS[variant])
+    raise_for_status(status, "fire")
+    res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
+                         float(e), float(fmax), int(rebuilds))
+    p.metadata["energy"] = res.energy
+    return p, res
