@@ -14,17 +14,24 @@ from .._config import NJIT, NJIT_PAR
 
 
 @njit(**NJIT)
+def _frac(dx, dy, dz, h):
+    """Fractional coordinates of (dx, dy, dz) for an upper-triangular ``h``."""
+    sz = dz / h[2, 2]
+    sy = (dy - h[1, 2] * sz) / h[1, 1]
+    sx = (dx - h[0, 1] * sy - h[0, 2] * sz) / h[0, 0]
+    return sx, sy, sz
+
+
+@njit(**NJIT)
 def min_image(dx, dy, dz, h):
-    """Minimum-image version of the vector (dx, dy, dz) in box ``h`` (3, 3)."""
-    nz = np.rint(dz / h[2, 2])
-    dx -= nz * h[0, 2]
-    dy -= nz * h[1, 2]
-    dz -= nz * h[2, 2]
-    ny = np.rint(dy / h[1, 1])
-    dx -= ny * h[0, 1]
-    dy -= ny * h[1, 1]
-    nx = np.rint(dx / h[0, 0])
-    dx -= nx * h[0, 0]
+    """Minimum-image version of the vector (dx, dy, dz) in box ``h`` (3, 3) (fractional rounding)."""
+    sx, sy, sz = _frac(dx, dy, dz, h)
+    nx = np.rint(sx)
+    ny = np.rint(sy)
+    nz = np.rint(sz)
+    dx -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
+    dy -= h[1, 1] * ny + h[1, 2] * nz
+    dz -= h[2, 2] * nz
     return dx, dy, dz
 
 
@@ -33,22 +40,13 @@ def wrap_positions(pos, images, h):
     """Wrap ``pos`` (N, 3) into the box in place and add the crossings to ``images`` (N, 3)."""
     n = pos.shape[0]
     for i in prange(n):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        z = pos[i, 2]
-        nz = np.floor(z / h[2, 2] + 0.5)
-        x -= nz * h[0, 2]
-        y -= nz * h[1, 2]
-        z -= nz * h[2, 2]
-        ny = np.floor(y / h[1, 1] + 0.5)
-        x -= ny * h[0, 1]
-        y -= ny * h[1, 1]
-        nx = np.floor(x / h[0, 0] + 0.5)
-        x -= nx * h[0, 0]
-        # guard against round-off putting a coordinate exactly on +L/2
-        pos[i, 0] = x
-        pos[i, 1] = y
-        pos[i, 2] = z
+        sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
+        nx = np.floor(sx + 0.5)
+        ny = np.floor(sy + 0.5)
+        nz = np.floor(sz + 0.5)
+        pos[i, 0] -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
+        pos[i, 1] -= h[1, 1] * ny + h[1, 2] * nz
+        pos[i, 2] -= h[2, 2] * nz
         images[i, 0] += np.int64(nx)
         images[i, 1] += np.int64(ny)
         images[i, 2] += np.int64(nz)

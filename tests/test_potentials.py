@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+
+from gelgrain import Harmonic, potentials
+
+from .conftest import make_random
+from .reference import energy_forces
+
+
+@pytest.mark.parametrize("shift", [False, True])
+@pytest.mark.parametrize("tilt", [(0, 0, 0), (0.2, 0.1, -0.1)], ids=["ortho", "triclinic"])
+def test_energy_forces_virial_match_naive(shift, tilt):
+    p = make_random(n=400, phi=0.62, seed=7, tilt=tilt)
+    pot = Harmonic(k=1.0, k_att=0.1, rc=1.05, shift_well=shift)
+    e, f = potentials.energy_and_forces(p, pot)
+    e0, f0, w0 = energy_forces(p.positions, p.diameters, p.typeid, p.box.to_matrix(), shift=shift)
+    assert e == pytest.approx(e0, rel=1e-12)
+    assert np.allclose(f, f0, atol=1e-12)
+    assert np.allclose(potentials.virial(p, pot), w0, atol=1e-10)
+    # the attraction really acts on this configuration
+    _, f_noatt = potentials.energy_and_forces(p, Harmonic(k_att=0.0))
+    assert np.max(np.abs(f - f_noatt)) > 1e-4
+
+
+def test_forces_are_minus_gradient():
+    p = make_random(n=150, phi=0.6, seed=11)
+    pot = Harmonic(k=1.0, k_att=0.1, rc=1.05, shift_well=True)
+    _, f = potentials.energy_and_forces(p, pot)
+    h = 1e-6
+    rng = np.random.default_rng(0)
+    for idx in rng.choice(p.n, 25, replace=False):
+        for a in range(3):
+            xp = p.positions.copy()
+            xp[idx, a] += h
+            xm = p.positions.copy()
+            xm[idx, a] -= h
+            ep = potentials.energy(p.replace(positions=xp), pot)
+            em = potentials.energy(p.replace(positions=xm), pot)
+            assert -(ep - em) / (2 * h) == pytest.approx(f[idx, a], abs=1e-6)
+
+
+def test_newton_third_law_and_invariances():
+    p = make_random(n=300, phi=0.63, seed=5)
+    pot = Harmonic()
+    e, f = potentials.energy_and_forces(p, pot)
+    assert np.allclose(f.sum(axis=0), 0.0, atol=1e-12)
+    # translation by an arbitrary vector and by a box vector
+    shift = np.array([0.37, -1.1, 2.3]) + p.box.to_matrix()[:, 1]
+    e2, f2 = potentials.energy_and_forces(p.replace(positions=p.positions + shift), pot)
+    assert e2 == pytest.approx(e, rel=1e-12)
+    assert np.allclose(f2, f, atol=1e-12)
+    perm = np.random.default_rng(1).permutation(p.n)
+    q = p.replace(positions=p.positions[perm], diameters=p.diameters[perm], typeid=p.typeid[perm],
+                  images=p.images[perm])
+    e3, f3 = potentials.energy_and_forces(q, pot)
+    assert e3 == pytest.approx(e, rel=1e-12)
+    assert np.allclose(f3, f[perm], atol=1e-12)
+
+
+def test_pair_terms_analytic():
+    pot = Harmonic(k=2.0, k_att=0.1, rc=1.05)
+    u, du = pot.pair_energy(0.9, 1.0)
+    assert u == pytest.approx(0.5 * 2.0 * 0.01) and du == pytest.approx(-0.2)
+    u, du = pot.pair_energy(1.03, 1.0, attract=True)
+    assert u == pytest.approx(0.5 * 0.1 * 0.03**2) and du == pytest.approx(0.1 * 0.03)
+    assert pot.pair_energy(1.03, 1.0, attract=False) == (0.0, 0.0)
+    assert pot.pair_energy(1.06, 1.0, attract=True) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("tilt", [(0, 0, 0), (0.1, 0.05, -0.1)], ids=["ortho", "triclinic"])
+def test_virial_pressure_is_minus_dU_dV(tilt):
+    p = make_random(n=300, phi=0.66, seed=9, tilt=tilt)
+    pot = Harmonic(k_att=0.1, shift_well=True)
+    eps = 1e-6
+
+    def e_scaled(f):
+        return potentials.energy(p.replace(box=p.box.scaled(f), positions=p.positions * f), pot)
+
+    v = p.box.volume
+    dudv = (e_scaled(1 + eps) - e_scaled(1 - eps)) / (v * ((1 + eps) ** 3 - (1 - eps) ** 3))
+    assert potentials.pressure(p, pot) == pytest.approx(-dudv, rel=1e-5)
+    s = potentials.stress(p, pot)
+    assert np.allclose(s, s.T, atol=1e-12)
+
+
+def test_contact_counts():
+    p = make_random(n=300, phi=0.62, seed=2)
+    nc, nb = potentials.contact_counts(p, Harmonic())
+    from gelgrain import pairs
+
+    pr = pairs(p, 1.0)
+    deg = np.bincount(pr.i, minlength=p.n) + np.bincount(pr.j, minlength=p.n)
+    assert np.array_equal(nc, deg)
+    pb = pairs(p, 1.05)
+    both = p.coated[pb.i] & p.coated[pb.j]
+    degb = np.bincount(pb.i[both], minlength=p.n) + np.bincount(pb.j[both], minlength=p.n)
+    assert np.array_equal(nb, degb)
+
+
+def test_bad_parameters():
+    with pytest.raises(ValueError, match="rc"):
+        Harmonic(rc=0.9)
+    with pytest.raises(ValueError, match="k_att"):
+        Harmonic(k_att=-1)
+    with pytest.raises(ValueError, match="unknown keys"):
+        Harmonic(pair_params={("coated", "coated"): {"eps": 1}}).matrices(("uncoated", "coated"))
