@@ -1,0 +1,96 @@
+"""``gelgrain lab``: laboratory force-displacement recordings -> Young's moduli and v_t."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+
+def _pair(text):
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"expected LOW,HIGH (e.g. 0.4,0.5); got {text!r}") from None
+    return (lo, hi)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "lab", help="Young's moduli, E1/E2 and v_t from laboratory compression recordings",
+        description="Fit the initial Young's modulus of every recording listed in a manifest, "
+                    "aggregate per coated fraction and speed, and fit the transition speed.")
+    p.add_argument("folder", help="folder with the recordings (CSV or whitespace text)")
+    p.add_argument("--manifest", default=None,
+                   help="TOML or CSV manifest (default FOLDER/manifest.toml or manifest.csv)")
+    p.add_argument("--out", default="lab_out", help="output folder (default lab_out)")
+    p.add_argument("--e1-range", default="0.4,0.5", help="alpha range of E1 (default 0.4,0.5)")
+    p.add_argument("--e2-range", default="0.6,1.0", help="alpha range of E2 (default 0.6,1.0)")
+    p.add_argument("--alpha-basis", choices=["mass", "number"], default="mass",
+                   help="fraction the ranges refer to (default mass, the paper's)")
+    p.add_argument("--grain-size", type=float, default=None,
+                   help="mean grain size <d> [mm] for tau = <d>/v_t")
+    p.add_argument("--resolution", type=float, default=None,
+                   help="force resolution [N] (default: manifest, else 0.001)")
+    p.add_argument("--density-coated", type=float, default=None,
+                   help="coated grain density [g/cm^3] (default 2.26)")
+    p.add_argument("--density-uncoated", type=float, default=None,
+                   help="uncoated grain density [g/cm^3] (default 2.62)")
+    p.add_argument("--max-strain", type=float, default=None, help="fit only up to this strain")
+    p.add_argument("--p-value", type=float, default=0.05,
+                   help="false-rejection probability of the linearity test (default 0.05)")
+    p.add_argument("--skip-bad", action="store_true",
+                   help="flag unreadable recordings in moduli.csv instead of stopping")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..experiment.analysis import LabParams, analyze
+    from ..experiment.manifest import read_manifest
+    from ..experiment.report import write_outputs
+
+    folder = Path(args.folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"FOLDER: {folder} is not a directory")
+    mpath = args.manifest
+    if mpath is None:
+        for cand in ("manifest.toml", "manifest.csv"):
+            if (folder / cand).is_file():
+                mpath = folder / cand
+                break
+        else:
+            raise FileNotFoundError(f"no --manifest given and no manifest.toml/manifest.csv in "
+                                    f"{folder}")
+    manifest = read_manifest(mpath, density_coated=args.density_coated,
+                             density_uncoated=args.density_uncoated,
+                             resolution_N=args.resolution)
+    params = LabParams(resolution_N=manifest.resolution_N, p_value=args.p_value,
+                       max_strain=args.max_strain, e1_range=_pair(args.e1_range),
+                       e2_range=_pair(args.e2_range), alpha_basis=args.alpha_basis,
+                       mean_grain_size_mm=args.grain_size, skip_bad=args.skip_bad)
+    progress = None
+    if not args.quiet:
+        def progress(i, n, fr):
+            E = f"E = {fr.fit.E * 1e-3:.4g} ± {fr.fit.E_err * 1e-3:.2g} kPa" if fr.fit else \
+                "not fitted"
+            flags = f"  [{'; '.join(fr.flags)}]" if fr.flags else ""
+            print(f"  [{i}/{n}] {fr.entry.file}: {E}{flags}", flush=True)
+    result = analyze(manifest, folder, params, progress=progress)
+    command = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    paths = write_outputs(result, args.out, folder=folder, command=command,
+                          figures=not args.no_figures)
+    tr = result.transition
+    n_fit = sum(fr.fit is not None for fr in result.files)
+    msg = f"wrote {args.out}: {n_fit}/{len(result.files)} recordings fitted"
+    if tr.ok:
+        msg += f", v_t = {tr.v_t:.3g} ± {tr.v_t_err:.2g} mm/s"
+        if tr.tau is not None:
+            msg += f", tau = {tr.tau:.3g} s"
+    else:
+        msg += f" ({tr.message})"
+    print(msg)
+    if not args.quiet:
+        print("  " + ", ".join(Path(p).name for p in paths.values()))
+    return 0
