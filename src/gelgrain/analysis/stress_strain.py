@@ -272,6 +272,7 @@ def fit_modulus(strain, stress, *, noise: float | None = None, resolution: float
         raise ValueError("strain: not non-decreasing; expected a loading curve sorted by strain")
     sig = noise_level(y) if noise is None else check_real(noise, "noise", low=0.0)
     sig2 = sig * sig + resolution * resolution / 12.0
+    sig2 = max(sig2, (1e-12 * float(np.max(np.abs(y)))) ** 2, 1e-300)  # round-off floor
 
     x0 = x[0]
     xs = x - x0  # shift for conditioning
