@@ -404,3 +404,28 @@ def test_checkpoint_errors(tmp_path):
     (tmp_path / "junk.gsd").write_text("not gsd")
     with pytest.raises(ValueError, match="not a readable checkpoint"):
         sweep.Checkpoint(tmp_path / "junk.gsd").load()
+
+
+# ------------------------------------------------------------------------------ CLI
+def cli_task(alpha, config, rc, seed):
+    return {"u": float(np.random.default_rng(seed).random()) * alpha}
+
+
+cli_task.sweep_parameters = PARAMS
+
+
+def test_cli_sweep(tmp_path):
+    from gelgrain.cli import main
+
+    (tmp_path / "grid.json").write_text(json.dumps({"alpha": [0.0, 1.0], "config": [0, 1]}))
+    args = ["sweep", "tests.test_sweep:cli_task", str(tmp_path / "grid.json"),
+            str(tmp_path / "s"), "--seed", "11", "--serial", "--quiet"]
+    assert main(args) == 0
+    rows = sweep.read_table(tmp_path / "s" / "results.csv")
+    grid = Grid({"alpha": [0.0, 1.0], "config": [0, 1]}, parameters=PARAMS, seed=11)
+    assert [float(r["u"]) for r in rows] == [
+        cli_task(**t.params, seed=t.seed)["u"] for t in grid]
+    (tmp_path / "bad.json").write_text(json.dumps({"alpha": [2.0], "config": [0]}))
+    assert main(["sweep", "tests.test_sweep:cli_task", str(tmp_path / "bad.json"),
+                 str(tmp_path / "b"), "--serial", "--quiet"]) == 1  # validated by the study
+    assert not (tmp_path / "b").exists()
