@@ -96,7 +96,9 @@ def _split(line: str, delimiter):
 def _detect_delimiter(lines):
     for cand in (",", ";", "\t"):
         counts = [ln.count(cand) for ln in lines]
-        if counts and counts[0] > 0 and all(c == counts[0] for c in counts):
+        # present in the first line, with the same count in most lines (a ragged row
+        # must not change the delimiter: it gets its own error)
+        if counts and counts[0] > 0 and 2 * sum(c == counts[0] for c in counts) > len(counts):
             return cand
     return None
 
