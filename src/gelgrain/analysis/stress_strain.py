@@ -224,7 +224,7 @@ def _window_stats(P, i0, i1):
 
 
 def fit_modulus(strain, stress, *, noise: float | None = None, resolution: float = 0.0,
-                rtol: float = 0.002, p_value: float = 0.05, n_segments: int = 5,
+                rtol: float = 1e-4, p_value: float = 0.05, n_segments: int = 5,
                 min_points: int = 10, start_max: float = 0.4, max_candidates: int = 200
                 ) -> ModulusFit:
     """Young's modulus from the longest linear window of a loading curve.
