@@ -358,28 +358,34 @@ def _simulate(ckpt, n_steps, crash_at=None):
         p, state, step = start.packing, start.state, start.step
         rng = np.random.default_rng()
         rng.bit_generator.state = state["rng"]
+    x = p.unwrapped_positions
+    first = step
     while step < n_steps:
         if step == crash_at:
             raise KeyboardInterrupt
         kick = rng.normal(size=(20, 3)) * 0.01
         state["v"] = 0.9 * state["v"] + kick
-        p = p.replace(positions=p.positions + state["v"])
+        x = x + state["v"]
         state["energy"] = float(np.sum(state["v"] ** 2))
         step += 1
         state["rng"] = rng.bit_generator.state
-        ckpt.maybe_save(step, p, state)
-    return p, state
+        if step % ckpt.every == 0:  # build the Packing only when it is saved
+            p = p.replace(positions=x, images=np.zeros((20, 3), np.int64))
+            assert ckpt.maybe_save(step, p, state)
+            x = p.unwrapped_positions
+    return p.replace(positions=x, images=np.zeros((20, 3), np.int64)), state, step - first
 
 
 def test_checkpoint_resume_is_exact(tmp_path):
-    full, full_state = _simulate(sweep.Checkpoint(tmp_path / "a.gsd", every=10), 50)
+    full, full_state, n_full = _simulate(sweep.Checkpoint(tmp_path / "a.gsd", every=10), 50)
     ck = sweep.Checkpoint(tmp_path / "b.gsd", every=10)
     with pytest.raises(KeyboardInterrupt):
         _simulate(ck, 50, crash_at=37)
     restart = sweep.Checkpoint(tmp_path / "b.gsd", every=10).load()
     assert restart.step == 30 and restart.packing.metadata["nested"] == {"a": [1, 2]}
     assert restart.state["v"].dtype == np.float64 and restart.state["v"].shape == (20, 3)
-    resumed, state = _simulate(sweep.Checkpoint(tmp_path / "b.gsd", every=10), 50)
+    resumed, state, n_resumed = _simulate(sweep.Checkpoint(tmp_path / "b.gsd", every=10), 50)
+    assert (n_full, n_resumed) == (50, 20)  # restarted at step 30, not from zero
     np.testing.assert_array_equal(resumed.positions, full.positions)
     np.testing.assert_array_equal(resumed.images, full.images)
     np.testing.assert_array_equal(state["v"], full_state["v"])

@@ -351,8 +351,8 @@ def _run(fn, grid, st, fname, client, scheduler, n_workers, threads_per_worker, 
                       call, done, failed, result, str(st.root.resolve()))
     finally:
         bar.close()
-        result.table = st.write_table(grid, table_name)
         result.columns, result.rows = st.rows(grid)
+        result.table = st.write_table(grid, table_name, (result.columns, result.rows))
         result.wall_time_s = time.perf_counter() - t0
         st._write_json(st.root / "summary.json", result.as_dict())
     if progress:

@@ -288,14 +288,19 @@ class ResultStore:
                 out.append({"task_id": task.id, **task.params, "seed": task.seed, **row})
         return columns + list(extra), out
 
-    def write_table(self, grid: Grid, name: str = "results") -> dict[str, Path | str]:
+    def write_table(self, grid: Grid, name: str = "results", table=None) -> dict[str, Path | str]:
         """Rebuild ``<name>.csv`` (and ``<name>.parquet`` when pyarrow is importable).
+
+        Args:
+            grid (Grid): the sweep's tasks (table order).
+            name (str): base file name.
+            table: ``(columns, rows)`` from :meth:`rows` if already read.
 
         Returns:
             dict with ``"csv"`` and, when written, ``"parquet"`` paths (``"parquet_error"``
             holds the reason when pyarrow could not write the table).
         """
-        columns, rows = self.rows(grid)
+        columns, rows = self.rows(grid) if table is None else table
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(columns)
