@@ -25,7 +25,8 @@ Run it with the PyPI wheel (``pip install "lammps[mpi]"``; its MPI library sits 
 
 or with any LAMMPS built with the LEPTON package (``mpirun -np 256 lmp_mpi -in in.minimize.lmp``
 on a cluster). Variables ``data``, ``ftol``, ``maxiter``, ``maxeval`` and ``dt`` can be set
-with ``-var NAME VALUE``. ``pair_style lepton/sphere`` needs LAMMPS 2Aug2023 or newer.
+with ``-var NAME VALUE``. ``pair_style lepton/sphere`` needs a recent LAMMPS (tested: the
+22Jul2025 PyPI wheel, lammps 2025.7.22.4.0).
 """
 
 from __future__ import annotations
