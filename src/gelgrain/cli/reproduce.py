@@ -1,0 +1,112 @@
+"""``gelgrain reproduce``: the paper's percolation study (figures 4 and 5) in one command."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import tomllib
+from pathlib import Path
+
+DEFAULTS = {"n": 10000, "configs": 3, "replacements": 5, "alphas": "0.05:1.0:0.05",
+            "rc": [1.05, 1.02, 1.10], "threshold": 6, "seed": 1, "out": "results"}
+
+
+def parse_alphas(text) -> list[float]:
+    """``"start:stop:step"`` (stop included) or a comma-separated list, or a list of numbers."""
+    if isinstance(text, (list, tuple)):
+        return [float(v) for v in text]
+    text = str(text).strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"--alphas: got {text!r}; expected start:stop:step, e.g. "
+                             "0.05:1.0:0.05, or a list 0.2,0.3")
+        a, b, s = (float(x) for x in parts)
+        if s <= 0 or b < a:
+            raise ValueError(f"--alphas: got {text!r}; expected step > 0 and stop >= start")
+        m = round((b - a) / s)
+        vals = [a + k * s for k in range(m + 1) if a + k * s <= b + 1e-9]
+        return [round(v, 10) for v in vals]
+    return [float(x) for x in text.split(",") if x.strip()]
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "reproduce", help="reproduce the paper's percolation figures 4 and 5",
+        description=(
+            "Build packings with the paper's protocol, replace grains by coated ones at each "
+            "alpha, and measure connectivity clusters (beta_c, Z), the rigid proxy (>= 6 coated "
+            "contacts; beta_r) and exact periodic wrapping, by one Newman-Ziff pass per "
+            "replacement draw. Writes percolation.csv, beta_c.png, beta_r.png, 3D cluster views, "
+            "GSD snapshots and report.md under --out. Default N = 10000 grains: large enough "
+            "for clear curves (finite-size width of the transition ~N^(-1/(3 nu)) ~ 0.03 in "
+            "alpha) while the 3 packings take a few minutes on 2 cores; packings are cached "
+            "under OUT/packings and reused on the next run with the same parameters."),
+    )
+    p.add_argument("--config", help="TOML file with any of the options below (keys n, configs, "
+                   "replacements, alphas, rc, threshold, seed, out); command-line flags win")
+    p.add_argument("--n", type=int, help=f"grains per packing (default {DEFAULTS['n']})")
+    p.add_argument("--configs", type=int, help="number of packings (default 3)")
+    p.add_argument("--replacements", type=int, help="replacement draws per packing (default 5)")
+    p.add_argument("--alphas", help="coated number fractions, start:stop:step or a list "
+                   "(default 0.05:1.0:0.05)")
+    p.add_argument("--rc", type=float, nargs="+", help="contact factor(s) r_c; several values "
+                   "make a sensitivity sweep, the first is the primary one "
+                   "(default 1.05 1.02 1.10)")
+    p.add_argument("--threshold", type=int, help="coated contacts of a rigid grain (default 6)")
+    p.add_argument("--seed", type=int, help="root random seed (default 1)")
+    p.add_argument("--out", help="output directory (default results/)")
+    p.add_argument("--packings", nargs="+", metavar="GSD",
+                   help="analyse these GSD packings instead of generating --configs packings")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def resolve(args) -> dict:
+    """Options from built-in defaults, then the TOML file, then explicit flags."""
+    opts = dict(DEFAULTS)
+    if args.config:
+        path = Path(args.config)
+        try:
+            with open(path, "rb") as fh:
+                cfg = tomllib.load(fh)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"--config: {str(path)!r} does not exist") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"--config: {path} is not valid TOML ({exc})") from exc
+        cfg = cfg.get("reproduce", cfg)
+        bad = set(cfg) - set(DEFAULTS)
+        if bad:
+            raise ValueError(f"--config: unknown key(s) {sorted(bad)}; expected "
+                             f"{sorted(DEFAULTS)}")
+        opts.update(cfg)
+    for key in DEFAULTS:
+        v = getattr(args, key, None)
+        if v is not None:
+            opts[key] = v
+    rc = opts["rc"]
+    opts["rc"] = [float(rc)] if isinstance(rc, (int, float)) else [float(v) for v in rc]
+    opts["alphas"] = parse_alphas(opts["alphas"])
+    return opts
+
+
+def run(args) -> int:
+    from ..reproduce import StudyParams, reproduce
+
+    opts = resolve(args)
+    params = StudyParams(n=opts["n"], n_configs=opts["configs"],
+                         n_replacements=opts["replacements"], alphas=opts["alphas"],
+                         rcs=opts["rc"], threshold=opts["threshold"])
+    cmd = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
+    meta = reproduce(params, seed=opts["seed"], out=opts["out"], progress=not args.quiet,
+                     packing_files=args.packings, command=cmd)
+    t = meta["tables"][params.rcs[0]]
+    out = Path(opts["out"])
+    print(f"wrote {out / 'percolation.csv'}, {out / 'report.md'} and figures "
+          f"({meta['wall_time_s']:.1f} s, {meta['packings_reused']} packing(s) reused)")
+    for r in t:
+        if any(abs(r["alpha"] - a) < 1e-9 for a in (0.2, 0.3, 0.4, 0.5, 0.6)):
+            print(f"  alpha = {r['alpha']:.2f}: beta_c = {r['beta_c_mean']:.3f} ± "
+                  f"{r['beta_c_std']:.3f}, Z = {r['z_cluster_mean']:.3f}, beta_r = "
+                  f"{r['beta_r_mean']:.3f} ± {r['beta_r_std']:.3f}")
+    return 0

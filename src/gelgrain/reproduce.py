@@ -1,0 +1,520 @@
+"""The percolation study of Fujio et al. (figures 4 and 5): ``gelgrain reproduce``.
+
+For each of ``n_configs`` packings made by :func:`gelgrain.protocols.paper_protocol` and each of
+``n_replacements`` independent replacement draws, coated grains are added in the draw's random
+order and the connectivity and rigid-proxy observables are recorded at every alpha of the grid
+by one Newman-Ziff pass (:class:`gelgrain.analysis.percolation.NewmanZiff`), for each contact
+factor r_c of the sweep. The result is aggregated per alpha into the paper's mean +- standard
+deviation over the ``n_configs * n_replacements`` samples.
+
+Seeds: configuration c uses the packing seed ``SeedSequence(seed, spawn_key=(c, 0))`` (its first
+32-bit word, an int, so it is stored in the packing's metadata) and replacement draw r the seed
+``SeedSequence(seed, spawn_key=(c, 1, r))``: adding configurations or draws keeps the earlier
+ones unchanged, and every task is reproducible on its own.
+
+The unit of work is :func:`run_config` (a pure function of ``(config_index, params, seed)``
+returning plain row dicts), so a sweep layer can map it over workers; :func:`reproduce` is the
+local driver that also writes the CSV tables, figures, GSD snapshots and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._validate import check_int
+from ._version import __version__
+from .analysis.clusters import Clusters, check_rc
+from .analysis.percolation import NewmanZiff, default_alphas
+from .analysis.proxy import RigidClusters
+from .io.atomic import atomic_write
+from .io.gsd import read_packing, write_packing
+from .mixture import check_alpha, coated_mask, replacement_order
+from .neighbors import pairs
+from .packing import Packing
+
+CSV_COLUMNS = ("alpha", "n_samples", "beta_c_mean", "beta_c_std", "z_cluster_mean",
+               "z_cluster_std", "beta_r_mean", "beta_r_std", "wrap_c_fraction", "wrap_r_fraction")
+SAMPLE_COLUMNS = ("rc", "config", "replacement", "alpha", "n", "n_coated", "beta_c", "z_cluster",
+                  "dimension_c", "wrap_c", "num_clusters", "beta_r", "dimension_r", "wrap_r",
+                  "num_rigid", "num_rigid_clusters")
+VIEW_ALPHAS_CLUSTERS = (0.2, 0.3)
+VIEW_ALPHAS_RIGID = (0.5, 0.6)
+#: the paper's numbers (Fujio et al., text and figures 4c, 5c)
+PAPER = {
+    "beta_c_jump_alpha": 0.3,
+    "z_cluster_at_0.3": 2.77,
+    "beta_r_at_0.5": 0.0,
+    "beta_r_at_0.6": 0.3,
+}
+DEFAULT_N = 10000
+
+
+@dataclass
+class StudyParams:
+    """Parameters of the study (all plain values, JSON/TOML friendly).
+
+    Attributes:
+        n (int): grains per packing.
+        n_configs (int): independent packings.
+        n_replacements (int): replacement draws per packing.
+        alphas (list[float]): coated number fractions [dimensionless].
+        rcs (list[float]): contact factors r_c [dimensionless]; the first is the primary one
+            (``percolation.csv``, snapshots, 3D views).
+        threshold (int): rigid-grain threshold (coated contacts).
+        polydispersity (float): std/mean of the Gaussian diameters.
+        phi0 (float): initial packing fraction of the paper protocol.
+        energy_tol (float): the protocol's target total energy [energy].
+    """
+
+    n: int = DEFAULT_N
+    n_configs: int = 3
+    n_replacements: int = 5
+    alphas: list = field(default_factory=lambda: default_alphas().tolist())
+    rcs: list = field(default_factory=lambda: [1.05, 1.02, 1.10])
+    threshold: int = 6
+    polydispersity: float = 0.2
+    phi0: float = 0.645
+    energy_tol: float = 1e-3
+
+    def __post_init__(self):
+        self.n = check_int(self.n, "n", low=2)
+        self.n_configs = check_int(self.n_configs, "n_configs", low=1)
+        self.n_replacements = check_int(self.n_replacements, "n_replacements", low=1)
+        a = [check_alpha(float(v), "alphas") for v in np.atleast_1d(self.alphas)]
+        if not a:
+            raise ValueError("alphas: empty; expected at least one coated fraction in [0, 1]")
+        self.alphas = [round(v, 10) for v in a]
+        r = [check_rc(float(v)) for v in np.atleast_1d(self.rcs)]
+        if not r:
+            raise ValueError("rcs: empty; expected at least one contact factor >= 1")
+        self.rcs = r
+        self.threshold = check_int(self.threshold, "threshold", low=0)
+
+    @classmethod
+    def from_dict(cls, d) -> StudyParams:
+        """Build from a dict (unknown keys are an error)."""
+        if isinstance(d, StudyParams):
+            return d
+        known = set(cls.__dataclass_fields__)
+        bad = set(d) - known
+        if bad:
+            raise ValueError(f"study parameters: unknown key(s) {sorted(bad)}; expected "
+                             f"{sorted(known)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict:
+        """Plain dict of the parameters."""
+        return asdict(self)
+
+    def protocol_kwargs(self) -> dict:
+        """Keyword arguments for :func:`gelgrain.protocols.paper_protocol`."""
+        return {"polydispersity": self.polydispersity, "phi0": self.phi0,
+                "energy_tol": self.energy_tol}
+
+
+def packing_seed(seed: int, config_index: int) -> int:
+    """Integer seed of the packing of configuration ``config_index``."""
+    ss = np.random.SeedSequence(int(seed), spawn_key=(int(config_index), 0))
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def replacement_seed(seed: int, config_index: int, replacement: int) -> np.random.SeedSequence:
+    """Seed of replacement draw ``replacement`` of configuration ``config_index``."""
+    return np.random.SeedSequence(int(seed), spawn_key=(int(config_index), 1, int(replacement)))
+
+
+def packing_path(directory, params: StudyParams, seed: int, config_index: int) -> Path:
+    """File name encoding the packing's parameters."""
+    return Path(directory) / (f"packing_n{params.n}_p{params.polydispersity:g}_phi{params.phi0:g}"
+                              f"_e{params.energy_tol:g}_seed{seed}_c{config_index}.gsd")
+
+
+def _packing_matches(p: Packing, params: StudyParams, pseed: int) -> bool:
+    m = p.metadata
+    pp = m.get("parameters", {})
+    return (m.get("protocol") == "paper" and p.n == params.n and m.get("seed") == pseed
+            and math.isclose(pp.get("polydispersity", -1), params.polydispersity)
+            and math.isclose(pp.get("phi0", -1), params.phi0)
+            and math.isclose(pp.get("energy_tol", -1), params.energy_tol))
+
+
+def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple[Packing, bool]:
+    """The packing of one configuration: reused from ``packing_dir`` when a file with matching
+    parameters and seed is there, otherwise generated (and written there).
+
+    Returns:
+        (packing, reused)
+
+    Raises:
+        ValueError: the file exists but is not a readable GSD file.
+    """
+    from .protocols import paper_protocol
+
+    params = StudyParams.from_dict(params)
+    pseed = packing_seed(seed, config_index)
+    path = None
+    if packing_dir is not None:
+        path = packing_path(packing_dir, params, seed, config_index)
+        if path.exists():
+            try:
+                p = read_packing(path)
+            except ValueError as exc:
+                raise ValueError(f"{path}: cannot reuse this packing ({exc}); delete the file "
+                                 "or choose another --out") from exc
+            if _packing_matches(p, params, pseed):
+                return p, True
+    p = paper_protocol(params.n, seed=pseed, **params.protocol_kwargs())
+    p.metadata["study"] = {"seed": int(seed), "config": int(config_index)}
+    if path is not None:
+        write_packing(path, p)
+    return p, False
+
+
+def analyze_packing(packing: Packing, config_index: int, params, seed: int) -> list[dict]:
+    """Rows (one per r_c, draw and alpha) of the Newman-Ziff observables of one packing."""
+    params = StudyParams.from_dict(params)
+    pr = pairs(packing, factor=max(params.rcs))
+    rows = []
+    for r in range(params.n_replacements):
+        order = replacement_order(packing.n, replacement_seed(seed, config_index, r))
+        for rc in params.rcs:
+            nz = NewmanZiff(rc, params.threshold, params.alphas).compute(
+                packing, order=order, neighbors=pr)
+            cols = (nz.n_coated, nz.beta_c, nz.z_cluster, nz.dimension_c, nz.wrap_c,
+                    nz.num_clusters, nz.beta_r, nz.dimension_r, nz.wrap_r, nz.num_rigid,
+                    nz.num_rigid_clusters)
+            for s, a in enumerate(params.alphas):
+                (k, bc, z, dc, wc, ncl, br, dr, wr, nrig, nrc) = (c[s] for c in cols)
+                rows.append({"rc": rc, "config": int(config_index), "replacement": r,
+                             "alpha": a, "n": packing.n, "n_coated": int(k),
+                             "beta_c": float(bc), "z_cluster": float(z), "dimension_c": int(dc),
+                             "wrap_c": bool(wc), "num_clusters": int(ncl), "beta_r": float(br),
+                             "dimension_r": int(dr), "wrap_r": bool(wr), "num_rigid": int(nrig),
+                             "num_rigid_clusters": int(nrc)})
+    return rows
+
+
+def run_config(config_index: int, params, seed: int, packing_dir=None) -> list[dict]:
+    """One task of the study: get (or make) packing ``config_index`` and analyse it.
+
+    Args:
+        config_index (int): configuration number, >= 0.
+        params (StudyParams | dict): study parameters.
+        seed (int): root seed of the study.
+        packing_dir: directory for reusing/writing packings (None: always generate, write none).
+
+    Returns:
+        list of row dicts with the keys of :data:`SAMPLE_COLUMNS`.
+    """
+    config_index = check_int(config_index, "config_index", low=0)
+    p, _ = get_packing(config_index, params, seed, packing_dir)
+    return analyze_packing(p, config_index, params, seed)
+
+
+def _std(v):
+    v = np.asarray(v, dtype=float)
+    return float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def aggregate(rows, rc: float, alphas) -> list[dict]:
+    """Mean and standard deviation (ddof = 1) over samples, one dict per alpha (CSV_COLUMNS)."""
+    out = []
+    for a in alphas:
+        sel = [r for r in rows if math.isclose(r["rc"], rc) and math.isclose(r["alpha"], a)]
+        if not sel:
+            continue
+        bc = [r["beta_c"] for r in sel]
+        z = [r["z_cluster"] for r in sel]
+        br = [r["beta_r"] for r in sel]
+        out.append({
+            "alpha": a, "n_samples": len(sel),
+            "beta_c_mean": float(np.mean(bc)), "beta_c_std": _std(bc),
+            "z_cluster_mean": float(np.mean(z)), "z_cluster_std": _std(z),
+            "beta_r_mean": float(np.mean(br)), "beta_r_std": _std(br),
+            "wrap_c_fraction": float(np.mean([r["wrap_c"] for r in sel])),
+            "wrap_r_fraction": float(np.mean([r["wrap_r"] for r in sel])),
+        })
+    return out
+
+
+def write_csv(path, rows, columns) -> None:
+    """Write ``rows`` (dicts) with exactly ``columns`` atomically."""
+    with atomic_write(path) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore",
+                           lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def crossing(alphas, values, level: float):
+    """First alpha where ``values`` reaches ``level`` (linear interpolation; None if never)."""
+    a = np.asarray(alphas, float)
+    v = np.asarray(values, float)
+    for k in range(len(a)):
+        if v[k] >= level:
+            if k == 0:
+                return float(a[0])
+            return float(a[k - 1] + (level - v[k - 1]) * (a[k] - a[k - 1]) / (v[k] - v[k - 1]))
+    return None
+
+
+def _rc_tag(rc: float) -> str:
+    return f"{rc:.2f}"
+
+
+def write_snapshots(packing: Packing, params, seed: int, out, config_index: int = 0,
+                    replacement: int = 0) -> list[dict]:
+    """GSD snapshots and 3D views at the figure alphas for the primary r_c.
+
+    Files: ``snapshot_alpha{a}.gsd`` (per-particle ``coated``, ``cluster_id``, ``rigid`` and
+    ``rigid_cluster_id`` in ``log/particles``), ``clusters_alpha{a}.png`` for alpha in 0.2, 0.3
+    and ``rigid_alpha{a}.png`` for 0.5, 0.6.
+    """
+    from . import plot
+    from .mixture import coat
+
+    params = StudyParams.from_dict(params)
+    out = Path(out)
+    rc = params.rcs[0]
+    pr = pairs(packing, factor=rc)
+    order = replacement_order(packing.n, replacement_seed(seed, config_index, replacement))
+    info = []
+    for a in sorted(set(VIEW_ALPHAS_CLUSTERS) | set(VIEW_ALPHAS_RIGID)):
+        mixed = coat(packing, a, order=order)
+        mixed.metadata["mixture"]["seed"] = {"study_seed": int(seed), "config": config_index,
+                                             "replacement": replacement}
+        mask = coated_mask(packing.n, a, order=order)
+        cl = Clusters(rc).compute(mixed, mask, pr)
+        rg = RigidClusters(rc, params.threshold).compute(mixed, mask, pr)
+        mixed.metadata["analysis"] = {"rc": rc, "threshold": params.threshold,
+                                      "beta_c": cl.beta_c, "z_cluster": cl.z_largest,
+                                      "beta_r": rg.beta_r, "gelgrain_version": __version__}
+        tag = f"{a:.2f}"
+        write_packing(out / f"snapshot_alpha{tag}.gsd", mixed,
+                      extra={"coated": mask.astype(np.uint8),
+                             "cluster_id": cl.cluster_idx.astype(np.int32),
+                             "rigid": rg.rigid.astype(np.uint8),
+                             "rigid_cluster_id": rg.cluster_idx.astype(np.int32)})
+        figs = []
+        if a in VIEW_ALPHAS_CLUSTERS:
+            ax = plot.clusters_3d(mixed, cl.cluster_idx, title=(
+                f"coated clusters, alpha = {a:.2f}, beta_c = {cl.beta_c:.2f} (N = {packing.n})"))
+            name = f"clusters_alpha{tag}.png"
+            plot.save(ax, out / name)
+            figs.append(name)
+        if a in VIEW_ALPHAS_RIGID:
+            ax = plot.clusters_3d(mixed, rg.cluster_idx, cmap="plasma", title=(
+                f"rigid clusters, alpha = {a:.2f}, beta_r = {rg.beta_r:.2f} (N = {packing.n})"))
+            name = f"rigid_alpha{tag}.png"
+            plot.save(ax, out / name)
+            figs.append(name)
+        info.append({"alpha": a, "beta_c": cl.beta_c, "z_cluster": cl.z_largest,
+                     "dimension_c": cl.largest_dimension, "beta_r": rg.beta_r,
+                     "dimension_r": rg.largest_dimension, "num_rigid": rg.num_rigid,
+                     "gsd": f"snapshot_alpha{tag}.gsd", "figures": figs})
+    return info
+
+
+def _figures(tables: dict, params: StudyParams, out: Path) -> None:
+    from . import plot
+
+    for key, ylabel, fname, paper in (
+        ("beta_c", r"$\beta_c = N_c^{max} / N\alpha$", "beta_c.png", None),
+        ("beta_r", r"$\beta_r = N_r^{max} / N\alpha$", "beta_r.png",
+         [(0.5, PAPER["beta_r_at_0.5"], "paper ~0"), (0.6, PAPER["beta_r_at_0.6"], "paper 0.3")]),
+    ):
+        ax = None
+        for j, rc in enumerate(params.rcs):
+            t = tables[rc]
+            kw = {} if j == 0 else {"alpha": 0.6, "ms": 3, "lw": 0.8}
+            ax = plot.order_parameter([r["alpha"] for r in t], [r[f"{key}_mean"] for r in t],
+                                      [r[f"{key}_std"] for r in t], ax=ax,
+                                      label=f"r_c = {rc:.2f}", ylabel=ylabel,
+                                      paper=paper if j == len(params.rcs) - 1 else None, **kw)
+        if key == "beta_c":
+            ax.axvline(PAPER["beta_c_jump_alpha"], color="k", ls=":", lw=0.8)
+            ax.annotate("paper: jump at 0.3", (PAPER["beta_c_jump_alpha"], 0.05), fontsize=7,
+                        xytext=(4, 0), textcoords="offset points")
+        n_s = params.n_configs * params.n_replacements
+        ax.set_title(f"N = {params.n}, {params.n_configs} packings x {params.n_replacements} "
+                     f"draws ({n_s} samples)", fontsize=8)
+        plot.save(ax, out / fname)
+
+
+def _value_at(table, alpha, key):
+    for r in table:
+        if math.isclose(r["alpha"], alpha):
+            return r[f"{key}_mean"], r[f"{key}_std"]
+    return None
+
+
+def _fmt(v):
+    if v is None:
+        return "n/a"
+    if isinstance(v, tuple):
+        return f"{v[0]:.3f} ± {v[1]:.3f}"
+    return f"{v:.3f}"
+
+
+def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snapshots) -> None:
+    """``report.md``: parameters, the primary table, paper comparison, sensitivity, figures."""
+    rc0 = params.rcs[0]
+    t0 = tables[rc0]
+    L = []
+    L.append("# Percolation of coated grains: figures 4 and 5 of Fujio et al.\n")
+    L.append(f"gelgrain {__version__}; command `{meta.get('command', 'gelgrain reproduce')}`; "
+             f"seed {seed}; wall time {meta['wall_time_s']:.1f} s "
+             f"(packings {meta['packing_time_s']:.1f} s, {meta['packings_reused']} of "
+             f"{params.n_configs} reused from disk).\n")
+    L.append(f"N = {params.n} grains per packing (default chosen so the whole study runs in a "
+             f"few minutes on 2 cores), {params.n_configs} packings x {params.n_replacements} "
+             f"replacement draws = {params.n_configs * params.n_replacements} samples per alpha, "
+             "as in the paper (3 configurations x 5 replacements). Packings: the paper's "
+             f"protocol (Gaussian diameters, polydispersity {params.polydispersity}, overpacked "
+             f"at phi = {params.phi0}, shrunk until E < {params.energy_tol}). Contacts: "
+             f"r < r_c (d_i + d_j)/2, primary r_c = {rc0}; rigid grain: >= {params.threshold} "
+             "coated contacts. Error bars and ± are sample standard deviations (ddof = 1). "
+             "Every alpha of one draw comes from one Newman-Ziff pass (nested coated sets).\n")
+    phis = meta.get("packing_phi", [])
+    if phis:
+        L.append("Packings: phi = " + ", ".join(f"{x:.4f}" for x in phis) + "; mean contact "
+                 "number (overlaps) Z = " + ", ".join(f"{x:.3f}" for x in meta["packing_z"])
+                 + ".\n")
+    L.append("## Paper vs this run\n")
+    L.append(f"| quantity | paper | this run (r_c = {rc0:.2f}) |")
+    L.append("|---|---|---|")
+    L.append(f"| beta_c at alpha 0.2 | small (scattered clusters) | "
+             f"{_fmt(_value_at(t0, 0.2, 'beta_c'))} |")
+    L.append(f"| beta_c at alpha 0.3 | jump (one percolating cluster) | "
+             f"{_fmt(_value_at(t0, 0.3, 'beta_c'))} |")
+    L.append(f"| beta_c at alpha 0.4 | near 1 | {_fmt(_value_at(t0, 0.4, 'beta_c'))} |")
+    L.append(f"| alpha where beta_c crosses 0.5 | ~0.3 | "
+             f"{_fmt(crossing([r['alpha'] for r in t0], [r['beta_c_mean'] for r in t0], 0.5))} |")
+    L.append(f"| Z of the largest cluster at 0.3 | {PAPER['z_cluster_at_0.3']} | "
+             f"{_fmt(_value_at(t0, 0.3, 'z_cluster'))} |")
+    L.append(f"| beta_r at alpha 0.5 | ~0 | {_fmt(_value_at(t0, 0.5, 'beta_r'))} |")
+    L.append(f"| beta_r at alpha 0.6 | ~0.3 | {_fmt(_value_at(t0, 0.6, 'beta_r'))} |")
+    L.append("")
+    if len(params.rcs) > 1:
+        L.append("## Sensitivity to r_c\n")
+        L.append("| r_c | beta_c(0.3) | alpha at beta_c = 0.5 | Z(0.3) | beta_r(0.5) | "
+                 "beta_r(0.6) | alpha at beta_r = 0.15 |")
+        L.append("|---|---|---|---|---|---|---|")
+        for rc in params.rcs:
+            t = tables[rc]
+            a = [r["alpha"] for r in t]
+            L.append(f"| {rc:.2f} | {_fmt(_value_at(t, 0.3, 'beta_c'))} | "
+                     f"{_fmt(crossing(a, [r['beta_c_mean'] for r in t], 0.5))} | "
+                     f"{_fmt(_value_at(t, 0.3, 'z_cluster'))} | "
+                     f"{_fmt(_value_at(t, 0.5, 'beta_r'))} | "
+                     f"{_fmt(_value_at(t, 0.6, 'beta_r'))} | "
+                     f"{_fmt(crossing(a, [r['beta_r_mean'] for r in t], 0.15))} |")
+        L.append("")
+        L.append("Tables per r_c: " + ", ".join(f"`percolation_rc{_rc_tag(rc)}.csv`"
+                                                for rc in params.rcs) + ".\n")
+    L.append(f"## percolation.csv (r_c = {rc0})\n")
+    L.append("| " + " | ".join(CSV_COLUMNS) + " |")
+    L.append("|" + "---|" * len(CSV_COLUMNS))
+    for r in t0:
+        L.append("| " + " | ".join(
+            f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in CSV_COLUMNS) + " |")
+    L.append("")
+    L.append("wrap_c_fraction / wrap_r_fraction: fraction of samples whose largest (rigid) "
+             "cluster wraps around the periodic box (exact, from union-find image offsets).\n")
+    L.append("## Figures\n")
+    L.append("![beta_c](beta_c.png)\n")
+    L.append("![beta_r](beta_r.png)\n")
+    for s in snapshots:
+        for f in s["figures"]:
+            L.append(f"![{f}]({f})")
+        L.append(f"alpha = {s['alpha']:.2f} (configuration 0, draw 0): beta_c = "
+                 f"{s['beta_c']:.3f}, Z = {s['z_cluster']:.3f}, wrap rank {s['dimension_c']}; "
+                 f"beta_r = {s['beta_r']:.3f}, wrap rank {s['dimension_r']}; "
+                 f"snapshot `{s['gsd']}` (per-particle coated, cluster_id, rigid, "
+                 "rigid_cluster_id for OVITO).\n")
+    with atomic_write(path) as tmp:
+        Path(tmp).write_text("\n".join(L) + "\n")
+
+
+def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
+              packing_files=None, command: str | None = None) -> dict:
+    """Run the whole study and write every output under ``out``.
+
+    Args:
+        params (StudyParams | dict): study parameters (default :class:`StudyParams()`).
+        seed (int): root seed.
+        out: output directory.
+        progress (bool): tqdm progress bars on stderr.
+        packing_files: optional list of GSD packings to analyse instead of generating
+            ``n_configs`` packings (then n_configs = len(packing_files)).
+        command (str): the command line, recorded in the outputs.
+
+    Returns:
+        dict: the metadata written to ``percolation.json`` plus ``tables`` (per r_c).
+    """
+    from tqdm.auto import tqdm
+
+    t_start = time.perf_counter()
+    params = StudyParams() if params is None else StudyParams.from_dict(params)
+    seed = check_int(seed, "seed", low=0)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    packdir = out / "packings"
+    if packing_files:
+        packing_files = [Path(f) for f in packing_files]
+        for f in packing_files:
+            if f.suffix.lower() != ".gsd":
+                raise ValueError(f"packing file {str(f)!r}: expected a GSD file (.gsd)")
+        params = StudyParams.from_dict({**params.to_dict(), "n_configs": len(packing_files)})
+    rows: list[dict] = []
+    packings = []
+    reused = 0
+    t_pack = 0.0
+    bar = tqdm(range(params.n_configs), desc="packings", unit="config", disable=not progress)
+    for c in bar:
+        t0 = time.perf_counter()
+        if packing_files:
+            p = read_packing(packing_files[c])
+            was_reused = True
+        else:
+            bar.set_postfix_str(f"N = {params.n}")
+            p, was_reused = get_packing(c, params, seed, packdir)
+        reused += int(was_reused)
+        t_pack += time.perf_counter() - t0
+        packings.append(p)
+        rows.extend(analyze_packing(p, c, params, seed))
+    tables = {rc: aggregate(rows, rc, params.alphas) for rc in params.rcs}
+    write_csv(out / "percolation.csv", tables[params.rcs[0]], CSV_COLUMNS)
+    if len(params.rcs) > 1:
+        for rc in params.rcs:
+            write_csv(out / f"percolation_rc{_rc_tag(rc)}.csv", tables[rc], CSV_COLUMNS)
+    write_csv(out / "samples.csv", rows, SAMPLE_COLUMNS)
+    _figures(tables, params, out)
+    snaps = write_snapshots(packings[0], params, seed, out)
+    meta = {
+        "gelgrain_version": __version__, "seed": seed, "parameters": params.to_dict(),
+        "command": command or "gelgrain reproduce", "packings_reused": reused,
+        "packing_files": [str(f) for f in packing_files] if packing_files else [
+            str(packing_path(packdir, params, seed, c)) for c in range(params.n_configs)],
+        "packing_seeds": None if packing_files else [packing_seed(seed, c)
+                                                     for c in range(params.n_configs)],
+        "packing_phi": [p.phi for p in packings],
+        "packing_z": [float(p.metadata.get("z_mean", float("nan"))) for p in packings],
+        "packing_time_s": t_pack, "snapshots": snaps,
+    }
+    meta["wall_time_s"] = time.perf_counter() - t_start
+    write_report(out / "report.md", tables, params, seed, meta, snaps)
+    meta["wall_time_s"] = time.perf_counter() - t_start
+    with atomic_write(out / "percolation.json") as tmp:
+        Path(tmp).write_text(json.dumps({**meta, "tables": {_rc_tag(k): v for k, v in
+                                                           tables.items()}}, indent=1))
+    meta["tables"] = tables
+    return meta
