@@ -1,0 +1,649 @@
+"""Pebble games: 3D central-force (bar-joint) game and the (6, 6) body-bar game.
+
+Both games keep, for every node, ``k`` pebbles (3 for a point in 3D, 6 for a rigid body). A
+pebble is either free or covers one accepted (independent) bond; the bond is then directed away
+from the node holding the pebble: ``peb[a, s] = e`` means the s-th pebble of node ``a`` covers
+bond ``e``; ``-1`` is a free pebble. A pebble search from ``x`` follows these directed bonds
+(depth first, explicit stack) to a node with an available free pebble and reverses the path, so
+that ``x`` gains one free pebble. ``npin[a]`` free pebbles of ``a`` are reserved (pinned) and not
+available to searches. Everything here is iterative (no recursion) and allocation free in the
+inner loops.
+
+Central-force game in 3D (Jacobs & Thorpe PRL 75, 4051 (1995); Jacobs & Hendrickson J. Comput.
+Phys. 137, 346 (1997); Chubynsky & Thorpe PRE 76, 041135 (2007)). The independence test of a new
+bond (u, v) implements the 3D Maxwell count ``b(V') <= 3|V'| - 6`` for every node subset with
+|V'| >= 3 and ``b <= 1`` for a pair:
+
+1. gather 3 free pebbles on u and pin them, then 3 on v (fails only for a second bond between
+   the same pair: a pair of nodes with one bar keeps 5 degrees of freedom);
+2. "seventh pebble": with the 6 pebbles pinned, every independent neighbour w of u must still be
+   able to collect one free pebble. A failure means that w, u, v lie in a subset that already
+   holds 3|V'| - 6 independent bonds (a rigid region); the new bond is then redundant and the
+   nodes visited by the failed search (with u and v) are its overconstrained (stressed) region.
+   A tight subset containing u and v contains at least 3 neighbours of u, so testing the
+   neighbours of u is enough.
+
+This count is necessary but not sufficient for 3D bar-joint rigidity (the "double banana" passes
+it and is flexible), so the game is exact only when no such configuration occurs; on diluted
+lattices and packings its errors are tiny (Chubynsky & Thorpe 2007).
+
+Rigid cluster decomposition (central force): for an unlabelled independent bond (u, v), pin
+3 pebbles on u and 2 on v (a bar has 5 trivial motions), find a neighbour w of u that can get a
+6th pebble but not a 7th one (w is rigid with the bar), pin 1 pebble on w and sweep outwards
+from the pinned triple: a node is in the rigid cluster iff it cannot get a free pebble; every
+node visited by a failed search is rigid as well and becomes a dead end for later searches. A
+node (and a bond lying along a hinge axis) can belong to several rigid clusters in 3D; the
+kernels label each bond and node by the largest cluster containing it.
+
+Body-bar game (Tay's theorem; Lee & Streinu, Discrete Math. 308, 1425 (2008)): each body has 6
+pebbles; a bar is independent iff 7 pebbles can be gathered on its two ends. The rigid bodies
+clusters are found by pinning 6 pebbles on one body and sweeping (each body belongs to one
+cluster).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._config import NJIT
+
+
+@njit(**NJIT)
+def csr_adjacency(n, bi, bj):
+    """CSR adjacency (start (n+1,), bond ids (2m,)) of an undirected multigraph."""
+    m = bi.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for e in range(m):
+        start[bi[e] + 1] += 1
+        start[bj[e] + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    fill = start[:-1].copy()
+    adj = np.empty(2 * m, np.int64)
+    for e in range(m):
+        adj[fill[bi[e]]] = e
+        fill[bi[e]] += 1
+        adj[fill[bj[e]]] = e
+        fill[bj[e]] += 1
+    return start, adj
+
+
+@njit(**NJIT)
+def _nfree(peb, a):
+    c = 0
+    for s in range(peb.shape[1]):
+        if peb[a, s] < 0:
+            c += 1
+    return c
+
+
+@njit(**NJIT)
+def _search(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, from_node, from_slot,
+            visited):
+    """Try to bring one available free pebble to ``x`` (x itself has none available).
+
+    Nodes with ``dead[b] == dead_id`` are known to reach no free pebble and are not explored.
+    Returns ``nv >= 0`` on success (the number is meaningless) or ``-(nv + 1)`` on failure,
+    where ``visited[:nv]`` are the nodes explored by the failed search (x included).
+    """
+    k = peb.shape[1]
+    seen[x] = stamp
+    visited[0] = x
+    nv = 1
+    top = 0
+    stack[0] = x
+    while top >= 0:
+        a = stack[top]
+        top -= 1
+        for s in range(k):
+            e = peb[a, s]
+            if e < 0:
+                continue
+            b = bi[e] + bj[e] - a
+            if seen[b] == stamp or dead[b] == dead_id:
+                continue
+            seen[b] = stamp
+            from_node[b] = a
+            from_slot[b] = s
+            if _nfree(peb, b) - npin[b] > 0:
+                # reverse the path b -> ... -> x
+                cur = b
+                while cur != x:
+                    p = from_node[cur]
+                    ps = from_slot[cur]
+                    ee = peb[p, ps]
+                    for t in range(k):
+                        if peb[cur, t] < 0:
+                            peb[cur, t] = ee
+                            break
+                    peb[p, ps] = -1
+                    cur = p
+                return nv
+            visited[nv] = b
+            nv += 1
+            top += 1
+            stack[top] = b
+    return -(nv + 1)
+
+
+@njit(**NJIT)
+def _request(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, fn, fs, visited):
+    """One more available free pebble on ``x``; returns the :func:`_search` code (>=0 ok)."""
+    if _nfree(peb, x) - npin[x] > 0:
+        return 0
+    stamp[0] += 1
+    return _search(x, peb, bi, bj, npin, seen, stamp[0], dead, dead_id, stack, fn, fs, visited)
+
+
+@njit(**NJIT)
+def _gather(x, want, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, fn, fs, visited):
+    """Bring free pebbles to ``x`` until it has ``want`` available; returns the last code."""
+    while _nfree(peb, x) - npin[x] < want:
+        stamp[0] += 1
+        r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, dead_id, stack, fn, fs, visited)
+        if r < 0:
+            return r
+    return 0
+
+
+@njit(**NJIT)
+def central_play(n, bi, bj, start, adj):
+    """Play the 3D central-force pebble game on bonds in the given order.
+
+    Args:
+        n: number of nodes; bi, bj (m,) int64 bond ends (bi != bj); start, adj: CSR adjacency
+            from :func:`csr_adjacency`.
+
+    Returns:
+        (independent (m,) bool, stressed (m,) bool, peb (n, 3) final pebble state).
+        ``stressed`` marks bonds in the overconstrained regions (every redundant bond and the
+        bonds of the region found by its failed search).
+    """
+    m = bi.shape[0]
+    peb = -np.ones((n, 3), np.int64)
+    npin = np.zeros(n, np.int64)
+    status = -np.ones(m, np.int64)  # -1 unplayed, 1 independent, 0 redundant
+    stressed = np.zeros(m, np.bool_)
+    seen = np.zeros(n, np.int64)
+    stamp = np.zeros(1, np.int64)
+    dead = np.zeros(n, np.int64)
+    stack = np.empty(n, np.int64)
+    fn = np.empty(n, np.int64)
+    fs = np.empty(n, np.int64)
+    visited = np.empty(n, np.int64)
+    region = np.zeros(n, np.int64)  # stamp of the stressed region
+    reg_id = 0
+    for e in range(m):
+        u = bi[e]
+        v = bj[e]
+        # test from the endpoint with fewer bonds (its neighbours are scanned in step 2)
+        if start[v + 1] - start[v] < start[u + 1] - start[u]:
+            u, v = v, u
+        ok = True
+        nreg = 0
+        r = _gather(u, 3, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
+        npin[u] = 3
+        if r >= 0:
+            r = _gather(v, 3, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
+        if r < 0:
+            ok = False
+            nreg = 0  # the pair already carries a bar: region = {u, v}
+        else:
+            npin[v] = 3
+            for q in range(start[u], start[u + 1]):
+                f = adj[q]
+                if status[f] != 1:
+                    continue
+                w = bi[f] + bj[f] - u
+                if w == v:
+                    continue
+                r = _request(w, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
+                if r < 0:
+                    ok = False
+                    nreg = -r - 1
+                    break
+        npin[u] = 0
+        npin[v] = 0
+        if ok:
+            for t in range(3):
+                if peb[u, t] < 0:
+                    peb[u, t] = e
+                    break
+            status[e] = 1
+        else:
+            status[e] = 0
+            reg_id += 1
+            region[u] = reg_id
+            region[v] = reg_id
+            for t in range(nreg):
+                region[visited[t]] = reg_id
+            stressed[e] = True
+            # bonds inside the region (played ones) are overconstrained
+            for t in range(nreg + 2):
+                a = u if t == nreg else (v if t == nreg + 1 else visited[t])
+                for q in range(start[a], start[a + 1]):
+                    f = adj[q]
+                    if status[f] >= 0 and region[bi[f] + bj[f] - a] == reg_id:
+                        stressed[f] = True
+    return status == 1, stressed, peb
+
+
+@njit(**NJIT)
+def central_clusters(n, bi, bj, start, adj, independent, peb):
+    """Rigid cluster decomposition after :func:`central_play` (``peb`` is modified).
+
+    Returns:
+        (bond_label (m,), node_label (n,), cluster_nodes (C,), cluster_bonds (C,)): each bond
+        and node carries the id of the largest rigid cluster (in nodes) containing it; nodes
+        without bonds get -1. Clusters are numbered in discovery order.
+    """
+    m = bi.shape[0]
+    npin = np.zeros(n, np.int64)
+    seen = np.zeros(n, np.int64)
+    stamp = np.zeros(1, np.int64)
+    dead = -np.ones(n, np.int64)  # = cluster id for nodes known rigid in that cluster
+    floppy = -np.ones(n, np.int64)
+    stack = np.empty(n, np.int64)
+    fn = np.empty(n, np.int64)
+    fs = np.empty(n, np.int64)
+    visited = np.empty(n, np.int64)
+    queue = np.empty(n, np.int64)
+    blabel = -np.ones(m, np.int64)
+    bsize = np.zeros(m, np.int64)
+    nlabel = -np.ones(n, np.int64)
+    nsize = np.zeros(n, np.int64)
+    cl_nodes = np.zeros(m + 1, np.int64)
+    cl_bonds = np.zeros(m + 1, np.int64)
+    mem_node = np.empty(2 * m + n, np.int64)
+    mem_cid = np.empty(2 * m + n, np.int64)
+    nmem = 0
+    nc = 0
+    for e in range(m):
+        if not independent[e] or blabel[e] >= 0:
+            continue
+        u = bi[e]
+        v = bj[e]
+        cid = nc
+        nc += 1
+        _gather(u, 3, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+        npin[u] = 3
+        _gather(v, 2, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+        npin[v] = 2
+        w = -1
+        for q in range(start[u], start[u + 1]):
+            f = adj[q]
+            if not independent[f]:
+                continue
+            x = bi[f] + bj[f] - u
+            if x == v:
+                continue
+            r = _request(x, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+            if r < 0:  # cannot even get the 6th: rigid (not expected in a sparse state)
+                w = x
+                break
+            npin[x] += 1
+            r = _request(x, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+            npin[x] -= 1
+            if r < 0:
+                w = x
+                break
+        if w < 0:
+            npin[u] = 0
+            npin[v] = 0
+            cl_nodes[cid] = 2
+            _label_cluster(cid, 2, u, v, -1, queue, 0, bi, bj, start, adj, dead, blabel, bsize,
+                           nlabel, nsize, cl_bonds)
+            continue
+        # pin the triple and sweep
+        if _nfree(peb, w) - npin[w] < 1:
+            _request(w, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+        npin[w] = 1
+        dead[u] = cid
+        dead[v] = cid
+        dead[w] = cid
+        queue[0] = u
+        queue[1] = v
+        queue[2] = w
+        head = 0
+        tail = 3
+        while head < tail:
+            a = queue[head]
+            head += 1
+            for q in range(start[a], start[a + 1]):
+                f = adj[q]
+                if not independent[f]:
+                    continue
+                x = bi[f] + bj[f] - a
+                if dead[x] == cid or floppy[x] == cid:
+                    continue
+                if _nfree(peb, x) - npin[x] > 0:
+                    floppy[x] = cid
+                    continue
+                stamp[0] += 1
+                r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs,
+                            visited)
+                if r >= 0:
+                    floppy[x] = cid
+                else:
+                    for t in range(-r - 1):
+                        y = visited[t]
+                        if dead[y] != cid:
+                            dead[y] = cid
+                            queue[tail] = y
+                            tail += 1
+        npin[u] = 0
+        npin[v] = 0
+        npin[w] = 0
+        cl_nodes[cid] = tail
+        _label_cluster(cid, tail, u, v, w, queue, tail, bi, bj, start, adj, dead, blabel, bsize,
+                       nlabel, nsize, cl_bonds)
+        for t in range(tail):
+            if nmem == mem_node.shape[0]:
+                mem_node = _grow_array(mem_node)
+                mem_cid = _grow_array(mem_cid)
+            mem_node[nmem] = queue[t]
+            mem_cid[nmem] = cid
+            nmem += 1
+    nc = _hinge_clusters(n, bi, bj, start, adj, blabel, bsize, nlabel, nsize, cl_nodes,
+                         cl_bonds, nc, mem_node[:nmem], mem_cid[:nmem], dead, queue)
+    return blabel, nlabel, cl_nodes[:nc].copy(), cl_bonds[:nc].copy()
+
+
+@njit(**NJIT)
+def _grow_array(a):
+    b = np.empty(2 * a.shape[0], a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@njit(**NJIT)
+def _hinge_clusters(n, bi, bj, start, adj, blabel, bsize, nlabel, nsize, cl_nodes, cl_bonds, nc,
+                    mem_node, mem_cid, dead, queue):
+    """Rigid clusters made rigid by a hinge: node u bonded to v and w, where v and w belong to
+    a common rigid cluster C (so |v - w| is fixed) that does not contain u. The triangle
+    (u, v, w) is then rigid although its bonds form no tight subgraph; it grows by every node
+    bonded to at least 3 of its members. Returns the new number of clusters.
+
+    Such clusters share the hinge v-w with C; the sweeps of :func:`central_clusters`, which
+    find maximal tight subgraphs, cannot see them (they are what the null space calls rigid).
+    """
+    m = bi.shape[0]
+    # CSR of memberships (clusters with >= 3 nodes), per node
+    ms = np.zeros(n + 1, np.int64)
+    for t in range(mem_node.shape[0]):
+        ms[mem_node[t] + 1] += 1
+    for a in range(n):
+        ms[a + 1] += ms[a]
+    fill = ms[:-1].copy()
+    mc = np.empty(mem_node.shape[0], np.int64)
+    for t in range(mem_node.shape[0]):
+        mc[fill[mem_node[t]]] = mem_cid[t]
+        fill[mem_node[t]] += 1
+    for a in range(n):
+        mc[ms[a]:ms[a + 1]] = np.sort(mc[ms[a]:ms[a + 1]])
+    cnt = np.zeros(n, np.int64)
+    cstamp = -np.ones(n, np.int64)
+    for u in range(n):
+        for q1 in range(start[u], start[u + 1]):
+            f1 = adj[q1]
+            v = bi[f1] + bj[f1] - u
+            for q2 in range(q1 + 1, start[u + 1]):
+                f2 = adj[q2]
+                w = bi[f2] + bj[f2] - u
+                if w == v or (blabel[f1] == blabel[f2] and bsize[f1] >= 3):
+                    continue
+                # common cluster of v and w not containing u
+                shared = -1
+                i1 = ms[v]
+                i2 = ms[w]
+                while i1 < ms[v + 1] and i2 < ms[w + 1]:
+                    if mc[i1] < mc[i2]:
+                        i1 += 1
+                    elif mc[i1] > mc[i2]:
+                        i2 += 1
+                    else:
+                        c = mc[i1]
+                        inside = False
+                        for i3 in range(ms[u], ms[u + 1]):
+                            if mc[i3] == c:
+                                inside = True
+                        if not inside:
+                            shared = c
+                            break
+                        i1 += 1
+                        i2 += 1
+                if shared < 0:
+                    continue
+                cid = nc
+                if cid >= cl_nodes.shape[0]:
+                    return nc  # out of label space (cannot happen: < m clusters)
+                nc += 1
+                dead[u] = cid
+                dead[v] = cid
+                dead[w] = cid
+                queue[0] = u
+                queue[1] = v
+                queue[2] = w
+                tail = 3
+                head = 0
+                while head < tail:
+                    a = queue[head]
+                    head += 1
+                    for q in range(start[a], start[a + 1]):
+                        f = adj[q]
+                        x = bi[f] + bj[f] - a
+                        if dead[x] == cid:
+                            continue
+                        if cstamp[x] != cid:
+                            cstamp[x] = cid
+                            cnt[x] = 0
+                        cnt[x] += 1
+                        if cnt[x] >= 3:
+                            dead[x] = cid
+                            queue[tail] = x
+                            tail += 1
+                cl_nodes[cid] = tail
+                _label_cluster(cid, tail, u, v, w, queue, tail, bi, bj, start, adj, dead, blabel,
+                               bsize, nlabel, nsize, cl_bonds)
+    return nc
+
+
+@njit(**NJIT)
+def _label_cluster(cid, size, u, v, w, queue, nq, bi, bj, start, adj, dead, blabel, bsize,
+                   nlabel, nsize, cl_bonds):
+    """Label the bonds with both ends in the cluster (nodes ``queue[:nq]`` or the bar u-v)."""
+    if nq == 0:  # a lone bar: the bonds between u and v
+        for q in range(start[u], start[u + 1]):
+            f = adj[q]
+            if bi[f] + bj[f] - u == v:
+                cl_bonds[cid] += 1
+                if bsize[f] < size:
+                    bsize[f] = size
+                    blabel[f] = cid
+        for a in (u, v):
+            if nsize[a] < size:
+                nsize[a] = size
+                nlabel[a] = cid
+        return
+    for t in range(nq):
+        a = queue[t]
+        if nsize[a] < size:
+            nsize[a] = size
+            nlabel[a] = cid
+        for q in range(start[a], start[a + 1]):
+            f = adj[q]
+            b = bi[f] + bj[f] - a
+            if dead[b] == cid and a < b:
+                cl_bonds[cid] += 1
+                if bsize[f] < size:
+                    bsize[f] = size
+                    blabel[f] = cid
+
+
+@njit(**NJIT)
+def bodybar_play(n, bi, bj, mult):
+    """Play the (6, 6) body-bar pebble game; each bond e stands for ``mult[e]`` parallel bars.
+
+    Returns:
+        (nindep (m,) int64: independent bars of each bond, peb (n, 6)).
+    """
+    m = bi.shape[0]
+    peb = -np.ones((n, 6), np.int64)
+    npin = np.zeros(n, np.int64)
+    seen = np.zeros(n, np.int64)
+    stamp = np.zeros(1, np.int64)
+    dead = np.zeros(n, np.int64)
+    stack = np.empty(n, np.int64)
+    fn = np.empty(n, np.int64)
+    fs = np.empty(n, np.int64)
+    visited = np.empty(n, np.int64)
+    nind = np.zeros(m, np.int64)
+    for e in range(m):
+        u = bi[e]
+        v = bj[e]
+        for _ in range(mult[e]):
+            r = _gather(u, 6, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
+            npin[u] = 6
+            if r >= 0:
+                r = _gather(v, 1, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs,
+                            visited)
+            npin[u] = 0
+            if r < 0:
+                break  # further parallel bars are redundant too
+            for t in range(6):
+                if peb[u, t] < 0:
+                    peb[u, t] = e
+                    break
+            nind[e] += 1
+    return nind, peb
+
+
+@njit(**NJIT)
+def bodybar_clusters(n, bi, bj, start, adj, peb):
+    """Rigid body clusters after :func:`bodybar_play` (``peb`` is modified).
+
+    Returns:
+        node_label (n,): cluster id of every body (a partition; a body without bonds is its own
+        cluster), and cluster sizes (C,) in bodies.
+    """
+    npin = np.zeros(n, np.int64)
+    seen = np.zeros(n, np.int64)
+    stamp = np.zeros(1, np.int64)
+    dead = -np.ones(n, np.int64)
+    floppy = -np.ones(n, np.int64)
+    stack = np.empty(n, np.int64)
+    fn = np.empty(n, np.int64)
+    fs = np.empty(n, np.int64)
+    visited = np.empty(n, np.int64)
+    queue = np.empty(n, np.int64)
+    label = -np.ones(n, np.int64)
+    sizes = np.zeros(n, np.int64)
+    nc = 0
+    for u in range(n):
+        if label[u] >= 0:
+            continue
+        cid = nc
+        nc += 1
+        _gather(u, 6, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
+        npin[u] = 6
+        dead[u] = cid
+        queue[0] = u
+        head = 0
+        tail = 1
+        while head < tail:
+            a = queue[head]
+            head += 1
+            for q in range(start[a], start[a + 1]):
+                f = adj[q]
+                x = bi[f] + bj[f] - a
+                if dead[x] == cid or floppy[x] == cid or label[x] >= 0:
+                    continue
+                if _nfree(peb, x) - npin[x] > 0:
+                    floppy[x] = cid
+                    continue
+                stamp[0] += 1
+                r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs,
+                            visited)
+                if r >= 0:
+                    floppy[x] = cid
+                else:
+                    for t in range(-r - 1):
+                        y = visited[t]
+                        if dead[y] != cid:
+                            dead[y] = cid
+                            queue[tail] = y
+                            tail += 1
+        npin[u] = 0
+        for t in range(tail):
+            label[queue[t]] = cid
+        sizes[cid] = tail
+    return label, sizes[:nc].copy()
+
+
+@njit(**NJIT)
+def wrap_shifts(n, bi, bj, images, mask):
+    """Net image shifts of the independent cycles of the subgraph of bonds where ``mask``.
+
+    A BFS assigns every node an integer image offset (node j = node i + images[e] across bond
+    e = (i, j)); a bond that closes a cycle with a non-zero net offset is a cycle wrapping the
+    periodic box. Returns the (k, 3) int64 array of those non-zero shifts (one per such bond).
+    """
+    m = bi.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for e in range(m):
+        if mask[e]:
+            start[bi[e] + 1] += 1
+            start[bj[e] + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    fill = start[:-1].copy()
+    adj = np.empty(start[n], np.int64)
+    for e in range(m):
+        if mask[e]:
+            adj[fill[bi[e]]] = e
+            fill[bi[e]] += 1
+            adj[fill[bj[e]]] = e
+            fill[bj[e]] += 1
+    off = np.zeros((n, 3), np.int64)
+    done = np.zeros(n, np.bool_)
+    used = np.zeros(m, np.bool_)
+    queue = np.empty(n, np.int64)
+    out = np.zeros((m, 3), np.int64)
+    k = 0
+    for s0 in range(n):
+        if done[s0] or start[s0 + 1] == start[s0]:
+            continue
+        done[s0] = True
+        queue[0] = s0
+        head = 0
+        tail = 1
+        while head < tail:
+            a = queue[head]
+            head += 1
+            for q in range(start[a], start[a + 1]):
+                e = adj[q]
+                if used[e]:
+                    continue
+                used[e] = True
+                if bi[e] == a:
+                    b = bj[e]
+                    sgn = 1
+                else:
+                    b = bi[e]
+                    sgn = -1
+                if not done[b]:
+                    done[b] = True
+                    for c in range(3):
+                        off[b, c] = off[a, c] + sgn * images[e, c]
+                    queue[tail] = b
+                    tail += 1
+                else:
+                    nz = False
+                    for c in range(3):
+                        out[k, c] = off[a, c] + sgn * images[e, c] - off[b, c]
+                        if out[k, c] != 0:
+                            nz = True
+                    if nz:
+                        k += 1
+    return out[:k].copy()
