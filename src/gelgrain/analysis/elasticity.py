@@ -359,30 +359,18 @@ class Elasticity:
                                                / bn) if bn > 0 else 0.0)
             return x, info
         blocks = _kh.block_jacobi(nk, rows, cols, vals, mu)
-        pre = _block_diag_csr(blocks)
         maxiter = self.maxiter or 20 * dim
+        x, its, conv = _block_pcg(a, rhs, blocks, self.tol, maxiter)
+        bn = np.linalg.norm(rhs, axis=0)
+        res = np.linalg.norm(a @ x - rhs, axis=0) / np.where(bn > 0, bn, 1.0)
+        info["iterations"] = [int(v) for v in its]
+        info["residuals"] = [float(v) for v in res]
         for s in range(6):
-            bn = np.linalg.norm(rhs[:, s])
-            if bn == 0:
-                info["iterations"].append(0)
-                info["residuals"].append(0.0)
-                continue
-            count = [0]
-
-            def cb(_xk, count=count):
-                count[0] += 1
-
-            xs, flag = spla.cg(a, rhs[:, s], rtol=self.tol, atol=0.0, maxiter=maxiter, M=pre,
-                               callback=cb)
-            x[:, s] = xs
-            res = float(np.linalg.norm(a @ xs - rhs[:, s]) / bn)
-            info["iterations"].append(count[0])
-            info["residuals"].append(res)
-            if flag != 0 and res > 1e3 * self.tol:
+            if not conv[s] and res[s] > 1e3 * self.tol:
                 import warnings
 
                 warnings.warn(f"Elasticity: CG did not converge for strain {VOIGT[s]} "
-                              f"(relative residual {res:.2e} after {count[0]} iterations)",
+                              f"(relative residual {res[s]:.2e} after {its[s]} iterations)",
                               RuntimeWarning, stacklevel=3)
         return x, info
 
@@ -477,12 +465,45 @@ class Elasticity:
         return out
 
 
-def _block_diag_csr(blocks: np.ndarray) -> sp.csr_matrix:
+def _block_pcg(a, b, blocks, tol, maxiter):
+    """Preconditioned conjugate gradients for the columns of b (dim, k) at once.
+
+    Each column runs its own CG recursion (its own step lengths); the columns share the sparse
+    matrix-block product, which costs little more than one matrix-vector product. ``blocks``
+    (n, 3, 3) is the block-Jacobi preconditioner. A column stops when its recursive residual
+    is below tol * |b|.
+    """
     n = blocks.shape[0]
-    base = 3 * np.arange(n)
-    rows = (base[:, None, None] + np.arange(3)[None, :, None]).repeat(3, 2)
-    cols = (base[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
-    return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n, 3 * n))
+    k = b.shape[1]
+
+    def prec(r):
+        return np.einsum("nab,nbk->nak", blocks, r.reshape(n, 3, k)).reshape(3 * n, k)
+
+    bn = np.linalg.norm(b, axis=0)
+    x = np.zeros_like(b)
+    r = b.copy()
+    z = prec(r)
+    p = z.copy()
+    rz = np.einsum("ij,ij->j", r, z)
+    active = bn > 0
+    its = np.zeros(k, np.int64)
+    for _ in range(maxiter):
+        if not active.any():
+            break
+        q = a @ p
+        pq = np.einsum("ij,ij->j", p, q)
+        alpha = np.where(active & (pq != 0), rz / np.where(pq != 0, pq, 1.0), 0.0)
+        x += alpha * p
+        r -= alpha * q
+        its += active
+        rn = np.linalg.norm(r, axis=0)
+        active &= rn > tol * bn
+        z = prec(r)
+        rz_new = np.einsum("ij,ij->j", r, z)
+        beta = np.where(active, rz_new / np.where(rz != 0, rz, 1.0), 0.0)
+        rz = rz_new
+        p = z + beta * p
+    return x, its, ~active
 
 
 # --------------------------------------------------------------------------- strain test
