@@ -189,3 +189,13 @@ def test_cli_bad_inputs(tmp_path, capsys):
     fake.write_text("not gsd")
     assert main(["reproduce", "--packings", str(fake), "--out", str(tmp_path), "--quiet"]) == 1
     assert "not a readable GSD" in capsys.readouterr().err
+
+
+def test_cli_analyses_given_packings(cache, tmp_path):
+    files = sorted(str(f) for f in cache.glob("*.gsd"))
+    out = tmp_path / "given"
+    assert main(["reproduce", "--packings", *files, "--replacements", "1", "--alphas", "0.5",
+                 "--rc", "1.05", "--out", str(out), "--quiet"]) == 0
+    meta = json.loads((out / "percolation.json").read_text())
+    assert meta["parameters"]["n"] == 300 and meta["parameters"]["n_configs"] == len(files)
+    assert meta["packing_files"] == files and not (out / "packings").exists()

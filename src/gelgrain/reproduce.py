@@ -23,6 +23,7 @@ import csv
 import json
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -170,6 +171,8 @@ def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple
                                  "or choose another --out") from exc
             if _packing_matches(p, params, pseed):
                 return p, True
+            warnings.warn(f"{path}: metadata does not match the study parameters; "
+                          "regenerating it", stacklevel=2)
     p = paper_protocol(params.n, seed=pseed, **params.protocol_kwargs())
     p.metadata["study"] = {"seed": int(seed), "config": int(config_index)}
     if path is not None:
@@ -468,12 +471,15 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     packdir = out / "packings"
+    given = []
     if packing_files:
         packing_files = [Path(f) for f in packing_files]
         for f in packing_files:
             if f.suffix.lower() != ".gsd":
                 raise ValueError(f"packing file {str(f)!r}: expected a GSD file (.gsd)")
-        params = StudyParams.from_dict({**params.to_dict(), "n_configs": len(packing_files)})
+        given = [read_packing(f) for f in packing_files]
+        params = StudyParams.from_dict({**params.to_dict(), "n_configs": len(given),
+                                        "n": given[0].n})
     rows: list[dict] = []
     packings = []
     reused = 0
@@ -481,8 +487,8 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
     bar = tqdm(range(params.n_configs), desc="packings", unit="config", disable=not progress)
     for c in bar:
         t0 = time.perf_counter()
-        if packing_files:
-            p = read_packing(packing_files[c])
+        if given:
+            p = given[c]
             was_reused = True
         else:
             bar.set_postfix_str(f"N = {params.n}")
