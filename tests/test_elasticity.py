@@ -246,11 +246,11 @@ def test_moduli_are_physical(jammed_el):
 def test_solvers_and_rattler_handling_agree(jammed, jammed_el):
     pot = Harmonic(k_att=0.0)
     direct = Elasticity(potential=pot, solver="direct").compute(jammed)
-    keep = Elasticity(potential=pot, rattlers="keep").compute(jammed)
+    strip = Elasticity(potential=pot, rattlers="remove").compute(jammed)
     np.testing.assert_allclose(direct.elastic_tensor, jammed_el.elastic_tensor, atol=1e-8)
-    np.testing.assert_allclose(keep.elastic_tensor, jammed_el.elastic_tensor, atol=1e-8)
-    assert jammed_el.rattler_mask.sum() > 0
-    assert np.all(jammed_el.nonaffine_displacements[jammed_el.rattler_mask] == 0)
+    np.testing.assert_allclose(strip.elastic_tensor, jammed_el.elastic_tensor, atol=1e-8)
+    assert 0 < jammed_el.rattler_mask.sum() <= strip.rattler_mask.sum()
+    assert np.all(strip.nonaffine_displacements[strip.rattler_mask] == 0)
 
 
 def test_finite_strain_with_fire_matches_linear_response(jammed, jammed_el):
@@ -270,6 +270,28 @@ def test_finite_strain_with_fire_matches_linear_response(jammed, jammed_el):
     # the energy tensor C alone (without the prestress terms) misses the measured shear stress
     c = jammed_el.elastic_tensor
     assert abs(c[5, 5] - b[5, 5]) / b[5, 5] > 1e-3
+
+
+def test_finite_strain_with_attraction_matches_linear_response(jammed):
+    """Half the grains coated (k_att = 0.1, r_c = 1.05): tensile bonds in the well give
+    prestress of both signs; the FIRE strain test still matches B e to < 1e-3."""
+    rng = np.random.default_rng(0)
+    p = jammed.replace(typeid=(rng.random(jammed.n) < 0.5).astype(np.int64))
+    pot = Harmonic(k_att=0.1, rc=1.05, shift_well=True)
+    q, res = fire(p, pot, ftol=1e-13)
+    assert res.converged
+    el = Elasticity(potential=pot).compute(q)
+    assert el.info["n_pairs"] > Elasticity(potential=Harmonic(k_att=0.0)).compute(q).info[
+        "n_pairs"]
+    b = el.stiffness_tensor
+    p0 = stress(q, pot)
+    for col in (0, 5):
+        e = np.zeros(6)
+        e[col] = 1e-6
+        r = strain_and_relax(q, e, pot, ftol=1e-12)
+        meas = -tensor_to_voigt(r.stress - p0) / 1e-6
+        err = np.abs(meas - b[:, col]).max() / np.abs(b[:, col]).max()
+        assert err < 1e-3, (col, err)
 
 
 def test_strain_and_relax_rotation_and_affine_stress(jammed):
@@ -376,3 +398,18 @@ def test_stress_strain_coefficients_isotropic_pressure():
     want[[0, 1, 2], [0, 1, 2]] = 0.3 - 0.3
     want[[3, 4, 5], [3, 4, 5]] = -0.3 / 2
     np.testing.assert_allclose(b, want, atol=1e-15)
+
+
+def test_cli_elasticity_writes_moduli(tmp_path, jammed, jammed_el):
+    import json
+
+    from gelgrain.cli import main
+
+    src = tmp_path / "p.gsd"
+    jammed.save(src)
+    out = tmp_path / "el.json"
+    assert main(["elasticity", str(src), "--k-att", "0", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["shear_modulus"] == pytest.approx(jammed_el.shear_modulus, rel=1e-8)
+    assert data["n"] == jammed.n and data["mode"] == "interactions"
+    assert "gelgrain_version" in data

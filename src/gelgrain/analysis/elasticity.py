@@ -218,10 +218,13 @@ class Elasticity:
         stiffness: spring constant(s) of the network [energy/length^2], scalar or (M,).
         bond_factor (float): contact criterion of ``"coated"``/``"contacts"`` as a multiple of
             s [dimensionless] (default r_c and 1).
-        rattlers (str): ``"remove"`` strips, iteratively, grains with fewer than 4 interacting
-            pairs (exact for a stress-free network with non-degenerate bonds; their prestress is
-            dropped); ``"keep"`` keeps every grain (floppy modes are then handled by the
-            tether only). Default ``"remove"`` in interactions mode, ``"keep"`` in network mode.
+        rattlers (str): ``"keep"`` (default) keeps every grain that has an interacting pair
+            (grains without any are left out); floppy modes, e.g. of grains with fewer than 4
+            contacts, are then handled by the tether: at a converged minimum the strain does
+            not drive them (their coupling is of the order of the residual force), so they do
+            not change C. ``"remove"`` also strips, iteratively, grains with fewer than 4
+            interacting pairs (exact for a stress-free network with non-degenerate bonds; the
+            prestress they carry is dropped).
         tether (float): regularisation of the non-affine solve, (H + mu I) x = Xi with
             mu = tether x (mean diagonal of H) [dimensionless]. It removes the 3 translations
             and floppy modes; it changes C by a relative amount of order tether / (lowest
@@ -240,7 +243,7 @@ class Elasticity:
 
     def __init__(self, mode: str = "interactions", potential: Harmonic | None = None, *,
                  bonds="coated", bond_images=None, stiffness=1.0, bond_factor=None,
-                 rattlers: str | None = None, tether: float = 1e-10, solver: str = "cg",
+                 rattlers: str = "keep", tether: float = 1e-10, solver: str = "cg",
                  tol: float = 1e-10, maxiter: int | None = None):
         if mode not in MODES:
             raise ValueError(f"mode: got {mode!r}; expected one of {MODES}")
@@ -257,8 +260,6 @@ class Elasticity:
         self.stiffness = stiffness
         self.bond_factor = (None if bond_factor is None
                             else check_real(bond_factor, "bond_factor", low=0.0, low_open=True))
-        if rattlers is None:
-            rattlers = "remove" if mode == "interactions" else "keep"
         if rattlers not in ("remove", "keep"):
             raise ValueError(f"rattlers: got {rattlers!r}; expected 'remove' or 'keep'")
         self.rattlers = rattlers
