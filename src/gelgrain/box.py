@@ -135,7 +135,7 @@ class Box:
         pos = convert_array(positions, "positions", (None, 3)).copy()
         img = (np.zeros(pos.shape, np.int64) if images is None
                else convert_array(images, "images", (pos.shape[0], 3), dtype=np.int64).copy())
-        _kbox.wrap_positions(pos, img, self.to_matrix())
+        _kbox.wrap_positions_serial(pos, img, self.to_matrix())
         return pos, img
 
     def unwrap(self, positions, images) -> np.ndarray:

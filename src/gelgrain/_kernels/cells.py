@@ -236,15 +236,32 @@ def build_list(pos, diam, h, factor, skin, half):
 
 @njit(**NJIT_PAR)
 def max_displacement2(pos, ref):
-    """Largest squared displacement between ``pos`` and ``ref`` (N, 3)."""
+    """Largest squared displacement between ``pos`` and ``ref`` (N, 3) (no allocation of N)."""
     n = pos.shape[0]
-    best = np.zeros(n)
-    for i in prange(n):
-        dx = pos[i, 0] - ref[i, 0]
-        dy = pos[i, 1] - ref[i, 1]
-        dz = pos[i, 2] - ref[i, 2]
-        best[i] = dx * dx + dy * dy + dz * dz
-    return np.max(best) if n > 0 else 0.0
+    nchunk = 64
+    part = np.zeros(nchunk)
+    for c in prange(nchunk):
+        best = 0.0
+        for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+            dx = pos[i, 0] - ref[i, 0]
+            dy = pos[i, 1] - ref[i, 1]
+            dz = pos[i, 2] - ref[i, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > best:
+                best = d2
+        part[c] = best
+    return np.max(part)
+
+
+@njit(**NJIT)
+def spatial_order(pos, h, cell_size):
+    """A permutation of the particles sorted by cell (x-major), for memory locality."""
+    w = perpendicular_widths(h)
+    nc = np.empty(3, np.int64)
+    for a in range(3):
+        nc[a] = max(1, np.int64(np.floor(w[a] / cell_size)))
+    _, _, order = _bin_particles(pos, h, nc)
+    return order
 
 
 @njit(**NJIT)

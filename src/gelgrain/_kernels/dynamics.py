@@ -7,7 +7,7 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_PAR
 from .box import wrap_positions
-from .cells import build_list, max_displacement2, shift_table
+from .cells import build_list, max_displacement2, shift_table, spatial_order
 from .pair import forces_full
 
 
@@ -24,8 +24,21 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
                    dt, gamma, n_steps, ext):
     """Advance ``n_steps`` Euler steps in place with a constant external force ``ext`` (N, 3).
 
-    Returns (energy, rebuilds, status).
+    Returns (energy, rebuilds, status). Particles are sorted by cell internally and restored.
     """
+    order = spatial_order(pos, h, factor * np.max(diam) + skin)
+    p_pos = pos[order]
+    p_img = images[order]
+    out = _overdamped_core(p_pos, p_img, diam[order], species[order], kmat, kamat, rcmat, shift,
+                           h, factor, skin, dt, gamma, n_steps, ext[order])
+    pos[order] = p_pos
+    images[order] = p_img
+    return out
+
+
+@njit(**NJIT)
+def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
+                     dt, gamma, n_steps, ext):
     n = pos.shape[0]
     t = shift_table(h)
     wrap_positions(pos, images, h)

@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_PAR
 from .box import wrap_positions
-from .cells import build_list, max_displacement2, shift_table
+from .cells import build_list, max_displacement2, shift_table, spatial_order
 from .pair import forces_full
 
 REASON_FORCE = 1
@@ -92,7 +92,26 @@ def _axpy_mix(pos, v, f, dt, inv_m, a, b, mode):
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
                   ftol, etol, max_steps, params, variant):
-    """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, status)."""
+    """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, status).
+
+    The particles are sorted by cell internally (memory locality) and put back in their order
+    at the end, so the caller sees no reordering.
+    """
+    order = spatial_order(pos, h, factor * np.max(diam) + skin)
+    p_pos = pos[order]
+    p_img = images[order]
+    p_diam = diam[order]
+    p_spec = species[order]
+    out = _fire_core(p_pos, p_img, p_diam, p_spec, kmat, kamat, rcmat, shift, h, factor, skin,
+                     ftol, etol, max_steps, params, variant)
+    pos[order] = p_pos
+    images[order] = p_img
+    return out
+
+
+@njit(**NJIT)
+def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
+               ftol, etol, max_steps, params, variant):
     n = pos.shape[0]
     t = shift_table(h)
     wrap_positions(pos, images, h)

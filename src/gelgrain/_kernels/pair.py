@@ -40,7 +40,9 @@ def forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code,
     """Forces ``f`` (N, 3) and per-particle half energies ``epart`` (N,) from a full list.
 
     Returns the total energy. Each pair appears twice in a full list, so every particle only
-    writes its own force: no atomics, no per-thread buffers.
+    writes its own force: no atomics, no per-thread buffers. The pair loop is branch-free (one
+    stiffness ``coef`` selected per pair: k inside contact, k_att in the well, 0 outside), which
+    lets LLVM vectorise it.
     """
     n = pos.shape[0]
     for i in prange(n):
@@ -59,38 +61,22 @@ def forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code,
             dx = pos[j, 0] + t[k, 0] - xi
             dy = pos[j, 1] + t[k, 1] - yi
             dz = pos[j, 2] + t[k, 2] - zi
-            r2 = dx * dx + dy * dy + dz * dz
-            s = 0.5 * (di + diam[j])
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
             sj = species[j]
-            if r2 < s * s:
-                kk = kmat[si, sj]
-                r = np.sqrt(r2)
-                ov = s - r
-                c = kk * ov / r
-                fx -= c * dx
-                fy -= c * dy
-                fz -= c * dz
-                e += 0.5 * kk * ov * ov
-                if shift:
-                    ka = kamat[si, sj]
-                    if ka > 0.0:
-                        g = (rcmat[si, sj] - 1.0) * s
-                        e -= 0.5 * ka * g * g
-            else:
-                ka = kamat[si, sj]
-                if ka > 0.0:
-                    rc = rcmat[si, sj] * s
-                    if r2 < rc * rc:
-                        r = np.sqrt(r2)
-                        ext = r - s
-                        c = ka * ext / r
-                        fx += c * dx
-                        fy += c * dy
-                        fz += c * dz
-                        e += 0.5 * ka * ext * ext
-                        if shift:
-                            g = (rcmat[si, sj] - 1.0) * s
-                            e -= 0.5 * ka * g * g
+            s = 0.5 * (di + diam[j])
+            ext = r - s
+            ka = kamat[si, sj]
+            inwell = r < rcmat[si, sj] * s
+            coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
+            c = coef * ext / r
+            fx += c * dx
+            fy += c * dy
+            fz += c * dz
+            e += 0.5 * coef * ext * ext
+            if shift:
+                if inwell and ka > 0.0:
+                    g = (rcmat[si, sj] - 1.0) * s
+                    e -= 0.5 * ka * g * g
         f[i, 0] = fx
         f[i, 1] = fy
         f[i, 2] = fz

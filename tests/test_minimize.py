@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from gelgrain import FireParams, Harmonic, fire, potentials
+from gelgrain.dynamics import overdamped
+
+from .conftest import make_random
+
+
+@pytest.mark.parametrize("variant", ["fire", "fire2"])
+def test_fire_lowers_energy_and_converges(variant):
+    p = make_random(n=300, phi=0.5, seed=1, frac_coated=0.0)
+    pot = Harmonic(k_att=0.0)
+    e0 = potentials.energy(p, pot)
+    q, res = fire(p, pot, ftol=1e-10, variant=variant)
+    assert res.converged and res.reason in ("force", "energy")
+    e1, f = potentials.energy_and_forces(q, pot)
+    assert e1 < e0
+    assert res.energy == pytest.approx(e1, abs=1e-14)
+    if res.reason == "force":
+        assert np.max(np.linalg.norm(f, axis=1)) < 1e-10
+    # input not modified
+    assert potentials.energy(p, pot) == pytest.approx(e0)
+
+
+def test_energy_monotone_over_blocks():
+    p = make_random(n=300, phi=0.66, seed=2, frac_coated=0.3)
+    pot = Harmonic()
+    es = [potentials.energy(p, pot)]
+    q = p
+    for _ in range(10):
+        q, _ = fire(q, pot, ftol=0.0, max_steps=20, variant="fire")
+        es.append(potentials.energy(q, pot))
+    # FIRE is not strictly monotone step by step; over blocks it must go down overall
+    assert es[-1] < 0.5 * es[0]
+
+
+def test_stop_reasons():
+    p = make_random(n=200, phi=0.66, seed=3, frac_coated=0.0)
+    pot = Harmonic(k_att=0.0)
+    _, r = fire(p, pot, ftol=0.0, max_steps=7)
+    assert (r.reason, r.converged, r.steps) == ("max_steps", False, 7)
+    e0 = potentials.energy(p, pot)
+    _, r = fire(p, pot, ftol=0.0, etol=0.5 * e0)
+    assert r.reason == "energy" and r.converged and r.energy < 0.5 * e0
+
+
+def test_fire_params_validation():
+    with pytest.raises(ValueError, match="dt_max"):
+        FireParams(dt=0.5, dt_max=0.1).to_array()
+    p = make_random(n=50, seed=0)
+    with pytest.raises(ValueError, match="variant"):
+        fire(p, variant="bfgs")
+    with pytest.raises(ValueError, match="ftol"):
+        fire(p, ftol=-1.0)
+
+
+def test_overdamped_two_grains_analytic():
+    """Two overlapping grains: d(ov)/dt = -2 k ov / gamma, so ov(t) = ov0 exp(-2 k t / gamma)."""
+    from gelgrain import Box, Packing
+
+    ov0 = 0.1
+    p = Packing(Box.cube(10.0), [[0, 0, 0], [1 - ov0, 0, 0]], [1.0, 1.0])
+    dt, n = 1e-3, 500
+    q, _ = overdamped(p, Harmonic(k_att=0.0), dt=dt, n_steps=n, gamma=2.0)
+    r = np.linalg.norm(q.box.wrap(q.positions[1] - q.positions[0]))
+    t = dt * n
+    # explicit Euler: ov_n = ov0 (1 - 2 k dt / gamma)^n
+    assert 1 - r == pytest.approx(ov0 * (1 - 2 * dt / 2.0) ** n, rel=1e-10)
+    assert 1 - r == pytest.approx(ov0 * np.exp(-2 * t / 2.0), rel=1e-3)
+
+
+def test_overdamped_external_force_drift():
+    from gelgrain import Box, Packing
+
+    p = Packing(Box.cube(10.0), [[0, 0, 0]], [1.0])
+    q, _ = overdamped(p, dt=0.1, n_steps=100, gamma=2.0, external_force=[0.0, 0.0, -0.3])
+    assert np.allclose(q.unwrapped_positions[0], [0, 0, -0.3 / 2.0 * 10.0])
