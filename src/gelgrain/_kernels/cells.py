@@ -18,9 +18,9 @@ from .._config import NJIT, NJIT_PAR
 @njit(**NJIT)
 def perpendicular_widths(h):
     """Distances between opposite faces of the box ``h`` (3, 3), as an array (3,)."""
-    a1 = h[:, 0]
-    a2 = h[:, 1]
-    a3 = h[:, 2]
+    a1 = np.ascontiguousarray(h[:, 0])
+    a2 = np.ascontiguousarray(h[:, 1])
+    a3 = np.ascontiguousarray(h[:, 2])
     vol = abs(np.dot(a1, np.cross(a2, a3)))
     w = np.empty(3)
     w[0] = vol / np.linalg.norm(np.cross(a2, a3))
