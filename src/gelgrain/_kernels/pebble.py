@@ -4,7 +4,7 @@ Both games keep, for every node, ``k`` pebbles (3 for a point in 3D, 6 for a rig
 pebble is either free or covers one accepted (independent) bond; the bond is then directed away
 from the node holding the pebble: ``peb[a, s] = e`` means the s-th pebble of node ``a`` covers
 bond ``e``; ``-1`` is a free pebble. A pebble search from ``x`` follows these directed bonds
-(depth first, explicit stack) to a node with an available free pebble and reverses the path, so
+(breadth first, explicit queue) to a node with an available free pebble and reverses the path, so
 that ``x`` gains one free pebble. ``npin[a]`` free pebbles of ``a`` are reserved (pinned) and not
 available to searches. Everything here is iterative (no recursion) and allocation free in the
 inner loops.
@@ -91,11 +91,12 @@ def _search(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, from_node, 
     seen[x] = stamp
     visited[0] = x
     nv = 1
-    top = 0
+    head = 0
+    tail = 1
     stack[0] = x
-    while top >= 0:
-        a = stack[top]
-        top -= 1
+    while head < tail:  # breadth first: the nearest free pebble, short paths
+        a = stack[head]
+        head += 1
         for s in range(k):
             e = peb[a, s]
             if e < 0:
@@ -122,8 +123,8 @@ def _search(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, from_node, 
                 return nv
             visited[nv] = b
             nv += 1
-            top += 1
-            stack[top] = b
+            stack[tail] = b
+            tail += 1
     return -(nv + 1)
 
 
@@ -145,6 +146,18 @@ def _gather(x, want, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, fn, f
         if r < 0:
             return r
     return 0
+
+
+@njit(**NJIT)
+def _find(parent, a):
+    root = a
+    while parent[root] != root:
+        root = parent[root]
+    while parent[a] != root:
+        nxt = parent[a]
+        parent[a] = root
+        a = nxt
+    return root
 
 
 @njit(**NJIT)
@@ -174,9 +187,22 @@ def central_play(n, bi, bj, start, adj):
     visited = np.empty(n, np.int64)
     region = np.zeros(n, np.int64)  # stamp of the stressed region
     reg_id = 0
+    # rigid regions found so far: rid[a] = largest tight region recorded for node a. Rigidity
+    # only grows as bonds are added, so a bond inside a recorded region is redundant at once.
+    # Two rigid regions sharing 3 nodes form one rigid region: regions are merged in a
+    # union-find (rparent) when a new one shares >= 3 nodes with an old one.
+    rid = -np.ones(n, np.int64)
+    rsize = np.zeros(m + 2, np.int64)
+    rparent = np.arange(m + 2)
+    rcount = np.zeros(m + 2, np.int64)
+    rstamp = -np.ones(m + 2, np.int64)
     for e in range(m):
         u = bi[e]
         v = bj[e]
+        if rid[u] >= 0 and rid[v] >= 0 and _find(rparent, rid[u]) == _find(rparent, rid[v]):
+            status[e] = 0
+            stressed[e] = True
+            continue
         # test from the endpoint with fewer bonds (its neighbours are scanned in step 2)
         if start[v + 1] - start[v] < start[u + 1] - start[u]:
             u, v = v, u
@@ -219,6 +245,27 @@ def central_play(n, bi, bj, start, adj):
             for t in range(nreg):
                 region[visited[t]] = reg_id
             stressed[e] = True
+            size = nreg + 2
+            for t in range(nreg + 2):  # count shared nodes with the old regions
+                a = u if t == nreg else (v if t == nreg + 1 else visited[t])
+                if rid[a] >= 0:
+                    r0 = _find(rparent, rid[a])
+                    if rstamp[r0] != reg_id:
+                        rstamp[r0] = reg_id
+                        rcount[r0] = 0
+                    rcount[r0] += 1
+            for t in range(nreg + 2):
+                a = u if t == nreg else (v if t == nreg + 1 else visited[t])
+                if rid[a] >= 0:
+                    r0 = _find(rparent, rid[a])
+                    if r0 != reg_id and rcount[r0] >= 3:
+                        size += rsize[r0] - rcount[r0]
+                        rparent[r0] = reg_id
+            rsize[reg_id] = size
+            for t in range(nreg + 2):
+                a = u if t == nreg else (v if t == nreg + 1 else visited[t])
+                if rid[a] < 0 or rsize[_find(rparent, rid[a])] < size:
+                    rid[a] = reg_id
             # bonds inside the region (played ones) are overconstrained
             for t in range(nreg + 2):
                 a = u if t == nreg else (v if t == nreg + 1 else visited[t])
@@ -368,7 +415,6 @@ def _hinge_clusters(n, bi, bj, start, adj, blabel, bsize, nlabel, nsize, cl_node
     Such clusters share the hinge v-w with C; the sweeps of :func:`central_clusters`, which
     find maximal tight subgraphs, cannot see them (they are what the null space calls rigid).
     """
-    m = bi.shape[0]
     # CSR of memberships (clusters with >= 3 nodes), per node
     ms = np.zeros(n + 1, np.int64)
     for t in range(mem_node.shape[0]):

@@ -74,6 +74,44 @@ def coated_bonds(system, r_c: float = 1.05, network: str = "coated"):
     return pr
 
 
+def _reduce_two_contact_grains(n, bi, bj):
+    """Replace every grain with exactly two frictional contacts (two ball joints at points p1,
+    p2) by one bar between its two neighbours (the rigid link p1-p2) plus its spin about the
+    p1-p2 axis, which a generic body-bar count misses. Grains are taken in index order, with
+    the current contact counts, so in a chain of such grains only every other one is reduced
+    (the next one then carries a bar end and a ball joint, which the body-bar count handles).
+
+    Returns (bi', bj', mult', spinners): the kept contacts first (mult 3, in input order), then
+    the link bars (mult 1), and the reduced grains.
+    """
+    m = bi.shape[0]
+    deg = np.bincount(np.concatenate([bi, bj]), minlength=n)
+    inc = [[] for _ in range(n)]
+    for e in np.flatnonzero((deg[bi] == 2) | (deg[bj] == 2)):
+        inc[bi[e]].append(e)
+        inc[bj[e]].append(e)
+    alive = np.ones(m, bool)
+    has_bar = np.zeros(n, bool)
+    links = []
+    spin = []
+    for i in np.flatnonzero(deg == 2):
+        es = [e for e in inc[i] if alive[e]]
+        if len(es) != 2 or has_bar[i]:
+            continue
+        j, k = (int(bi[e] + bj[e] - i) for e in es)
+        alive[es] = False
+        deg[[j, k]] -= 1
+        deg[i] = 0
+        has_bar[[j, k]] = True
+        links.append((j, k))
+        spin.append(i)
+    lk = np.asarray(links, np.int64).reshape(-1, 2)
+    ri = np.concatenate([bi[alive], lk[:, 0]])
+    rj = np.concatenate([bj[alive], lk[:, 1]])
+    mult = np.concatenate([np.full(int(alive.sum()), 3, np.int64), np.ones(len(links), np.int64)])
+    return ri, rj, mult, np.asarray(spin, np.int64)
+
+
 class PebbleGame:
     """Pebble-game rigidity analysis (freud-style compute object).
 
@@ -113,7 +151,8 @@ class PebbleGame:
         """
         t0 = time.perf_counter()
         images = None
-        if isinstance(system, tuple) and len(system) == 2 and isinstance(system[0], numbers.Integral):
+        if (isinstance(system, tuple) and len(system) == 2
+                and isinstance(system[0], numbers.Integral)):
             n = check_int(system[0], "n", low=1)
             bonds = convert_array(system[1], "bonds", (None, 2), dtype=np.int64) \
                 if len(system[1]) else np.zeros((0, 2), np.int64)
@@ -141,19 +180,23 @@ class PebbleGame:
             k = 3
             n_red = m - nind
         else:
-            mult = np.full(m, 3, np.int64)
-            nbar, peb = _kp.bodybar_play(n, bi, bj, mult)
-            nlabel, csize = _kp.bodybar_clusters(n, bi, bj, start, adj, peb)
+            ri, rj, mult, spinners = _reduce_two_contact_grains(n, bi, bj)
+            rstart, radj = _kp.csr_adjacency(n, ri, rj)
+            nbar, peb = _kp.bodybar_play(n, ri, rj, mult)
+            nlabel, csize = _kp.bodybar_clusters(n, ri, rj, rstart, radj, peb)
             deg = np.diff(start)
             nlabel = np.where(deg > 0, nlabel, -1)
             same = nlabel[bi] == nlabel[bj]
             blabel = np.where(same, nlabel[bi], -1)
             cbonds = np.bincount(blabel[same], minlength=csize.size) if m else np.zeros_like(csize)
-            nind = int(nbar.sum())
+            # a grain with two ball joints passes 5 of its 6 bars (the 6th is its spin)
+            nind = int(nbar.sum()) + 5 * int(spinners.size)
             k = 6
             n_red = 3 * m - nind
-            indep = nbar == 3
-            stressed = self._bodybar_stressed(n, bi, bj, nbar, nlabel)
+            indep = np.zeros(m, bool)
+            keep = ~np.isin(bi, spinners) & ~np.isin(bj, spinners)
+            indep[keep] = nbar[: int(keep.sum())] == 3
+            stressed = self._bodybar_stressed(n, bi, bj, np.where(indep, 3, 0), nlabel)
         # largest cluster (nodes with bonds only)
         if csize.size and m:
             valid = np.zeros(csize.size, bool)

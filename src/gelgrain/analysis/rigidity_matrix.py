@@ -34,7 +34,8 @@ def _check_bonds(n, bonds, vectors):
     bonds = convert_array(bonds, "bonds", (None, 2), dtype=np.int64)
     vectors = convert_array(vectors, "vectors", (bonds.shape[0], 3))
     if bonds.size and (bonds.min() < 0 or bonds.max() >= n):
-        raise ValueError(f"bonds: node indices in [{bonds.min()}, {bonds.max()}]; expected 0..{n - 1}")
+        raise ValueError(
+            f"bonds: node indices in [{bonds.min()}, {bonds.max()}]; expected 0..{n - 1}")
     if np.any(bonds[:, 0] == bonds[:, 1]):
         raise ValueError("bonds: a bond joins a node to itself; expected i != j")
     lengths = np.linalg.norm(vectors, axis=1)
@@ -73,7 +74,7 @@ def frictional_rigidity_matrix(n, bonds, vectors, diameters=None) -> sp.csr_matr
         diameters: (n,) grain diameters [length] placing the contact point at r d_i/(d_i+d_j)
             from i (default: all equal, the midpoint).
     """
-    n, bonds, vectors, lengths = _check_bonds(n, bonds, vectors)
+    n, bonds, vectors, _ = _check_bonds(n, bonds, vectors)
     m = bonds.shape[0]
     if diameters is None:
         frac = np.full(m, 0.5)
