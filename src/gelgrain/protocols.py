@@ -101,7 +101,7 @@ def _scale_to_phi(p: Packing, phi: float) -> Packing:
 def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydispersity: float = 0.2,
                    phi0: float = 0.645, energy_tol: float = 1e-3, shrink: float = 1e-3,
                    ftol: float = 1e-8, max_steps_per_stage: int = 50000, max_stages: int = 500,
-                   seed=0, variant: str = "fire2", fire_params: FireParams | None = None,
+                   seed=0, variant: str = "fire", fire_params: FireParams | None = None,
                    progress=None) -> Packing:
     """The paper's random-close-packing protocol (see the module docstring).
 
@@ -181,7 +181,7 @@ def _seed_repr(seed):
 def bisection_protocol(n: int = 1000, *, distribution: str = "mono", polydispersity: float = 0.2,
                        phi_start: float = 0.60, dphi: float = 2e-3, e_low: float = 1e-16,
                        e_high: float = 2e-16, ftol: float = 1e-13, max_steps: int = 200000,
-                       max_minimizations: int = 200, seed=0, variant: str = "fire2",
+                       max_minimizations: int = 200, seed=0, variant: str = "fire",
                        progress=None) -> Packing:
     """Compress/decompress bisection to the jamming point (O'Hern et al. 2003).
 

@@ -20,7 +20,8 @@ def add_parser(sub):
                    help="initial packing fraction of the paper protocol (default 0.645)")
     p.add_argument("--energy-tol", type=float, default=1e-3,
                    help="paper protocol: target total energy (default 1e-3)")
-    p.add_argument("--variant", choices=["fire2", "fire"], default="fire2", help="FIRE variant")
+    p.add_argument("--variant", choices=["fire", "fire2"], default="fire",
+                   help="FIRE variant: fire (Bitzek 2006, default) or fire2 (Guenole 2020)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
