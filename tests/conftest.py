@@ -4,7 +4,8 @@ import pytest
 from gelgrain import Box, Packing
 
 
-def make_random(n=200, phi=0.6, seed=0, frac_coated=0.5, tilt=(0.0, 0.0, 0.0), aspect=(1.0, 1.0, 1.0)):
+def make_random(n=200, phi=0.6, seed=0, frac_coated=0.5, tilt=(0.0, 0.0, 0.0),
+                aspect=(1.0, 1.0, 1.0)):
     """Random polydisperse configuration with overlaps and coated grains."""
     rng = np.random.default_rng(seed)
     d = rng.uniform(0.8, 1.2, n)

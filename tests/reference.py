@@ -28,7 +28,8 @@ def energy_forces(pos, diam, typeid, h, k=1.0, k_att=0.1, rc=1.05, coated_type=1
     eps = np.where(att & shift, 0.5 * k_att * ((rc - 1) * s) ** 2, 0.0)
     rep = r < s
     well = att & (r >= s) & (r < rc * s)
-    u = np.where(rep, 0.5 * k * (r - s) ** 2 - eps, 0.0) + np.where(well, 0.5 * k_att * (r - s) ** 2 - eps, 0.0)
+    u = (np.where(rep, 0.5 * k * (r - s) ** 2 - eps, 0.0)
+         + np.where(well, 0.5 * k_att * (r - s) ** 2 - eps, 0.0))
     du = np.where(rep, k * (r - s), 0.0) + np.where(well, k_att * (r - s), 0.0)
     # force on j = -du * rhat (rhat from i to j); on i the opposite
     fj = -(du / np.where(r > 0, r, 1.0))[:, None] * vec

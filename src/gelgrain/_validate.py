@@ -23,7 +23,8 @@ def convert_array(x, name: str, shape: tuple, dtype=np.float64, finite: bool = T
     try:
         arr = np.ascontiguousarray(x, dtype=dtype)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name}: cannot convert to an array of {np.dtype(dtype).name}: {exc}") from exc
+        want = np.dtype(dtype).name
+        raise TypeError(f"{name}: cannot convert to an array of {want}: {exc}") from exc
     if arr.ndim != len(shape):
         raise ValueError(
             f"{name}: array.ndim = {arr.ndim} (shape {arr.shape}); expected ndim = {len(shape)} "
@@ -39,7 +40,8 @@ def convert_array(x, name: str, shape: tuple, dtype=np.float64, finite: bool = T
 
 
 def _fmt_shape(shape) -> str:
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+    inner = ", ".join("N" if s is None else str(s) for s in shape)
+    return "(" + inner + ("," if len(shape) == 1 else "") + ")"
 
 
 def check_real(value, name: str, *, low=None, high=None, low_open=False, high_open=False) -> float:
@@ -52,7 +54,8 @@ def check_real(value, name: str, *, low=None, high=None, low_open=False, high_op
         low_open, high_open (bool): exclude the bound itself.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name}: got {value!r} of type {type(value).__name__}; expected a real number")
+        kind = type(value).__name__
+        raise TypeError(f"{name}: got {value!r} of type {kind}; expected a real number")
     v = float(value)
     if not np.isfinite(v):
         raise ValueError(f"{name}: got {v}; expected a finite number")
@@ -73,7 +76,8 @@ def check_int(value, name: str, *, low=None, high=None) -> int:
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise TypeError(f"{name}: got {value!r} of type {type(value).__name__}; expected an integer")
+            kind = type(value).__name__
+            raise TypeError(f"{name}: got {value!r} of type {kind}; expected an integer")
     v = int(value)
     if (low is not None and v < low) or (high is not None and v > high):
         lo = "-inf" if low is None else low

@@ -47,7 +47,8 @@ class Box:
 
     def __post_init__(self):
         for name in ("Lx", "Ly", "Lz"):
-            object.__setattr__(self, name, check_real(getattr(self, name), name, low=0.0, low_open=True))
+            v = check_real(getattr(self, name), name, low=0.0, low_open=True)
+            object.__setattr__(self, name, v)
         for name in ("xy", "xz", "yz"):
             object.__setattr__(self, name, check_real(getattr(self, name), name))
 
@@ -70,7 +71,8 @@ class Box:
         arr = np.asarray(box, dtype=np.float64)
         if arr.shape == (3, 3):
             if abs(arr[1, 0]) > 0 or abs(arr[2, 0]) > 0 or abs(arr[2, 1]) > 0:
-                raise ValueError("box: the 3x3 matrix must be upper triangular (columns are a1, a2, a3)")
+                raise ValueError(
+                    "box: the 3x3 matrix must be upper triangular (columns are a1, a2, a3)")
             Lx, Ly, Lz = arr[0, 0], arr[1, 1], arr[2, 2]
             return cls(Lx, Ly, Lz, arr[0, 1] / Ly, arr[0, 2] / Lz, arr[1, 2] / Lz)
         if arr.shape in ((3,), (6,)):

@@ -96,7 +96,8 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         ftol (float): stop when max_i |F_i| < ftol [energy/length].
         etol (float): stop when the total energy < etol [energy] (the paper's protocol uses 1e-3).
         max_steps (int): iteration cap; reaching it gives ``converged=False``.
-        variant (str): ``"fire"`` (Bitzek 2006, default: fewest steps on these packings, see benchmarks/) or ``"fire2"`` (FIRE 2.0).
+        variant (str): ``"fire"`` (Bitzek 2006, default: fewest steps on these packings, see
+            ``benchmarks/``) or ``"fire2"`` (FIRE 2.0).
         params (FireParams): FIRE constants; FIRE 2.0 defaults use alpha = 0.25 and n_min = 20
             unless given.
         skin (float): Verlet skin [length]; the list is rebuilt when a particle moved > skin/2.

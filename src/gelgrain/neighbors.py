@@ -39,7 +39,8 @@ class NeighborList:
     half: bool
 
     @classmethod
-    def build(cls, system, factor: float = 1.0, skin: float = 0.0, half: bool = False) -> NeighborList:
+    def build(cls, system, factor: float = 1.0, skin: float = 0.0,
+              half: bool = False) -> NeighborList:
         """Build the list for ``system`` (a Packing or anything :func:`from_system` accepts).
 
         Args:

@@ -38,7 +38,8 @@ class Harmonic:
         rc (float): range of the well as a multiple of s = (d_i + d_j)/2 [dimensionless], >= 1.
         attractive (tuple): type-name pairs that attract (default coated-coated).
         shift_well (bool): subtract the well's energy at r_c (continuous energy).
-        pair_params (dict): per type-pair overrides, ``{("a", "b"): {"k": .., "k_att": .., "rc": ..}}``.
+        pair_params (dict): per type-pair overrides,
+            ``{("a", "b"): {"k": .., "k_att": .., "rc": ..}}``.
 
     Example::
 
@@ -92,7 +93,7 @@ class Harmonic:
 
     def cutoff_factor(self, packing: Packing) -> float:
         """Largest interaction range as a multiple of s among the type pairs present."""
-        kmat, kamat, rcmat = self.matrices(packing.types)
+        _, kamat, rcmat = self.matrices(packing.types)
         present = np.unique(packing.typeid)
         sub_ka = kamat[np.ix_(present, present)]
         sub_rc = rcmat[np.ix_(present, present)]
@@ -108,7 +109,8 @@ class Harmonic:
 def _prepare(system, potential: Harmonic, skin: float = 0.0):
     p = from_system(system)
     if not isinstance(potential, Harmonic):
-        raise TypeError(f"potential: got {type(potential).__name__}; expected gelgrain.potentials.Harmonic")
+        kind = type(potential).__name__
+        raise TypeError(f"potential: got {kind}; expected gelgrain.potentials.Harmonic")
     kmat, kamat, rcmat = potential.matrices(p.types)
     factor = potential.cutoff_factor(p)
     nl = NeighborList.build(p, factor=factor, skin=skin, half=False)
@@ -166,6 +168,6 @@ def contact_counts(system, potential: Harmonic | None = None) -> tuple[np.ndarra
         (contacts, bonds): two (N,) int64 arrays.
     """
     potential = potential or Harmonic()
-    p, (kmat, kamat, rcmat), nl, t = _prepare(system, potential)
+    p, (_, kamat, rcmat), nl, t = _prepare(system, potential)
     return _kpair.contact_counts_full(p.positions, p.diameters, p.typeid, kamat, rcmat,
                                       nl.start, nl.nbr, nl.code, t)

@@ -24,7 +24,7 @@ def _frac(dx, dy, dz, h):
 
 @njit(**NJIT)
 def min_image(dx, dy, dz, h):
-    """Minimum-image version of the vector (dx, dy, dz) in box ``h`` (3, 3) (fractional rounding)."""
+    """Minimum image of the vector (dx, dy, dz) in box ``h`` (3, 3), by fractional rounding."""
     sx, sy, sz = _frac(dx, dy, dz, h)
     nx = np.rint(sx)
     ny = np.rint(sy)
