@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("Interrupted.", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - the CLI turns every error into a message
+    except Exception as exc:
         if args.debug:
             raise
         print(f"Error: {exc}", file=sys.stderr)
