@@ -24,7 +24,7 @@ install: $(STAMP)
 
 ## make run: set up .venv if needed, then run the main job on its default settings
 run: $(STAMP)
-	$(VENV)/bin/gelgrain pack --n 10000 --seed 1 --out results/packing.gsd
+	$(VENV)/bin/gelgrain reproduce --out results
 
 ## make test: set up .venv with the test extras, then run the whole test suite
 test: $(TSTAMP)
