@@ -319,8 +319,11 @@ def bench_protocols(args, log) -> list[dict]:
                            capture_output=True)  # warm-up: numba's cache is hot afterwards
             for n in args.pack_sizes:
                 t0 = time.perf_counter()
-                r = subprocess.run([*cmd, "--n", str(n), "--out", f"{tmp}/p{n}.gsd"],
-                                   capture_output=True, text=True, timeout=args.timeout)
+                try:
+                    r = subprocess.run([*cmd, "--n", str(n), "--out", f"{tmp}/p{n}.gsd"],
+                                       capture_output=True, text=True, timeout=args.timeout)
+                except subprocess.TimeoutExpired:
+                    r = subprocess.CompletedProcess(cmd, -9, "", "timed out")
                 dt = time.perf_counter() - t0
                 row = {"what": f"`gelgrain pack --n {n}` (whole process)",
                        "threads": str(len(os.sched_getaffinity(0))), "time_s": dt,
@@ -330,7 +333,8 @@ def bench_protocols(args, log) -> list[dict]:
                     row.update(steps=m.get("steps"), stages=m.get("stages"), phi=m.get("phi"),
                                energy=m.get("energy"))
                 else:
-                    row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1][:120]
+                    last = (r.stderr.strip().splitlines() or [""])[-1][:120]
+                    row["error"] = f"failed (rc {r.returncode}) after {dt:.0f} s {last}".strip()
                 out.append(row)
                 log(f"  gelgrain pack N = {n}: {dt:.2f} s")
     return out
@@ -415,6 +419,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="gg_bench_") as tmp:
         work = Path(tmp)
         notes = [] if args.no_force_check else check_forces(args.peers, work, args.timeout)
+        if not args.no_force_check and not notes:
+            notes = ["no peer installed to compare with"]
         for note in notes:
             log("force check: " + note)
         for n in args.sizes:
