@@ -137,13 +137,36 @@ def packing_path(directory, params: StudyParams, seed: int, config_index: int) -
                               f"_e{params.energy_tol:g}_seed{seed}_c{config_index}.gsd")
 
 
+def expected_protocol_parameters(params: StudyParams) -> dict:
+    """The ``parameters`` that :func:`paper_protocol` records for this study (its current
+    defaults, e.g. the FIRE variant, plus the study's own values)."""
+    import inspect
+
+    from .protocols import paper_protocol
+
+    exp = {k: v.default for k, v in inspect.signature(paper_protocol).parameters.items()
+           if v.default is not inspect.Parameter.empty
+           and isinstance(v.default, (int, float, str))}
+    exp.update(params.protocol_kwargs())
+    exp["n"] = params.n
+    return exp
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return math.isclose(a, b)
+    return a == b
+
+
 def _packing_matches(p: Packing, params: StudyParams, pseed: int) -> bool:
+    """True if ``p`` was made by the paper protocol with this study's parameters and seed."""
     m = p.metadata
     pp = m.get("parameters", {})
-    return (m.get("protocol") == "paper" and p.n == params.n and m.get("seed") == pseed
-            and math.isclose(pp.get("polydispersity", -1), params.polydispersity)
-            and math.isclose(pp.get("phi0", -1), params.phi0)
-            and math.isclose(pp.get("energy_tol", -1), params.energy_tol))
+    if m.get("protocol") != "paper" or p.n != params.n or m.get("seed") != pseed:
+        return False
+    exp = expected_protocol_parameters(params)
+    return all(k in pp and _same(pp[k], exp[k]) for k in ("n", *params.protocol_kwargs())) and all(
+        _same(pp[k], v) for k, v in exp.items() if k in pp)
 
 
 def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple[Packing, bool]:
