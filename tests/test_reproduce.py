@@ -112,6 +112,9 @@ def test_packing_cache_reuse_and_not_gsd(cache, tmp_path):
     assert not _packing_matches(p, StudyParams.from_dict({**TINY, "polydispersity": 0.1}),
                                 packing_seed(4, 0))
     assert not _packing_matches(p, StudyParams.from_dict({**TINY, "n": 200}), packing_seed(4, 0))
+    other = p.copy()
+    other.metadata["parameters"]["variant"] = "not-the-default-minimiser"
+    assert not _packing_matches(other, params, packing_seed(4, 0))
     path = packing_path(tmp_path, params, 4, 0)
     path.write_text("this is not a GSD file\n")
     with pytest.raises(ValueError, match="not a readable GSD"):
