@@ -7,16 +7,30 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_PAR
 from .box import wrap_positions
-from .cells import build_list, max_displacement2, shift_table, spatial_order
+from .cells import build_list, shift_table, spatial_order
 from .pair import forces_full
+
+_NCHUNK = 64
 
 
 @njit(**NJIT_PAR)
-def _euler(pos, f, ext, c):
+def _euler(pos, f, ext, c, ref):
+    """x += c (f + ext); returns the largest squared displacement from ``ref``."""
     n = pos.shape[0]
-    for i in prange(n):
-        for d in range(3):
-            pos[i, d] += c * (f[i, d] + ext[i, d])
+    part = np.zeros(_NCHUNK)
+    for ch in prange(_NCHUNK):
+        best = 0.0
+        for i in range(ch * n // _NCHUNK, (ch + 1) * n // _NCHUNK):
+            d2 = 0.0
+            for d in range(3):
+                x = pos[i, d] + c * (f[i, d] + ext[i, d])
+                pos[i, d] = x
+                dd = x - ref[i, d]
+                d2 += dd * dd
+            if d2 > best:
+                best = d2
+        part[ch] = best
+    return np.max(part)
 
 
 @njit(**NJIT)
@@ -56,8 +70,7 @@ def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, f
         e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
         if not np.isfinite(e):
             return e, rebuilds, 1
-        _euler(pos, f, ext, c)
-        if max_displacement2(pos, ref) > lim2:
+        if _euler(pos, f, ext, c, ref) > lim2:
             wrap_positions(pos, images, h)
             start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
             if status != 0:

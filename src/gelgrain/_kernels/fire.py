@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_PAR
 from .box import wrap_positions
-from .cells import build_list, max_displacement2, shift_table, spatial_order
+from .cells import build_list, shift_table, spatial_order
 from .pair import forces_full
 
 REASON_FORCE = 1
@@ -32,25 +32,66 @@ _NCHUNK = 64
 
 
 @njit(**NJIT_PAR)
-def _dots(f, v):
-    """Return (F.v, |F|^2, |v|^2, max_i |F_i|^2) in one parallel pass."""
+def _update(pos, v, f, ref, dt, inv_m, a, b, zero, halfback, mode):
+    """One fused pass over the particles; returns the largest squared displacement from ``ref``.
+
+    mode 0 (velocity Verlet, classic FIRE): v <- 0 if ``zero`` else a v + b f (the mixing
+    decided at the end of the previous step); x += dt v + dt^2/2 f/m; v += dt/2 f/m.
+    mode 1 (semi-implicit Euler, FIRE 2.0): if ``halfback``: x -= dt/2 v, v <- 0; then
+    v += dt f/m; v <- a v + b f; x += dt v.
+    """
+    n = pos.shape[0]
+    part = np.zeros(_NCHUNK)
+    for c in prange(_NCHUNK):
+        best = 0.0
+        for i in range(c * n // _NCHUNK, (c + 1) * n // _NCHUNK):
+            d2 = 0.0
+            for d in range(3):
+                fi = f[i, d] * inv_m
+                if mode == 0:
+                    vi = 0.0 if zero else a * v[i, d] + b * f[i, d]
+                    x = pos[i, d] + dt * vi + 0.5 * dt * dt * fi
+                    v[i, d] = vi + 0.5 * dt * fi
+                else:
+                    x = pos[i, d]
+                    vi = v[i, d]
+                    if halfback:
+                        x -= 0.5 * dt * vi
+                        vi = 0.0
+                    vi = a * (vi + dt * fi) + b * f[i, d]
+                    x += dt * vi
+                    v[i, d] = vi
+                pos[i, d] = x
+                dd = x - ref[i, d]
+                d2 += dd * dd
+            if d2 > best:
+                best = d2
+        part[c] = best
+    return np.max(part)
+
+
+@njit(**NJIT_PAR)
+def _half_kick_dots(v, f, dt, inv_m, kick):
+    """Optionally v += dt/2 f/m, then return (F.v, |F|^2, |v|^2, max_i |F_i|^2)."""
     n = f.shape[0]
     part = np.zeros((_NCHUNK, 4))
     for c in prange(_NCHUNK):
-        lo = c * n // _NCHUNK
-        hi = (c + 1) * n // _NCHUNK
         p = 0.0
         ff = 0.0
         vv = 0.0
         fm = 0.0
-        for i in range(lo, hi):
-            f0 = f[i, 0]
-            f1 = f[i, 1]
-            f2 = f[i, 2]
-            fi2 = f0 * f0 + f1 * f1 + f2 * f2
-            p += f0 * v[i, 0] + f1 * v[i, 1] + f2 * v[i, 2]
+        for i in range(c * n // _NCHUNK, (c + 1) * n // _NCHUNK):
+            fi2 = 0.0
+            for d in range(3):
+                fd = f[i, d]
+                vd = v[i, d]
+                if kick:
+                    vd += 0.5 * dt * fd * inv_m
+                    v[i, d] = vd
+                p += fd * vd
+                fi2 += fd * fd
+                vv += vd * vd
             ff += fi2
-            vv += v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
             if fi2 > fm:
                 fm = fi2
         part[c, 0] = p
@@ -58,35 +99,6 @@ def _dots(f, v):
         part[c, 2] = vv
         part[c, 3] = fm
     return (np.sum(part[:, 0]), np.sum(part[:, 1]), np.sum(part[:, 2]), np.max(part[:, 3]))
-
-
-@njit(**NJIT_PAR)
-def _axpy_mix(pos, v, f, dt, inv_m, a, b, mode):
-    """In-place vector updates of one MD step.
-
-    mode 0 (Verlet position): x += dt v + dt^2/2 f/m
-    mode 1 (Verlet velocity half): v += dt/2 f/m
-    mode 2 (mix): v = a v + b f
-    mode 3 (Euler): v += dt f/m; v = a v + b f (b applies after), x += dt v
-    mode 4 (half step back): x -= dt/2 v; v = 0
-    """
-    n = pos.shape[0]
-    for i in prange(n):
-        for d in range(3):
-            if mode == 0:
-                pos[i, d] += dt * v[i, d] + 0.5 * dt * dt * f[i, d] * inv_m
-            elif mode == 1:
-                v[i, d] += 0.5 * dt * f[i, d] * inv_m
-            elif mode == 2:
-                v[i, d] = a * v[i, d] + b * f[i, d]
-            elif mode == 3:
-                vv = v[i, d] + dt * f[i, d] * inv_m
-                vv = a * vv + b * f[i, d]
-                v[i, d] = vv
-                pos[i, d] += dt * vv
-            else:
-                pos[i, d] -= 0.5 * dt * v[i, d]
-                v[i, d] = 0.0
 
 
 @njit(**NJIT)
@@ -136,12 +148,15 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
     npos = 0
     rebuilds = 1
     lim2 = (0.5 * skin) ** 2
-    reason = REASON_MAX_STEPS
     ftol2 = ftol * ftol
-    fmax2 = 0.0
     step = 0
+    reason = REASON_MAX_STEPS
+    # pending mixing of the classic variant: v <- 0 (zero) or a v + b f
+    mix_a = 1.0
+    mix_b = 0.0
+    zero = True
+    p, ff, vv, fmax2 = _half_kick_dots(v, f, 0.0, inv_m, False)
     while True:
-        p, ff, vv, fmax2 = _dots(f, v)
         if not (np.isfinite(e) and np.isfinite(ff)):
             return step, 0, e, np.sqrt(fmax2), rebuilds, 1
         if e < etol:
@@ -154,35 +169,28 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
             reason = REASON_MAX_STEPS
             break
         if variant == 1:
-            # FIRE 2.0
+            # FIRE 2.0 (Guenole 2020, as in LAMMPS min_style fire): decide on P = F.v
+            halfback = False
             if p > 0.0:
                 npos += 1
                 if npos > nmin:
                     dt = min(dt * finc, dtmax)
                     alpha *= falpha
+                a = 1.0 - alpha
+                b = alpha * np.sqrt(vv / ff) if ff > 0.0 else 0.0
             else:
                 npos = 0
                 if step >= nmin:
                     if dt * fdec >= dtmin:
                         dt *= fdec
                     alpha = alpha0
-                _axpy_mix(pos, v, f, dt, inv_m, 0.0, 0.0, 4)
-                vv = 0.0
-            # semi-implicit Euler with mixing when P > 0
-            if p > 0.0 and ff > 0.0:
-                # |v| after the velocity update is not known before it; use the standard
-                # approximation of mixing with the pre-update norms (as LAMMPS does)
-                a = 1.0 - alpha
-                b = alpha * np.sqrt(vv / ff)
-            else:
+                halfback = step > 0
                 a = 1.0
                 b = 0.0
-            _axpy_mix(pos, v, f, dt, inv_m, a, b, 3)
+            disp2 = _update(pos, v, f, ref, dt, inv_m, a, b, False, halfback, 1)
         else:
-            # classic FIRE with velocity Verlet
-            _axpy_mix(pos, v, f, dt, inv_m, 0.0, 0.0, 0)
-            _axpy_mix(pos, v, f, dt, inv_m, 0.0, 0.0, 1)
-        if max_displacement2(pos, ref) > lim2:
+            disp2 = _update(pos, v, f, ref, dt, inv_m, mix_a, mix_b, zero, False, 0)
+        if disp2 > lim2:
             wrap_positions(pos, images, h)
             start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
             if status != 0:
@@ -190,13 +198,19 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
             ref[:, :] = pos
             rebuilds += 1
         e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+        p, ff, vv, fmax2 = _half_kick_dots(v, f, dt, inv_m, variant == 0)
         if variant == 0:
-            _axpy_mix(pos, v, f, dt, inv_m, 0.0, 0.0, 1)
-            p, ff, vv, fmax2 = _dots(f, v)
+            # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
             if ff > 0.0:
-                _axpy_mix(pos, v, f, dt, inv_m, 1.0 - alpha, alpha * np.sqrt(vv / ff), 2)
-            p, ff, vv, fmax2 = _dots(f, v)
-            if p > 0.0:
+                mix_a = 1.0 - alpha
+                mix_b = alpha * np.sqrt(vv / ff)
+                pm = mix_a * p + alpha * np.sqrt(vv * ff)
+            else:
+                mix_a = 1.0
+                mix_b = 0.0
+                pm = p
+            zero = False
+            if pm > 0.0:
                 npos += 1
                 if npos > nmin:
                     dt = min(dt * finc, dtmax)
@@ -205,7 +219,7 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
                 npos = 0
                 dt *= fdec
                 alpha = alpha0
-                v[:, :] = 0.0
+                zero = True
         step += 1
     wrap_positions(pos, images, h)
     return step, reason, e, np.sqrt(fmax2), rebuilds, 0
