@@ -73,21 +73,28 @@ def size_stats(d) -> dict:
     return {"mean": m, "cv": sd / m, "skewness": skew, "min": float(d.min()), "max": float(d.max())}
 
 
-def random_packing(d, phi: float, seed=0, types=("uncoated", "coated")) -> Packing:
+def _seed_sequence(seed) -> np.random.SeedSequence:
+    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+
+
+def random_packing(d, phi: float, seed=0, types=("uncoated", "coated"), typeid=None) -> Packing:
     """Uniformly random positions of spheres with diameters ``d`` in a cube at packing fraction phi.
 
     Args:
         d: (N,) diameters [length].
         phi (float): packing fraction in (0, 1).
-        seed: RNG seed (positions use a stream independent of the diameters').
+        seed: RNG seed or ``numpy.random.SeedSequence`` (positions use a stream independent of
+            the diameters').
+        types (tuple): type names.
+        typeid: (N,) type indices (default all 0).
     """
     d = np.asarray(d, dtype=np.float64)
     phi = check_real(phi, "phi", low=0.0, high=1.0, low_open=True, high_open=True)
     vol = np.pi / 6.0 * np.sum(d**3)
     L = (vol / phi) ** (1.0 / 3.0)
-    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
+    rng = np.random.default_rng(_seed_sequence(seed).spawn(2)[1])
     pos = (rng.random((len(d), 3)) - 0.5) * L
-    return Packing(Box.cube(L), pos, d, types=types)
+    return Packing(Box.cube(L), pos, d, typeid=typeid, types=types)
 
 
 def _scale_to_phi(p: Packing, phi: float) -> Packing:
@@ -102,7 +109,8 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
                    phi0: float = 0.645, energy_tol: float = 1e-3, shrink: float = 1e-3,
                    ftol: float = 1e-8, max_steps_per_stage: int = 50000, max_stages: int = 500,
                    seed=0, variant: str = "fire", fire_params: FireParams | None = None,
-                   progress=None) -> Packing:
+                   progress=None, diameters_in=None, typeid=None,
+                   types=("uncoated", "coated")) -> Packing:
     """The paper's random-close-packing protocol (see the module docstring).
 
     Args:
@@ -118,6 +126,12 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         seed: RNG seed.
         variant (str): FIRE variant.
         progress: optional callable(stage, phi, energy) called after each stage.
+        diameters_in: optional (N,) diameters [length] to pack instead of drawing them (e.g.
+            per-species distributions drawn before packing); ``n``, ``distribution`` and
+            ``polydispersity`` are then ignored.
+        typeid: optional (N,) type indices carried through the protocol (species drawn before
+            packing); the protocol itself is purely repulsive.
+        types (tuple): type names for ``typeid``.
 
     Returns:
         Packing: with metadata protocol, parameters, seed, version, phi, energy, pressure, Z,
@@ -129,8 +143,15 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
     energy_tol = check_real(energy_tol, "energy_tol", low=0.0, low_open=True)
     shrink = check_real(shrink, "shrink", low=0.0, high=0.1, low_open=True)
     max_stages = check_int(max_stages, "max_stages", low=1)
-    d = diameters(n, distribution, polydispersity, seed)
-    p = random_packing(d, phi0, seed)
+    if diameters_in is None:
+        d = diameters(n, distribution, polydispersity, seed)
+    else:
+        d = np.array(diameters_in, dtype=np.float64)
+        if d.ndim != 1 or d.size < 2 or not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ValueError("diameters_in: expected a 1D array of >= 2 positive finite diameters")
+        n = d.size
+        distribution = "given"
+    p = random_packing(d, phi0, seed, types=types, typeid=typeid)
     pot = Harmonic(k_att=0.0)
     total_steps = 0
     res: MinimizeResult | None = None
