@@ -4,9 +4,11 @@ Problem: N grains with diameters d ~ N(1, 0.2) (the paper's distribution), rando
 a cubic periodic box at packing fraction 0.66 (about 0.01 above jamming for this size
 distribution), relaxed with FIRE 2.0 to max |F| < 1e-12 (harmonic repulsion k = 1, no
 attraction). The relaxed packing is cached in ``--cache`` (GSD) so that repeated runs time only
-the moduli. Timed: the whole ``compute`` (pair list, numba assembly of the sparse Hessian, Xi and
-the affine term, six preconditioned CG solves), for the interaction mode (with prestress) and
-for the contact network (springs at rest length), and optionally the sparse-LU solver.
+the moduli (the preparation is staged, FIRE to ftol 1e-4, 1e-6, ... 1e-12: restarting FIRE
+resets its time step and mixing, which converged much faster here than one call). Timed: the
+whole ``compute`` (pair list, numba assembly of the sparse Hessian, Xi and the affine term, six
+preconditioned CG solves), for the interaction mode (with prestress) and for the contact
+network (springs at rest length), and optionally the sparse-LU solver.
 
 Usage::
 
@@ -43,9 +45,12 @@ def packing(n: int, phi: float, seed: int, cache: Path) -> tuple[Packing, float]
         return Packing.load(path), 0.0
     t0 = time.perf_counter()
     p = random_packing(diameters(n, "gaussian", 0.2, seed), phi, seed)
-    p, res = fire(p, POT, ftol=1e-12, max_steps=2_000_000)
-    if not res.converged:
-        raise RuntimeError(f"FIRE did not converge: {res}")
+    for ftol in (1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
+        p, res = fire(p, POT, ftol=ftol, max_steps=2_000_000)
+        print(f"  prepare: FIRE to ftol {ftol:g}: {res.steps} steps, E = {res.energy:.6g}, "
+              f"{time.perf_counter() - t0:.1f} s", flush=True)
+        if not res.converged:
+            raise RuntimeError(f"FIRE did not converge: {res}")
     cache.mkdir(parents=True, exist_ok=True)
     p.save(path)
     return p, time.perf_counter() - t0
@@ -64,7 +69,7 @@ def main(argv=None) -> int:
 
     p, t_prep = packing(args.n, args.phi, args.seed, args.cache)
     # compile the kernels on a tiny system first so that the timing is the steady state
-    small = random_packing(diameters(64, "gaussian", 0.2, 1), 0.7, 1)
+    small, _ = fire(random_packing(diameters(64, "gaussian", 0.2, 1), 0.7, 1), POT, ftol=1e-10)
     Elasticity(potential=POT).compute(small)
     Elasticity("network", bonds="contacts").compute(small)
 

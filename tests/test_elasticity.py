@@ -28,6 +28,7 @@ from gelgrain.analysis.elasticity import (
     Elasticity,
     hessian,
     isotropic_moduli,
+    newton_relax,
     strain_and_relax,
     stress_strain_coefficients,
     tensor_to_voigt,
@@ -292,6 +293,17 @@ def test_finite_strain_with_attraction_matches_linear_response(jammed):
         meas = -tensor_to_voigt(r.stress - p0) / 1e-6
         err = np.abs(meas - b[:, col]).max() / np.abs(b[:, col]).max()
         assert err < 1e-3, (col, err)
+
+
+def test_newton_relax_polishes_a_fire_state():
+    pot = Harmonic(k_att=0.0)
+    p = random_packing(np.random.default_rng(4).uniform(0.8, 1.2, 200), 0.68, seed=4)
+    p, _ = fire(p, pot, ftol=1e-7)
+    q, res = newton_relax(p, pot, ftol=1e-13)
+    assert res.converged and res.iterations <= 6
+    assert np.abs(forces(q, pot)).max() < 1e-13
+    r, _ = fire(p, pot, ftol=1e-13)  # the same minimum as FIRE's
+    assert np.abs(q.box.wrap(q.positions - r.positions)).max() < 1e-8
 
 
 def test_strain_and_relax_rotation_and_affine_stress(jammed):

@@ -566,3 +566,71 @@ def strain_and_relax(packing, strain_voigt, potential: Harmonic | None = None, *
         s, res = fire(s, potential, ftol=ftol, max_steps=max_steps, variant=variant)
     st = _stress(s, potential)
     return StrainResult(q @ st @ q.T, s, q, res)
+
+
+# --------------------------------------------------------------------------- Newton polish
+@dataclass(frozen=True)
+class NewtonResult:
+    """Outcome of :func:`newton_relax`: ``converged`` (max |F| < ftol), ``iterations``,
+    ``fmax`` [energy/length] after each iteration, ``energy`` [energy]."""
+
+    converged: bool
+    iterations: int
+    fmax: tuple
+    energy: float
+
+
+def newton_relax(system, potential: Harmonic | None = None, *, ftol: float = 1e-12,
+                 max_iter: int = 30, tol: float = 1e-12) -> tuple[Packing, NewtonResult]:
+    """Polish a nearly relaxed packing with damped Newton steps on the sparse Hessian.
+
+    For piecewise-harmonic pair forces one step reaches the minimum of the current contact set,
+    so a packing that FIRE brought to max |F| ~ 1e-8 gets to 1e-13 in a few steps. Each step
+    solves (H + mu I) dx = F by block-Jacobi CG, with mu = (mean diagonal of H) x max(1e-10,
+    max |F|) (Levenberg-Marquardt: it keeps floppy rattler modes from jumping and vanishes at
+    convergence), and halves dx until max |F| decreases. Use FIRE first: far from a minimum the
+    Hessian is indefinite and Newton steps are not descent steps.
+
+    Args:
+        system: the packing (not modified).
+        potential (Harmonic): the interaction (default ``Harmonic()``).
+        ftol (float): stop when max_i |F_i| < ftol [energy/length].
+        max_iter (int): Newton iteration cap.
+        tol (float): relative CG residual [dimensionless].
+    """
+    from ..potentials import energy_and_forces
+
+    p = from_system(system).copy()
+    potential = potential or Harmonic()
+    ftol = check_real(ftol, "ftol", low=0.0)
+    max_iter = check_int(max_iter, "max_iter", low=0)
+    e, f = energy_and_forces(p, potential)
+    fm = float(np.sqrt(np.max(np.einsum("ij,ij->i", f, f)))) if p.n else 0.0
+    hist = [fm]
+    it = 0
+    while fm >= ftol and it < max_iter:
+        it += 1
+        d = _interaction_pairs(p, potential)
+        rows, cols, vals, *_ = _kh.assemble(p.n, d.i, d.j, d.vec, d.dist, d.du, d.d2u)
+        dim = 3 * p.n
+        h = sp.csr_matrix((vals, (rows, cols)), shape=(dim, dim))
+        md = float(np.mean(np.abs(h.diagonal()))) or 1.0
+        mu = md * max(1e-10, fm)
+        a = h + mu * sp.identity(dim, format="csr")
+        blocks = _kh.block_jacobi(p.n, rows, cols, vals, mu)
+        dx, _, _ = _block_pcg(a, f.reshape(dim, 1), blocks, tol, 20 * dim)
+        dx = dx.reshape(p.n, 3)
+        step = 1.0
+        while True:
+            q = p.replace(positions=p.positions + step * dx)
+            e2, f2 = energy_and_forces(q, potential)
+            fm2 = float(np.sqrt(np.max(np.einsum("ij,ij->i", f2, f2))))
+            if fm2 < fm or step < 1e-3:
+                break
+            step *= 0.5
+        if fm2 >= fm:
+            break
+        p, e, f, fm = q, e2, f2, fm2
+        hist.append(fm)
+    p.metadata["energy"] = float(e)
+    return p, NewtonResult(fm < ftol, it, tuple(hist), float(e))
