@@ -32,7 +32,7 @@ normalisation; n for a plain graph).
 
 Wrapping of the largest rigid cluster uses the integer image offsets of the bonds
 (:func:`gelgrain.neighbors.pairs`) and a BFS on the cluster's bonds
-(:func:`gelgrain._kernels.pebble.wrap_shifts`).
+(:func:`gelgrain._kernels.clusters.label_clusters`).
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ import time
 
 import numpy as np
 
+from .._kernels import clusters as _kcl
 from .._kernels import pebble as _kp
 from .._validate import check_int, check_real, convert_array
 from .._version import __version__
@@ -209,9 +210,13 @@ class PebbleGame:
         if big >= 0 and images is not None:
             mask = (blabel == big) if self.kind == "central" else \
                 ((nlabel[bi] == big) & (nlabel[bj] == big))
-            shifts = _kp.wrap_shifts(n, bi, bj, images, mask)
-            wraps = np.any(shifts != 0, axis=0) if shifts.size else np.zeros(3, bool)
-            wrap_dim = int(np.linalg.matrix_rank(shifts)) if shifts.size else 0
+            # wrapping of the largest cluster's bond subgraph: the image-tracking union-find of
+            # the percolation analysis (rank of the wrap vectors = percolation dimension)
+            root, _, _, _, _, rank, basis = _kcl.label_clusters(
+                n, bi[mask], bj[mask], np.ascontiguousarray(images[mask]), np.ones(n, bool))
+            r0 = root[bi[mask][0]]
+            wrap_dim = int(rank[r0])
+            wraps = np.any(basis[r0, :wrap_dim] != 0, axis=0)
         else:
             wraps, wrap_dim = np.zeros(3, bool), 0
         self._r = {
