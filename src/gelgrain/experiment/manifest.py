@@ -82,16 +82,10 @@ def number_fraction_from_mass(alpha_mass, density_coated: float = DENSITY_COATED
     Returns:
         float or array: number fraction [dimensionless].
     """
-    import numpy as np
+    from ..mixture import convert_weighted
 
-    a = np.asarray(alpha_mass, dtype=np.float64)
-    _check_fraction(a, "alpha_mass")
-    wc = check_real(density_coated, "density_coated", low=0, low_open=True) * check_real(
-        volume_coated, "volume_coated", low=0, low_open=True)
-    wu = check_real(density_uncoated, "density_uncoated", low=0, low_open=True) * check_real(
-        volume_uncoated, "volume_uncoated", low=0, low_open=True)
-    out = (a / wc) / (a / wc + (1.0 - a) / wu)
-    return float(out) if out.ndim == 0 else out
+    wc, wu = _weights(density_coated, density_uncoated, volume_coated, volume_uncoated)
+    return convert_weighted(alpha_mass, (wc, wu), (1.0, 1.0), name="alpha_mass")
 
 
 def mass_fraction_from_number(alpha_number, density_coated: float = DENSITY_COATED,
@@ -101,23 +95,19 @@ def mass_fraction_from_number(alpha_number, density_coated: float = DENSITY_COAT
     :func:`number_fraction_from_mass`): ``alpha_m = alpha_n rho_c V_c / (alpha_n rho_c V_c +
     (1 - alpha_n) rho_u V_u)``. Arguments as there.
     """
-    import numpy as np
+    from ..mixture import convert_weighted
 
-    a = np.asarray(alpha_number, dtype=np.float64)
-    _check_fraction(a, "alpha_number")
+    wc, wu = _weights(density_coated, density_uncoated, volume_coated, volume_uncoated)
+    return convert_weighted(alpha_number, (1.0, 1.0), (wc, wu), name="alpha_number")
+
+
+def _weights(density_coated, density_uncoated, volume_coated, volume_uncoated):
+    """Mean grain masses rho V of each species (validated), for :mod:`gelgrain.mixture`."""
     wc = check_real(density_coated, "density_coated", low=0, low_open=True) * check_real(
         volume_coated, "volume_coated", low=0, low_open=True)
     wu = check_real(density_uncoated, "density_uncoated", low=0, low_open=True) * check_real(
         volume_uncoated, "volume_uncoated", low=0, low_open=True)
-    out = a * wc / (a * wc + (1.0 - a) * wu)
-    return float(out) if out.ndim == 0 else out
-
-
-def _check_fraction(a, name):
-    import numpy as np
-
-    if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > 1):
-        raise ValueError(f"{name}: got {a!r}; expected fraction(s) in [0, 1]")
+    return wc, wu
 
 
 @dataclass(frozen=True)
