@@ -1,0 +1,210 @@
+"""Unconfined compression test, the paper's figure 2: a horizontal plate at constant speed.
+
+The sample (relaxed with attraction on, then settled under gravity when G > 0) is compressed by
+a top plate starting at the top of its highest grain and moving down at speed v. Recorded:
+plate force F (sum of the plate's wall contact forces) and floor force; nominal stress
+sigma = F / A0 and strain epsilon = dh / H0 with H0 the initial plate height. The curve goes
+through the laboratory pipeline (:func:`gelgrain.analysis.stress_strain.stress_strain_curve`:
+contact point and baseline, then :func:`~gelgrain.analysis.stress_strain.fit_modulus`: the
+longest linear window), so simulated and measured moduli are fitted the same way.
+
+Bulging: at every chunk the outer radius of the grains in a band at mid-height (|z - z_p/2| <
+``band``) and at the base (z < 2 ``band``), from sqrt(2 <x^2 + y^2>) (uniform disc; for a block
+the half-widths sqrt(3 <x^2>), sqrt(3 <y^2>), averaged); ``bulge = R_mid / R_base``.
+
+E1 and E2 (means over alpha in [0.4, 0.5] and [0.6, 1.0]) use
+:func:`gelgrain.experiment.analysis.branch_moduli`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import check_int, check_real
+from ..analysis.stress_strain import ModulusFit, fit_modulus, stress_strain_curve
+from .samples import MIN_GRAINS, Sample
+from .simulation import MechanicsParams, Simulation
+
+__all__ = ["CompressResult", "branch_moduli", "compress", "radius_profile"]
+
+
+def radius_profile(pos, sample: Sample, z_lo: float, z_hi: float) -> float:
+    """Outer radius [length] of the grains with z_lo <= z < z_hi (NaN if fewer than 5)."""
+    sel = (pos[:, 2] >= z_lo) & (pos[:, 2] < z_hi)
+    if np.count_nonzero(sel) < 5:
+        return math.nan
+    x = pos[sel, 0] - pos[sel, 0].mean()
+    y = pos[sel, 1] - pos[sel, 1].mean()
+    if sample.shape == "block":
+        return float(0.5 * (np.sqrt(3 * np.mean(x * x)) + np.sqrt(3 * np.mean(y * y))))
+    return float(np.sqrt(2.0 * np.mean(x * x + y * y)))
+
+
+@dataclass
+class CompressResult:
+    """Result of :func:`compress`.
+
+    Attributes:
+        strain, stress ((T,) float): raw records eps = (z_p0 - z_p)/H0 [-] and F/A0 [stress].
+        plate_force, floor_force ((T,) float): wall forces [force].
+        curve: the :class:`~gelgrain.analysis.stress_strain.StressStrainCurve` after contact
+            detection.
+        fit (ModulusFit or None): Young's modulus fit (None: no linear window / collapsed).
+        E (float): Young's modulus [stress = k / length] (NaN without a fit).
+        H0, A0 (float): initial plate height [length] and nominal area [length^2].
+        settle_ratio (float): sample height after settling / before (1 without gravity).
+        bulge_strain, bulge ((B,) float): strain and R_mid / R_base at the chunk ends.
+        weight (float): total weight of the sample [force].
+        frames (list of Packing): snapshots.
+        params (dict): parameters.
+    """
+
+    strain: np.ndarray
+    stress: np.ndarray
+    plate_force: np.ndarray
+    floor_force: np.ndarray
+    curve: object
+    fit: ModulusFit | None
+    E: float
+    H0: float
+    A0: float
+    settle_ratio: float
+    bulge_strain: np.ndarray
+    bulge: np.ndarray
+    weight: float
+    frames: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+    message: str = ""
+
+
+def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float = 1e-3,
+             max_strain: float = 0.2, settle_steps: int = 5000, relax_steps: int = 5000,
+             relax_ftol: float = 1e-5, n_records: int = 400, n_chunks: int = 20,
+             n_frames: int = 10, band: float = 1.0, rtol: float = 1e-2, start_max: float = 0.4,
+             mobile=None, progress=None) -> CompressResult:
+    """Compress ``sample`` with a horizontal plate at speed ``v`` up to ``max_strain``.
+
+    Args:
+        sample (Sample): free-standing sample, >= 100 grains.
+        params (MechanicsParams): model (gravity, tau, dt...).
+        v (float): plate speed [length/time = <d> k / gamma], > 0.
+        max_strain (float): final strain dh/H0 [dimensionless], in (0, 1).
+        settle_steps (int): steps under gravity before the plate starts (when G > 0).
+        relax_steps, relax_ftol: relaxation with attraction on and no gravity first
+            [-, force].
+        n_records (int): force records along the loading (>= 20).
+        n_chunks (int): Python-level chunks (progress, bulging, snapshots).
+        n_frames (int): snapshots kept.
+        band (float): half-thickness of the bulging bands [length].
+        rtol, start_max: passed to :func:`fit_modulus` (a simulated curve has little noise,
+            so the relative tolerance floor sets the linearity test) [dimensionless].
+        mobile ((N,) bool): grains free to move (default all).
+        progress: optional callable(done_chunks, n_chunks).
+
+    Returns:
+        CompressResult
+    """
+    params = params or MechanicsParams()
+    if sample.n < MIN_GRAINS:
+        raise ValueError(f"sample: {sample.n} grains; expected at least {MIN_GRAINS}")
+    v = check_real(v, "v", low=0.0, low_open=True)
+    max_strain = check_real(max_strain, "max_strain", low=0.0, high=1.0, low_open=True,
+                            high_open=True)
+    n_records = check_int(n_records, "n_records", low=20)
+    n_chunks = check_int(n_chunks, "n_chunks", low=1)
+    settle_steps = check_int(settle_steps, "settle_steps", low=0)
+    g = params.gravity
+    sim = Simulation(sample.packing, MechanicsParams(**{**params.__dict__, "gravity": 0.0}),
+                     mobile=mobile)
+    if relax_steps > 0:
+        sim.relax(relax_ftol, relax_steps)
+
+    def top():
+        x = sim.positions()
+        return float(np.max(x[:, 2] + 0.5 * sim.diam))
+
+    h_before = top()
+    settle_ratio = 1.0
+    if g > 0:
+        sim.set_gravity(g)
+        if settle_steps:
+            sim.run(settle_steps)
+        settle_ratio = top() / h_before
+    H0 = top()
+    A0 = sample.area
+    n_total = max(math.ceil(max_strain * H0 / (v * params.dt)), n_records)
+    rec_every = max(n_total // n_records, 1)
+    n_chunks = min(n_chunks, n_total // rec_every)
+    recs_per_chunk = (n_total // rec_every) // n_chunks
+    frame_every = max(n_chunks // n_frames, 1)
+    rows = []
+    frames = [sim.packing(test="compress", strain=0.0)]
+    bs, bl = [], []
+    zp0 = H0
+    step_start = sim.step
+    for c in range(n_chunks):
+        steps = recs_per_chunk * rec_every
+        zp = zp0 - v * params.dt * (sim.step - step_start)
+        rows.append(sim.run(steps, plate_z=zp, plate_v=v, rec_every=rec_every))
+        zp_now = zp - v * params.dt * steps
+        x = sim.positions()
+        rb = radius_profile(x, sample, -1.0, 2 * band)
+        rm = radius_profile(x, sample, 0.5 * zp_now - band, 0.5 * zp_now + band)
+        bs.append((zp0 - zp_now) / H0)
+        bl.append(rm / rb if rb > 0 else math.nan)
+        if (c + 1) % frame_every == 0 or c == n_chunks - 1:
+            frames.append(sim.packing(test="compress", strain=bs[-1]))
+        if progress is not None:
+            progress(c + 1, n_chunks)
+    rec = np.concatenate(rows)
+    strain = (zp0 - rec[:, 1]) / H0
+    stress = rec[:, 2] / A0
+    curve = stress_strain_curve(zp0 - rec[:, 1], rec[:, 2], A0, H0, resolution=0.0)
+    fit = None
+    msg = ""
+    if curve.collapsed:
+        msg = "collapsed: the plate force never rose above the noise"
+    else:
+        try:
+            fit = fit_modulus(curve.strain, curve.stress, noise=curve.noise, rtol=rtol,
+                              start_max=start_max)
+        except ValueError as exc:
+            msg = f"no modulus: {exc}"
+    info = {"params": params.as_dict(), "v": v, "max_strain": max_strain,
+            "settle_steps": settle_steps, "relax_steps": relax_steps, "rtol": rtol,
+            "n": sample.n, "sample": sample.info, "steps": n_total}
+    return CompressResult(strain=strain, stress=stress, plate_force=rec[:, 2],
+                          floor_force=rec[:, 3], curve=curve, fit=fit,
+                          E=fit.E if fit is not None else math.nan, H0=H0, A0=A0,
+                          settle_ratio=settle_ratio, bulge_strain=np.asarray(bs),
+                          bulge=np.asarray(bl), weight=float(np.sum(sim.weight)),
+                          frames=frames, params=info, message=msg)
+
+
+def branch_moduli(alphas, E, v: float = 1.0, E_err=None, e1_range=(0.4, 0.5),
+                  e2_range=(0.6, 1.0)) -> dict:
+    """E1 and E2 of simulated moduli ``E`` at coated fractions ``alphas`` (one speed).
+
+    Wraps :func:`gelgrain.experiment.analysis.branch_moduli` (same ranges and averaging as
+    the laboratory analysis); several moduli at one alpha are averaged first.
+
+    Returns:
+        dict with ``v``, ``E1``, ``E1_err``, ``E2``, ``E2_err`` ... (NaN where empty).
+    """
+    from ..experiment.analysis import branch_moduli as _bm
+
+    alphas = np.asarray(alphas, float)
+    E = np.asarray(E, float)
+    err = np.full(E.shape, math.nan) if E_err is None else np.asarray(E_err, float)
+    rows = []
+    for a in np.unique(alphas):
+        sel = (alphas == a) & np.isfinite(E)
+        k = int(sel.sum())
+        m = float(E[sel].mean()) if k else math.nan
+        sem = float(E[sel].std(ddof=1) / math.sqrt(k)) if k > 1 else \
+            (float(err[sel][0]) if k else math.nan)
+        rows.append({"alpha": float(a), "v": v, "n_fitted": k, "E_mean": m, "E_sem": sem})
+    return _bm(rows, e1_range, e2_range)[0]

@@ -1,0 +1,118 @@
+"""Shear test, the paper's figure 3b: a block between two side plates that tilt.
+
+The side plates are the planes x = x_l + g z and x = x_r + g z (hinged on the floor, tilting to
+shear strain g = tan(theta)); the grains within ``grip`` of a plate at the start are gripped
+(they follow the affine simple shear, no slip), the others move by the forces. The strain grows
+at a constant rate to ``max_strain`` (default 0.15, the paper's largest).
+
+Failure: the coated network is labelled by its active bonds (connected components, scipy) before
+and after; the sample fails when its largest cluster of coated grains drops below ``fail`` (0.5)
+of its initial size. The fraction of the initial coated bonds that are lost is reported too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .._validate import check_real
+from .samples import MIN_GRAINS, Sample
+from .simulation import MechanicsParams, Simulation
+
+__all__ = ["ShearResult", "largest_cluster", "shear"]
+
+
+def largest_cluster(n: int, pairs, nodes) -> int:
+    """Size of the largest connected set of ``nodes`` (bool (N,)) through ``pairs`` (M, 2)."""
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    if not np.any(nodes):
+        return 0
+    a = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, lab = connected_components(a, directed=False)
+    sizes = np.bincount(lab[nodes])
+    return int(sizes.max())
+
+
+@dataclass
+class ShearResult:
+    """Result of :func:`shear`.
+
+    Attributes:
+        strain ((T,) float): shear strain at the records.
+        largest ((T,) int): largest coated cluster [grains]; bonds ((T,) int) active bonds.
+        bonds_lost (float): fraction of the initial coated bonds not active at the end.
+        failed (bool): the largest cluster fell below ``fail`` of its initial size.
+        frames (list of Packing), params (dict).
+    """
+
+    strain: np.ndarray
+    largest: np.ndarray
+    bonds: np.ndarray
+    bonds_lost: float
+    failed: bool
+    frames: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+
+
+def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: float = 0.15,
+          rate: float = 1e-4, grip: float = 1.0, fail: float = 0.5, relax_steps: int = 5000,
+          relax_ftol: float = 1e-5, n_records: int = 15, progress=None) -> ShearResult:
+    """Shear ``sample`` between two tilting side plates.
+
+    Args:
+        sample (Sample): the block (or cylinder), >= 100 grains.
+        params (MechanicsParams): model.
+        max_strain (float): final shear strain tan(theta) [dimensionless], in (0, 1).
+        rate (float): shear rate dg/dt [1/time], > 0.
+        grip (float): grains with centres within this distance of a plate are gripped [length].
+        fail (float): failure threshold on largest cluster / initial [dimensionless].
+        relax_steps, relax_ftol: relaxation before the test (gravity on when G > 0).
+        n_records (int): cluster/bond records.
+        progress: optional callable(done, n_records).
+    """
+    params = params or MechanicsParams()
+    if sample.n < MIN_GRAINS:
+        raise ValueError(f"sample: {sample.n} grains; expected at least {MIN_GRAINS}")
+    max_strain = check_real(max_strain, "max_strain", low=0.0, high=1.0, low_open=True,
+                            high_open=True)
+    rate = check_real(rate, "rate", low=0.0, low_open=True)
+    grip = check_real(grip, "grip", low=0.0)
+    pk = sample.packing
+    x = pk.unwrapped_positions
+    xl = float(np.min(x[:, 0] - 0.5 * pk.diameters))
+    xr = float(np.max(x[:, 0] + 0.5 * pk.diameters))
+    mobile = (x[:, 0] - xl > grip + 0.5) & (xr - x[:, 0] > grip + 0.5)
+    sim = Simulation(pk, params, mobile=mobile)
+    sim.relax(relax_ftol, relax_steps)
+    coated = pk.coated
+    b0 = sim.active_bonds()
+    l0 = largest_cluster(sim.n, b0, coated)
+    n_total = max(round(max_strain / (rate * params.dt)), n_records)
+    per = max(n_total // n_records, 1)
+    strain, largest, bonds = [0.0], [l0], [len(b0)]
+    frames = [sim.packing(test="shear", strain=0.0)]
+    g = 0.0
+    for k in range(n_records):
+        sim.run(per, shear=(xl, xr, g, rate))
+        g += rate * params.dt * per
+        b = sim.active_bonds()
+        strain.append(g)
+        largest.append(largest_cluster(sim.n, b, coated))
+        bonds.append(len(b))
+        frames.append(sim.packing(test="shear", strain=g))
+        if progress is not None:
+            progress(k + 1, n_records)
+    b1 = sim.active_bonds()
+    key0 = set(map(tuple, b0.tolist()))
+    key1 = set(map(tuple, b1.tolist()))
+    lost = 1.0 - len(key0 & key1) / len(key0) if key0 else float("nan")
+    failed = bool(l0 > 0 and largest[-1] < fail * l0)
+    info = {"params": params.as_dict(), "max_strain": max_strain, "rate": rate, "grip": grip,
+            "fail": fail, "n": sample.n, "n_gripped": int((~mobile).sum()),
+            "sample": sample.info}
+    return ShearResult(strain=np.asarray(strain), largest=np.asarray(largest),
+                       bonds=np.asarray(bonds), bonds_lost=float(lost), failed=failed,
+                       frames=frames, params=info)

@@ -1,0 +1,150 @@
+"""Self-weight (slump) test, the paper's figure 1: release a sample under gravity, watch it.
+
+Height measures (the sample stands on z = 0):
+
+* ``height`` (the one the verdict uses): the 95th percentile of the grain tops z_i + d_i/2 among
+  the grains in the central column (distance from the axis below half the initial radius, or
+  below a quarter of the initial widths for a block), i.e. the height of the sample's middle that
+  a photograph shows; loose grains rolling off the edges do not change it;
+* ``com_height``: twice the mean grain height (the height of a uniform slab with the same centre
+  of mass).
+
+Verdict from the final ratio H/H0: ``"keeps shape"`` (>= ``keep``, default 0.9), ``"partial"``
+(>= ``collapse``, default 0.5) or ``"collapsed"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import check_int, check_real
+from .samples import MIN_GRAINS, Sample
+from .simulation import MechanicsParams, Simulation
+from .walls import max_attractive_force
+
+__all__ = ["SlumpResult", "central_height", "gravity_time", "slump", "verdict"]
+
+
+def verdict(ratio: float, keep: float = 0.9, collapse: float = 0.5) -> str:
+    """``"keeps shape"``, ``"partial"`` or ``"collapsed"`` for a height ratio H/H0."""
+    if ratio >= keep:
+        return "keeps shape"
+    return "partial" if ratio >= collapse else "collapsed"
+
+
+def central_height(pos, diam, sample: Sample) -> float:
+    """Height of the central column of the sample [length] (see the module docstring)."""
+    x, y = pos[:, 0], pos[:, 1]
+    if sample.shape == "block":
+        lx, ly = sample.width[:2]
+        sel = (np.abs(x) < 0.25 * lx) & (np.abs(y) < 0.25 * ly)
+    else:
+        r0 = 0.5 * sample.width[0]
+        sel = x * x + y * y < (0.5 * r0) ** 2
+    if np.count_nonzero(sel) < 5:
+        sel = np.ones(pos.shape[0], bool)
+    return float(np.quantile(pos[sel, 2] + 0.5 * diam[sel], 0.95))
+
+
+def gravity_time(params: MechanicsParams) -> float:
+    """Time for a free grain of mean size to sink one diameter, gamma <d> / w [time]."""
+    w = params.gravity * max_attractive_force(params.k_att, params.rc)
+    if w <= 0:
+        raise ValueError(f"gravity: G = {params.gravity}; expected G > 0 for a slump test")
+    return params.gamma / w
+
+
+@dataclass
+class SlumpResult:
+    """Result of :func:`slump`.
+
+    Attributes:
+        time ((T,) float): times [gamma/k] of the records (0 = release).
+        height, com_height ((T,) float): central and centre-of-mass heights [length].
+        H0 (float): central height at release [length].
+        ratio (float): final height / H0 [dimensionless].
+        verdict (str): keeps shape / partial / collapsed.
+        bonds ((T,) int): active coated bonds.
+        frames (list of Packing): snapshots (release first, final last).
+        params (dict): the parameters.
+    """
+
+    time: np.ndarray
+    height: np.ndarray
+    com_height: np.ndarray
+    H0: float
+    ratio: float
+    verdict: str
+    bonds: np.ndarray
+    frames: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+
+    @property
+    def com_ratio(self) -> float:
+        return float(self.com_height[-1] / self.com_height[0])
+
+
+def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: float = 15.0,
+          n_records: int = 40, n_frames: int = 10, relax_steps: int = 5000,
+          relax_ftol: float = 1e-5, keep: float = 0.9, collapse: float = 0.5,
+          progress=None) -> SlumpResult:
+    """Relax a sample with attraction on (no gravity), then release it under gravity.
+
+    Args:
+        sample (Sample): the free-standing sample (>= 100 grains).
+        params (MechanicsParams): model; ``gravity`` must be > 0.
+        duration (float): length of the run in gravity times (:func:`gravity_time`)
+            [dimensionless], > 0.
+        n_records (int): height records.
+        n_frames (int): snapshots kept in ``frames``.
+        relax_steps (int): most relaxation steps before the release.
+        relax_ftol (float): relaxation stops when max |F| < relax_ftol [force].
+        keep, collapse (float): verdict thresholds on H/H0.
+        progress: optional callable(done_records, n_records).
+
+    Returns:
+        SlumpResult
+    """
+    params = params or MechanicsParams()
+    if sample.n < MIN_GRAINS:
+        raise ValueError(f"sample: {sample.n} grains; expected at least {MIN_GRAINS}")
+    duration = check_real(duration, "duration", low=0.0, low_open=True)
+    n_records = check_int(n_records, "n_records", low=1)
+    n_frames = check_int(n_frames, "n_frames", low=1)
+    t_g = gravity_time(params)
+    g = params.gravity
+    sim = Simulation(sample.packing, MechanicsParams(**{**params.__dict__, "gravity": 0.0}))
+    sim.relax(relax_ftol, relax_steps)
+    sim.set_gravity(g)
+    n_total = max(round(duration * t_g / params.dt), n_records)
+    per = max(n_total // n_records, 1)
+    frame_every = max(n_records // n_frames, 1)
+
+    def measure():
+        x = sim.positions()
+        return central_height(x, sim.diam, sample), 2.0 * float(np.mean(x[:, 2])), \
+            sim.num_bonds()
+
+    t, hc, hm, nb = [0.0], [], [], []
+    a, b, c = measure()
+    hc.append(a), hm.append(b), nb.append(c)
+    frames = [sim.packing(test="slump", time=0.0)]
+    for k in range(n_records):
+        sim.run(per)
+        t.append((k + 1) * per * params.dt)
+        a, b, c = measure()
+        hc.append(a), hm.append(b), nb.append(c)
+        if (k + 1) % frame_every == 0 or k == n_records - 1:
+            frames.append(sim.packing(test="slump", time=t[-1]))
+        if progress is not None:
+            progress(k + 1, n_records)
+    hc = np.asarray(hc)
+    ratio = float(hc[-1] / hc[0])
+    info = {"params": params.as_dict(), "duration_tg": duration, "t_gravity": t_g,
+            "relax_ftol": relax_ftol, "relax_steps": relax_steps, "n": sample.n,
+            "sample": sample.info}
+    return SlumpResult(time=np.asarray(t), height=hc, com_height=np.asarray(hm), H0=float(hc[0]),
+                       ratio=ratio, verdict=verdict(ratio, keep, collapse),
+                       bonds=np.asarray(nb), frames=frames, params=info)
