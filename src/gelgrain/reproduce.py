@@ -36,7 +36,17 @@ from .analysis.percolation import NewmanZiff, default_alphas
 from .analysis.proxy import RigidClusters
 from .io.atomic import atomic_write
 from .io.gsd import read_packing, write_packing
-from .mixture import check_alpha, coated_mask, replacement_order
+from .mixture import (
+    FRACTIONS,
+    Gaussian,
+    Mixture,
+    Species,
+    check_alpha,
+    check_fraction_kind,
+    coated_mask,
+    get_mixture,
+    replacement_order,
+)
 from .neighbors import pairs
 from .packing import Packing
 
@@ -55,6 +65,27 @@ PAPER = {
     "beta_r_at_0.6": 0.3,
 }
 DEFAULT_N = 10000
+PLACEMENTS = ("auto", "replace", "draw")
+PEBBLE_KINDS = ("central", "frictional")
+#: extra sample columns outside the legacy study: the fraction basis of ``alpha`` and the
+#: realised coated fractions of the sample in all three bases
+FRACTION_SAMPLE_COLUMNS = ("fraction", "alpha_number", "alpha_volume", "alpha_mass")
+#: the paper's experimental thresholds, in coated mass fraction (Fujio et al.)
+PAPER_EXPERIMENT = {"shape_kept_from": (0.3, 0.5), "youngs_modulus_jump": (0.5, 0.6)}
+#: levels defining the thresholds of the report
+BETA_C_LEVEL = 0.5
+BETA_R_LEVEL = 0.15
+
+
+def study_mixture(params) -> Mixture:
+    """The :class:`gelgrain.mixture.Mixture` of a study; ``"equal"`` uses the study's
+    ``polydispersity`` as the Gaussian's CV (so it is the paper protocol's distribution)."""
+    if params.mixture == "equal":
+        g = Gaussian(1.0, params.polydispersity, 2.5)
+        m = get_mixture("equal")
+        return Mixture("equal", Species(m.uncoated.name, 1.0, g),
+                       Species(m.coated.name, 1.0, g), m.description)
+    return get_mixture(params.mixture)
 
 
 @dataclass
@@ -72,6 +103,15 @@ class StudyParams:
         polydispersity (float): std/mean of the Gaussian diameters.
         phi0 (float): initial packing fraction of the paper protocol.
         energy_tol (float): the protocol's target total energy [energy].
+        mixture (str): ``"equal"`` (the paper's simulation, default), ``"experiment"`` (the
+            paper's two sands) or a TOML file (see :mod:`gelgrain.mixture`).
+        fraction (str): basis of ``alphas``: ``"number"`` (default), ``"volume"`` or ``"mass"``.
+        placement (str): ``"replace"`` (coated grains replace grains of a packed configuration,
+            the paper's protocol; only for equal size distributions), ``"draw"`` (species drawn
+            before packing: one packing per alpha, config and draw) or ``"auto"`` (replace for
+            equal sizes, draw otherwise).
+        pebble (list[str]): pebble games (``"central"``, ``"frictional"``) to play on the
+            coated network of every sample at the primary r_c (default none).
     """
 
     n: int = DEFAULT_N
@@ -83,6 +123,10 @@ class StudyParams:
     polydispersity: float = 0.2
     phi0: float = 0.645
     energy_tol: float = 1e-3
+    mixture: str = "equal"
+    fraction: str = "number"
+    placement: str = "auto"
+    pebble: list = field(default_factory=list)
 
     def __post_init__(self):
         self.n = check_int(self.n, "n", low=2)
@@ -97,6 +141,31 @@ class StudyParams:
             raise ValueError("rcs: empty; expected at least one contact factor >= 1")
         self.rcs = r
         self.threshold = check_int(self.threshold, "threshold", low=0)
+        self.fraction = check_fraction_kind(self.fraction, "fraction")
+        self.mixture = str(self.mixture)
+        mix = study_mixture(self)
+        if self.placement not in PLACEMENTS:
+            raise ValueError(f"placement: got {self.placement!r}; expected one of {PLACEMENTS}")
+        if self.placement == "replace" and not mix.equal_sizes:
+            raise ValueError(f"placement: 'replace' needs equal size distributions, but mixture "
+                             f"{mix.name!r} has different ones; use 'draw' or 'auto'")
+        self.pebble = [str(k) for k in np.atleast_1d(self.pebble)] if self.pebble else []
+        for k in self.pebble:
+            if k not in PEBBLE_KINDS:
+                raise ValueError(f"pebble: got {k!r}; expected some of {PEBBLE_KINDS}")
+
+    @property
+    def drawn(self) -> bool:
+        """True if species are drawn before packing (see ``placement``)."""
+        return self.placement == "draw" or (self.placement == "auto"
+                                            and not study_mixture(self).equal_sizes)
+
+    @property
+    def legacy(self) -> bool:
+        """True for the paper's study as before (equal mixture, number fractions, replacement,
+        no pebble game): the outputs then have exactly the columns of :data:`CSV_COLUMNS`."""
+        return (self.mixture == "equal" and self.fraction == "number" and not self.drawn
+                and not self.pebble)
 
     @classmethod
     def from_dict(cls, d) -> StudyParams:
@@ -183,6 +252,13 @@ def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple
 
     params = StudyParams.from_dict(params)
     pseed = packing_seed(seed, config_index)
+    if params.mixture != "equal":  # a custom mixture with equal sizes: its own distribution
+        md = study_mixture(params).draw(params.n, 0.0, size_seed=pseed,
+                                        order=np.arange(params.n))
+        p = paper_protocol(seed=pseed, phi0=params.phi0, energy_tol=params.energy_tol,
+                           diameters_in=md.diameters)
+        p.metadata["study"] = {"seed": int(seed), "config": int(config_index)}
+        return p, False
     path = None
     if packing_dir is not None:
         path = packing_path(packing_dir, params, seed, config_index)
@@ -203,28 +279,140 @@ def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple
     return p, False
 
 
+def _sample_rows(packing: Packing, order, config_index: int, replacement: int,
+                 params: StudyParams, grid, mix: Mixture, pr) -> list[dict]:
+    """Rows of one draw: Newman-Ziff observables at each grid alpha (basis ``params.fraction``,
+    converted to the number fraction that sets the coated count) for every r_c."""
+    legacy = params.legacy
+    grid = list(grid)
+    x = [float(v) for v in np.atleast_1d(mix.convert(np.asarray(grid, float), params.fraction,
+                                                     "number"))]
+    extra = [{} for _ in grid]
+    if not legacy:
+        for s, xv in enumerate(x):
+            mask = coated_mask(packing.n, xv, order=order)
+            real = mix.realised(packing.diameters, mask)
+            extra[s] = {"fraction": params.fraction, **{f"alpha_{k}": real[k] for k in FRACTIONS}}
+            if params.pebble:
+                from .analysis.rigidity import PebbleGame
+                from .mixture import coat
+
+                mixed = coat(packing, xv, order=order)
+                for kind in params.pebble:
+                    try:
+                        g = PebbleGame(kind, params.rcs[0]).compute(mixed)
+                        extra[s][f"beta_p_{kind}"] = float(g.beta_r)
+                    except IndexError:  # PebbleGame fails when its largest cluster has no
+                        # internal bond (seen in the frictional game); the sample is left out
+                        # of the pebble means (NaN in samples.csv)
+                        extra[s][f"beta_p_{kind}"] = float("nan")
+    rows = []
+    for rc in params.rcs:
+        nz = NewmanZiff(rc, params.threshold, x).compute(packing, order=order, neighbors=pr)
+        cols = (nz.n_coated, nz.beta_c, nz.z_cluster, nz.dimension_c, nz.wrap_c,
+                nz.num_clusters, nz.beta_r, nz.dimension_r, nz.wrap_r, nz.num_rigid,
+                nz.num_rigid_clusters)
+        for s, a in enumerate(grid):
+            (k, bc, z, dc, wc, ncl, br, dr, wr, nrig, nrc) = (c[s] for c in cols)
+            row = {"rc": rc, "config": int(config_index), "replacement": replacement,
+                   "alpha": a, "n": packing.n, "n_coated": int(k),
+                   "beta_c": float(bc), "z_cluster": float(z), "dimension_c": int(dc),
+                   "wrap_c": bool(wc), "num_clusters": int(ncl), "beta_r": float(br),
+                   "dimension_r": int(dr), "wrap_r": bool(wr), "num_rigid": int(nrig),
+                   "num_rigid_clusters": int(nrc)}
+            row.update(extra[s])
+            if rc != params.rcs[0]:
+                row.update({f"beta_p_{kind}": float("nan") for kind in params.pebble})
+            rows.append(row)
+    return rows
+
+
+def sample_columns(params: StudyParams) -> tuple:
+    """Columns of ``samples.csv``: :data:`SAMPLE_COLUMNS`, plus the fraction columns and the
+    pebble-game order parameters outside the legacy study."""
+    if params.legacy:
+        return SAMPLE_COLUMNS
+    return (*SAMPLE_COLUMNS, *FRACTION_SAMPLE_COLUMNS,
+            *(f"beta_p_{k}" for k in params.pebble))
+
+
+def table_columns(params: StudyParams) -> tuple:
+    """Columns of ``percolation.csv``: exactly :data:`CSV_COLUMNS` for the legacy study;
+    otherwise ``fraction`` (the basis of ``alpha``), :data:`CSV_COLUMNS`, the mean realised
+    fractions ``alpha_number_mean``, ``alpha_volume_mean``, ``alpha_mass_mean`` and, per
+    pebble game, ``beta_p_<kind>_mean`` / ``_std``."""
+    if params.legacy:
+        return CSV_COLUMNS
+    cols = ["fraction", *CSV_COLUMNS, *(f"alpha_{k}_mean" for k in FRACTIONS)]
+    for k in params.pebble:
+        cols += [f"beta_p_{k}_mean", f"beta_p_{k}_std"]
+    return tuple(cols)
+
+
 def analyze_packing(packing: Packing, config_index: int, params, seed: int) -> list[dict]:
-    """Rows (one per r_c, draw and alpha) of the Newman-Ziff observables of one packing."""
+    """Rows (one per r_c, draw and alpha) of the Newman-Ziff observables of one packing
+    (replacement after packing)."""
     params = StudyParams.from_dict(params)
+    mix = study_mixture(params)
     pr = pairs(packing, factor=max(params.rcs))
     rows = []
     for r in range(params.n_replacements):
         order = replacement_order(packing.n, replacement_seed(seed, config_index, r))
-        for rc in params.rcs:
-            nz = NewmanZiff(rc, params.threshold, params.alphas).compute(
-                packing, order=order, neighbors=pr)
-            cols = (nz.n_coated, nz.beta_c, nz.z_cluster, nz.dimension_c, nz.wrap_c,
-                    nz.num_clusters, nz.beta_r, nz.dimension_r, nz.wrap_r, nz.num_rigid,
-                    nz.num_rigid_clusters)
-            for s, a in enumerate(params.alphas):
-                (k, bc, z, dc, wc, ncl, br, dr, wr, nrig, nrc) = (c[s] for c in cols)
-                rows.append({"rc": rc, "config": int(config_index), "replacement": r,
-                             "alpha": a, "n": packing.n, "n_coated": int(k),
-                             "beta_c": float(bc), "z_cluster": float(z), "dimension_c": int(dc),
-                             "wrap_c": bool(wc), "num_clusters": int(ncl), "beta_r": float(br),
-                             "dimension_r": int(dr), "wrap_r": bool(wr), "num_rigid": int(nrig),
-                             "num_rigid_clusters": int(nrc)})
+        rows.extend(_sample_rows(packing, order, config_index, r, params, params.alphas, mix,
+                                 pr))
     return rows
+
+
+def drawn_packing(config_index: int, replacement: int, alpha: float, params, seed: int):
+    """The packing of one sample with species drawn before packing.
+
+    The coated grains are the first round(x N) of the draw's replacement order (x: number
+    fraction of ``alpha``, basis ``params.fraction``), sizes come from
+    :meth:`gelgrain.mixture.Mixture.draw` with the configuration's packing seed, and the
+    packing is made by :func:`gelgrain.protocols.paper_protocol` from those diameters and the
+    same seed (equal sizes: exactly the packing of the replacement study).
+
+    Returns:
+        (packing, order, draw)
+    """
+    from .protocols import paper_protocol
+
+    params = StudyParams.from_dict(params)
+    mix = study_mixture(params)
+    pseed = packing_seed(seed, config_index)
+    order = replacement_order(params.n, replacement_seed(seed, config_index, replacement))
+    md = mix.draw(params.n, alpha, params.fraction, size_seed=pseed, order=order)
+    p = paper_protocol(seed=pseed, phi0=params.phi0, energy_tol=params.energy_tol,
+                       diameters_in=md.diameters, typeid=md.typeid, types=md.types)
+    p.metadata["study"] = {"seed": int(seed), "config": int(config_index),
+                           "replacement": int(replacement)}
+    p.metadata["mixture"] = {"name": mix.name, "fraction": params.fraction, "alpha": alpha,
+                             "n_coated": md.n_coated, "target": md.target,
+                             "realised": md.realised, "size_scale": md.scale}
+    return p, order, md
+
+
+def run_drawn_config(config_index: int, params, seed: int, progress=None,
+                     keep_alphas=()) -> tuple[list[dict], dict]:
+    """All samples of one configuration with species drawn before packing.
+
+    Returns:
+        (rows, kept) where kept maps (replacement, alpha) -> (packing, order) for the alphas
+        in ``keep_alphas`` (snapshots).
+    """
+    params = StudyParams.from_dict(params)
+    mix = study_mixture(params)
+    rows, kept = [], {}
+    for r in range(params.n_replacements):
+        for a in params.alphas:
+            p, order, _ = drawn_packing(config_index, r, a, params, seed)
+            pr = pairs(p, factor=max(params.rcs))
+            rows.extend(_sample_rows(p, order, config_index, r, params, [a], mix, pr))
+            if any(math.isclose(a, k) for k in keep_alphas):
+                kept[(r, a)] = (p, order)
+            if progress is not None:
+                progress()
+    return rows, kept
 
 
 def run_config(config_index: int, params, seed: int, packing_dir=None) -> list[dict]:
@@ -240,6 +428,9 @@ def run_config(config_index: int, params, seed: int, packing_dir=None) -> list[d
         list of row dicts with the keys of :data:`SAMPLE_COLUMNS`.
     """
     config_index = check_int(config_index, "config_index", low=0)
+    params = StudyParams.from_dict(params)
+    if params.drawn:
+        return run_drawn_config(config_index, params, seed)[0]
     p, _ = get_packing(config_index, params, seed, packing_dir)
     return analyze_packing(p, config_index, params, seed)
 
@@ -270,6 +461,52 @@ def aggregate(rows, rc: float, alphas) -> list[dict]:
     return out
 
 
+def aggregate_study(rows, rc: float, params: StudyParams) -> list[dict]:
+    """:func:`aggregate` plus, outside the legacy study, the fraction basis, the mean realised
+    fractions and the pebble-game order parameters (columns :func:`table_columns`)."""
+    out = aggregate(rows, rc, params.alphas)
+    if params.legacy:
+        return out
+    for t in out:
+        sel = [r for r in rows if math.isclose(r["rc"], rc) and math.isclose(r["alpha"],
+                                                                          t["alpha"])]
+        t["fraction"] = params.fraction
+        for k in FRACTIONS:
+            t[f"alpha_{k}_mean"] = float(np.mean([r[f"alpha_{k}"] for r in sel]))
+        for k in params.pebble:
+            v = np.array([r[f"beta_p_{k}"] for r in sel], float)
+            v = v[np.isfinite(v)]
+            t[f"beta_p_{k}_mean"] = float(v.mean()) if v.size else float("nan")
+            t[f"beta_p_{k}_std"] = _std(v) if v.size else float("nan")
+            t[f"beta_p_{k}_n"] = int(v.size)
+    return out
+
+
+def thresholds(table, params: StudyParams, mix: Mixture | None = None) -> dict:
+    """Thresholds of one aggregated table, in the table's basis and in mass fraction.
+
+    connectivity: alpha where beta_c crosses :data:`BETA_C_LEVEL`; rigid_proxy (and
+    pebble_<kind>): where beta_r (beta_p) crosses :data:`BETA_R_LEVEL` (linear interpolation,
+    None if never). Mass fractions use the study's mixture.
+    """
+    mix = study_mixture(params) if mix is None else mix
+    a = [r["alpha"] for r in table]
+    found = {"connectivity": crossing(a, [r["beta_c_mean"] for r in table], BETA_C_LEVEL),
+             "rigid_proxy": crossing(a, [r["beta_r_mean"] for r in table], BETA_R_LEVEL)}
+    for k in params.pebble:
+        key = f"beta_p_{k}_mean"
+        if table and key in table[0]:
+            ok = [(r["alpha"], r[key]) for r in table if np.isfinite(r[key])]
+            found[f"pebble_{k}"] = crossing([u for u, _ in ok], [v for _, v in ok],
+                                            BETA_R_LEVEL) if ok else None
+    out = {}
+    for name, v in found.items():
+        out[name] = {params.fraction: v, "mass": None if v is None else
+                     mix.convert(v, params.fraction, "mass"),
+                     "number": None if v is None else mix.convert(v, params.fraction, "number")}
+    return out
+
+
 def write_csv(path, rows, columns) -> None:
     """Write ``rows`` (dicts) with exactly ``columns`` atomically."""
     with atomic_write(path) as tmp, open(tmp, "w", newline="") as fh:
@@ -297,8 +534,11 @@ def _rc_tag(rc: float) -> str:
 
 
 def write_snapshots(packing: Packing, params, seed: int, out, config_index: int = 0,
-                    replacement: int = 0) -> list[dict]:
+                    replacement: int = 0, cases=None) -> list[dict]:
     """GSD snapshots and 3D views at the figure alphas for the primary r_c.
+
+    ``cases``: optional list of (alpha, packing, order) to show instead (species drawn before
+    packing: one packing per alpha); alpha is in the basis ``params.fraction``.
 
     Files: ``snapshot_alpha{a}.gsd`` (per-particle ``coated``, ``cluster_id``, ``rigid`` and
     ``rigid_cluster_id`` in ``log/particles``), ``clusters_alpha{a}.png`` for alpha in 0.2, 0.3
@@ -310,14 +550,20 @@ def write_snapshots(packing: Packing, params, seed: int, out, config_index: int 
     params = StudyParams.from_dict(params)
     out = Path(out)
     rc = params.rcs[0]
-    pr = pairs(packing, factor=rc)
-    order = replacement_order(packing.n, replacement_seed(seed, config_index, replacement))
+    mix = study_mixture(params)
+    if cases is None:
+        order = replacement_order(packing.n, replacement_seed(seed, config_index, replacement))
+        cases = [(a, packing, order)
+                 for a in sorted(set(VIEW_ALPHAS_CLUSTERS) | set(VIEW_ALPHAS_RIGID))]
+    xlab = "alpha" if params.legacy else f"alpha_{params.fraction}"
     info = []
-    for a in sorted(set(VIEW_ALPHAS_CLUSTERS) | set(VIEW_ALPHAS_RIGID)):
-        mixed = coat(packing, a, order=order)
+    for a, packing, order in cases:
+        pr = pairs(packing, factor=rc)
+        x = mix.convert(a, params.fraction, "number")
+        mixed = coat(packing, x, order=order)
         mixed.metadata["mixture"]["seed"] = {"study_seed": int(seed), "config": config_index,
                                              "replacement": replacement}
-        mask = coated_mask(packing.n, a, order=order)
+        mask = coated_mask(packing.n, x, order=order)
         cl = Clusters(rc).compute(mixed, mask, pr)
         rg = RigidClusters(rc, params.threshold).compute(mixed, mask, pr)
         mixed.metadata["analysis"] = {"rc": rc, "threshold": params.threshold,
@@ -330,15 +576,15 @@ def write_snapshots(packing: Packing, params, seed: int, out, config_index: int 
                              "rigid": rg.rigid.astype(np.uint8),
                              "rigid_cluster_id": rg.cluster_idx.astype(np.int32)})
         figs = []
-        if a in VIEW_ALPHAS_CLUSTERS:
+        if any(math.isclose(a, v) for v in VIEW_ALPHAS_CLUSTERS):
             ax = plot.clusters_3d(mixed, cl.cluster_idx, title=(
-                f"coated clusters, alpha = {a:.2f}, beta_c = {cl.beta_c:.2f} (N = {packing.n})"))
+                f"coated clusters, {xlab} = {a:.2f}, beta_c = {cl.beta_c:.2f} (N = {packing.n})"))
             name = f"clusters_alpha{tag}.png"
             plot.save(ax, out / name)
             figs.append(name)
-        if a in VIEW_ALPHAS_RIGID:
+        if any(math.isclose(a, v) for v in VIEW_ALPHAS_RIGID):
             ax = plot.clusters_3d(mixed, rg.cluster_idx, cmap="plasma", title=(
-                f"rigid clusters, alpha = {a:.2f}, beta_r = {rg.beta_r:.2f} (N = {packing.n})"))
+                f"rigid clusters, {xlab} = {a:.2f}, beta_r = {rg.beta_r:.2f} (N = {packing.n})"))
             name = f"rigid_alpha{tag}.png"
             plot.save(ax, out / name)
             figs.append(name)
@@ -369,10 +615,42 @@ def _figures(tables: dict, params: StudyParams, out: Path) -> None:
             ax.axvline(PAPER["beta_c_jump_alpha"], color="k", ls=":", lw=0.8)
             ax.annotate("paper: jump at 0.3", (PAPER["beta_c_jump_alpha"], 0.05), fontsize=7,
                         xytext=(4, 0), textcoords="offset points")
+        if not params.legacy:
+            _fraction_axis(ax, params)
         n_s = params.n_configs * params.n_replacements
         ax.set_title(f"N = {params.n}, {params.n_configs} packings x {params.n_replacements} "
                      f"draws ({n_s} samples)", fontsize=8)
         plot.save(ax, out / fname)
+
+
+def _fraction_axis(ax, params: StudyParams) -> None:
+    """Label the x axis with the fraction basis; in mass fraction shade the paper's
+    experimental windows (shape kept from 0.3-0.5, Young's modulus jump 0.5-0.6)."""
+    sym = {"number": "n", "volume": "v", "mass": "m"}[params.fraction]
+    ax.set_xlabel(f"coated {params.fraction} fraction $\\alpha_{sym}$ (mixture "
+                  f"{params.mixture})")
+    if params.fraction == "mass":
+        lo, hi = PAPER_EXPERIMENT["shape_kept_from"]
+        ax.axvspan(lo, hi, color="tab:green", alpha=0.08, label="exp.: shape kept from")
+        lo, hi = PAPER_EXPERIMENT["youngs_modulus_jump"]
+        ax.axvspan(lo, hi, color="tab:red", alpha=0.08, label="exp.: E jump")
+        ax.legend(fontsize=7, loc="lower right")
+
+
+def _pebble_figure(tables, params: StudyParams, out: Path) -> None:
+    from . import plot
+
+    t = tables[params.rcs[0]]
+    ax = None
+    for k in params.pebble:
+        ax = plot.order_parameter([r["alpha"] for r in t], [r[f"beta_p_{k}_mean"] for r in t],
+                                  [r[f"beta_p_{k}_std"] for r in t], ax=ax,
+                                  label=f"{k} pebble game", ylabel=r"$\beta_p$ (largest rigid "
+                                  r"cluster / $N_c$)")
+    _fraction_axis(ax, params)
+    ax.set_title(f"pebble-game rigidity, r_c = {params.rcs[0]:.2f}, N = {params.n}",
+                 fontsize=8)
+    plot.save(ax, out / "beta_p.png")
 
 
 def _value_at(table, alpha, key):
@@ -390,6 +668,42 @@ def _fmt(v):
     return f"{v:.3f}"
 
 
+def _mixture_sections(params: StudyParams, mix: Mixture, meta: dict) -> list[str]:
+    """Report lines outside the legacy study: the mixture, the fraction basis, and the
+    thresholds in mass fraction beside the paper's experimental ones and the equal-size
+    model's."""
+    L = ["## Mixture and fraction\n", mix.describe(), ""]
+    how = ("species drawn before packing (one packing per alpha, configuration and draw; the "
+           "coated count is round(x N) with x the number fraction of the target alpha)"
+           if params.drawn else "coated grains replace grains of a packed configuration")
+    L.append(f"alpha is the coated **{params.fraction} fraction** (column `alpha`; the column "
+             "`fraction` says which). Placement: " + how + ". `alpha_number_mean`, "
+             "`alpha_volume_mean`, `alpha_mass_mean`: mean realised fractions of the samples "
+             "(number: coated count / N; volume: sum d^3; mass: sum rho d^3). The 'paper vs "
+             "this run' table below reads its alpha in this basis too.\n")
+    th = meta["thresholds"]
+    eq = meta.get("equal_model", {}).get("thresholds", {})
+    L.append("## Thresholds in coated mass fraction\n")
+    L.append(f"Connectivity jump: alpha where beta_c crosses {BETA_C_LEVEL}; rigid onsets: "
+             f"where beta_r (proxy, >= {params.threshold} coated contacts) or the pebble game's "
+             f"largest rigid cluster / N_c crosses {BETA_R_LEVEL}; linear interpolation on the "
+             f"alpha grid, r_c = {params.rcs[0]}. Equal-size model: the paper's simulation "
+             "(one Gaussian, equal densities, so its number fraction is its mass fraction), "
+             "same N, configurations, draws and seed (`equal_model.csv`).\n")
+    L.append(f"| threshold | this mixture ({mix.name}), mass fraction | same, number fraction "
+             "| equal-size model | paper experiment (mass fraction) |")
+    L.append("|---|---|---|---|---|")
+    paper = {"connectivity": "shape kept from 0.3-0.5",
+             "rigid_proxy": "Young's modulus jump between 0.5 and 0.6"}
+    for key in th:
+        e = eq.get(key, {}).get("number") if eq else None
+        L.append(f"| {key} | {_fmt(th[key]['mass'])} | {_fmt(th[key]['number'])} | "
+                 f"{_fmt(e) if eq else 'n/a'} | "
+                 f"{paper.get(key, paper['rigid_proxy'] if key.startswith('pebble') else '')} |")
+    L.append("")
+    return L
+
+
 def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snapshots) -> None:
     """``report.md``: parameters, the primary table, paper comparison, sensitivity, figures."""
     rc0 = params.rcs[0]
@@ -405,7 +719,10 @@ def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snaps
              f"{params.n_configs} packings x {params.n_replacements} replacement draws = "
              f"{params.n_configs * params.n_replacements} samples per alpha (the paper: 3 "
              "configurations x 5 replacements). Packings: the paper's "
-             f"protocol (Gaussian diameters, polydispersity {params.polydispersity}, overpacked "
+             "protocol (" + (f"diameters of the mixture {params.mixture!r}, see below"
+                             if params.mixture != "equal" else
+                             f"Gaussian diameters, polydispersity {params.polydispersity}")
+             + f", overpacked "
              f"at phi = {params.phi0}, shrunk until E < {params.energy_tol}). Contacts: "
              f"r < r_c (d_i + d_j)/2, primary r_c = {rc0}; rigid grain: >= {params.threshold} "
              "coated contacts. Error bars and ± are sample standard deviations (ddof = 1). "
@@ -415,6 +732,7 @@ def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snaps
         L.append("Packings: phi = " + ", ".join(f"{x:.4f}" for x in phis) + "; mean contact "
                  "number (overlaps) Z = " + ", ".join(f"{x:.3f}" for x in meta["packing_z"])
                  + ".\n")
+    L.extend(meta.get("extra_sections", []))
     L.append("## Paper vs this run\n")
     L.append(f"| quantity | paper | this run (r_c = {rc0:.2f}) |")
     L.append("|---|---|---|")
@@ -447,18 +765,21 @@ def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snaps
         L.append("")
         L.append("Tables per r_c: " + ", ".join(f"`percolation_rc{_rc_tag(rc)}.csv`"
                                                 for rc in params.rcs) + ".\n")
+    cols = table_columns(params)
     L.append(f"## percolation.csv (r_c = {rc0})\n")
-    L.append("| " + " | ".join(CSV_COLUMNS) + " |")
-    L.append("|" + "---|" * len(CSV_COLUMNS))
+    L.append("| " + " | ".join(cols) + " |")
+    L.append("|" + "---|" * len(cols))
     for r in t0:
         L.append("| " + " | ".join(
-            f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in CSV_COLUMNS) + " |")
+            f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
     L.append("")
     L.append("wrap_c_fraction / wrap_r_fraction: fraction of samples whose largest (rigid) "
              "cluster wraps around the periodic box (exact, from union-find image offsets).\n")
     L.append("## Figures\n")
     L.append("![beta_c](beta_c.png)\n")
     L.append("![beta_r](beta_r.png)\n")
+    if params.pebble:
+        L.append("![beta_p](beta_p.png)\n")
     for s in snapshots:
         for f in s["figures"]:
             L.append(f"![{f}]({f})")
@@ -504,42 +825,89 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
         given = [read_packing(f) for f in packing_files]
         params = StudyParams.from_dict({**params.to_dict(), "n_configs": len(given),
                                         "n": given[0].n})
+    if given and params.drawn:
+        raise ValueError(f"--packings: mixture {params.mixture!r} draws species before packing "
+                         "(one packing per alpha); given packings cannot be used with it")
+    mix = study_mixture(params)
     rows: list[dict] = []
     packings = []
+    kept: dict = {}
     reused = 0
     t_pack = 0.0
-    bar = tqdm(range(params.n_configs), desc="packings", unit="config", disable=not progress)
-    for c in bar:
+    if params.drawn:
+        total = params.n_configs * params.n_replacements * len(params.alphas)
+        bar = tqdm(total=total, desc="packings (species drawn before packing)", unit="packing",
+                   disable=not progress)
         t0 = time.perf_counter()
-        if given:
-            p = given[c]
-            was_reused = True
-        else:
-            bar.set_postfix_str(f"N = {params.n}")
-            p, was_reused = get_packing(c, params, seed, packdir)
-        reused += int(was_reused)
-        t_pack += time.perf_counter() - t0
-        packings.append(p)
-        rows.extend(analyze_packing(p, c, params, seed))
-    tables = {rc: aggregate(rows, rc, params.alphas) for rc in params.rcs}
-    write_csv(out / "percolation.csv", tables[params.rcs[0]], CSV_COLUMNS)
+        for c in range(params.n_configs):
+            r_c, k_c = run_drawn_config(c, params, seed, progress=lambda: bar.update(1),
+                                        keep_alphas=(VIEW_ALPHAS_CLUSTERS + VIEW_ALPHAS_RIGID)
+                                        if c == 0 else ())
+            rows.extend(r_c)
+            kept.update(k_c)
+        bar.close()
+        t_pack = time.perf_counter() - t0
+        packings = [kept[k][0] for k in sorted(kept)]
+    else:
+        bar = tqdm(range(params.n_configs), desc="packings", unit="config",
+                   disable=not progress)
+        for c in bar:
+            t0 = time.perf_counter()
+            if given:
+                p = given[c]
+                was_reused = True
+            else:
+                bar.set_postfix_str(f"N = {params.n}")
+                p, was_reused = get_packing(c, params, seed, packdir)
+            reused += int(was_reused)
+            t_pack += time.perf_counter() - t0
+            packings.append(p)
+            rows.extend(analyze_packing(p, c, params, seed))
+    tables = {rc: aggregate_study(rows, rc, params) for rc in params.rcs}
+    cols = table_columns(params)
+    write_csv(out / "percolation.csv", tables[params.rcs[0]], cols)
     if len(params.rcs) > 1:
         for rc in params.rcs:
-            write_csv(out / f"percolation_rc{_rc_tag(rc)}.csv", tables[rc], CSV_COLUMNS)
-    write_csv(out / "samples.csv", rows, SAMPLE_COLUMNS)
+            write_csv(out / f"percolation_rc{_rc_tag(rc)}.csv", tables[rc], cols)
+    write_csv(out / "samples.csv", rows, sample_columns(params))
     _figures(tables, params, out)
-    snaps = write_snapshots(packings[0], params, seed, out)
+    if params.pebble:
+        _pebble_figure(tables, params, out)
+    if params.drawn:
+        cases = [(a, *kept[(r, a)]) for (r, a) in sorted(kept) if r == 0]
+        snaps = write_snapshots(None, params, seed, out, cases=cases) if cases else []
+    else:
+        snaps = write_snapshots(packings[0], params, seed, out)
     meta = {
         "gelgrain_version": __version__, "seed": seed, "parameters": params.to_dict(),
         "command": command or "gelgrain reproduce", "packings_reused": reused,
-        "packing_files": [str(f) for f in packing_files] if packing_files else [
-            str(packing_path(packdir, params, seed, c)) for c in range(params.n_configs)],
+        "packing_files": [str(f) for f in packing_files] if packing_files else (
+            [] if params.drawn else
+            [str(packing_path(packdir, params, seed, c)) for c in range(params.n_configs)]),
         "packing_seeds": None if packing_files else [packing_seed(seed, c)
                                                      for c in range(params.n_configs)],
         "packing_phi": [p.phi for p in packings],
         "packing_z": [float(p.metadata.get("z_mean", float("nan"))) for p in packings],
         "packing_time_s": t_pack, "snapshots": snaps,
     }
+    if not params.legacy:
+        meta["mixture"] = mix.to_dict()
+        meta["fraction"] = params.fraction
+        meta["placement"] = "draw" if params.drawn else "replace"
+        meta["thresholds"] = thresholds(tables[params.rcs[0]], params, mix)
+        if params.mixture != "equal":
+            eq = StudyParams.from_dict({**params.to_dict(), "mixture": "equal",
+                                        "fraction": "number", "placement": "replace",
+                                        "rcs": [params.rcs[0]]})
+            eq_rows = []
+            for c in tqdm(range(eq.n_configs), desc="equal-size model", unit="config",
+                          disable=not progress):
+                p, _ = get_packing(c, eq, seed, packdir)
+                eq_rows.extend(analyze_packing(p, c, eq, seed))
+            eq_table = aggregate_study(eq_rows, eq.rcs[0], eq)
+            write_csv(out / "equal_model.csv", eq_table, table_columns(eq))
+            meta["equal_model"] = {"thresholds": thresholds(eq_table, eq), "table": eq_table}
+        meta["extra_sections"] = _mixture_sections(params, mix, meta)
     meta["wall_time_s"] = time.perf_counter() - t_start
     write_report(out / "report.md", tables, params, seed, meta, snaps)
     meta["wall_time_s"] = time.perf_counter() - t_start

@@ -8,7 +8,8 @@ import tomllib
 from pathlib import Path
 
 DEFAULTS = {"n": 10000, "configs": 3, "replacements": 5, "alphas": "0.05:1.0:0.05",
-            "rc": [1.05, 1.02, 1.10], "threshold": 6, "seed": 1, "out": "results"}
+            "rc": [1.05, 1.02, 1.10], "threshold": 6, "seed": 1, "out": "results",
+            "mixture": "equal", "fraction": "number", "placement": "auto", "pebble": None}
 
 
 def parse_alphas(text) -> list[float]:
@@ -56,6 +57,21 @@ def add_parser(sub):
     p.add_argument("--threshold", type=int, help="coated contacts of a rigid grain (default 6)")
     p.add_argument("--seed", type=int, help="root random seed (default 1)")
     p.add_argument("--out", help="output directory (default results/)")
+    p.add_argument("--mixture", help="equal (the paper's simulation: one Gaussian, CV 0.2, "
+                   "equal densities; default), experiment (the paper's two sands: Tohoku "
+                   "Silica Sand No. 5 and Kinetic Sand, each its own sizes and density; species "
+                   "drawn before packing) or a TOML file defining [uncoated] and [coated] "
+                   "(name, density, sizes)")
+    p.add_argument("--fraction", choices=("number", "volume", "mass"),
+                   help="basis of --alphas and of every table and figure (default number); "
+                   "outside the default study percolation.csv gains a 'fraction' column and "
+                   "the realised number/volume/mass fractions")
+    p.add_argument("--placement", choices=("auto", "replace", "draw"),
+                   help="replace grains after packing (equal sizes only) or draw species "
+                   "before packing (default auto: replace for equal sizes)")
+    p.add_argument("--pebble", nargs="+", choices=("none", "central", "frictional"),
+                   help="pebble games on the coated network of every sample (default: none "
+                   "for --mixture equal, central and frictional otherwise)")
     p.add_argument("--packings", nargs="+", metavar="GSD",
                    help="analyse these GSD packings instead of generating --configs packings")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -90,13 +106,27 @@ def resolve(args) -> dict:
     return opts
 
 
+def _fm(v) -> str:
+    return "none" if v is None else f"{v:.3f}"
+
+
+def _pebble(opts) -> list[str]:
+    v = opts["pebble"]
+    if v is None:
+        return [] if str(opts["mixture"]) == "equal" else ["central", "frictional"]
+    v = [v] if isinstance(v, str) else list(v)
+    return [k for k in v if k != "none"]
+
+
 def run(args) -> int:
     from ..reproduce import StudyParams, reproduce
 
     opts = resolve(args)
     params = StudyParams(n=opts["n"], n_configs=opts["configs"],
                          n_replacements=opts["replacements"], alphas=opts["alphas"],
-                         rcs=opts["rc"], threshold=opts["threshold"])
+                         rcs=opts["rc"], threshold=opts["threshold"],
+                         mixture=str(opts["mixture"]), fraction=opts["fraction"],
+                         placement=opts["placement"], pebble=_pebble(opts))
     cmd = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     meta = reproduce(params, seed=opts["seed"], out=opts["out"], progress=not args.quiet,
                      packing_files=args.packings, command=cmd)
@@ -104,9 +134,14 @@ def run(args) -> int:
     out = Path(opts["out"])
     print(f"wrote {out / 'percolation.csv'}, {out / 'report.md'} and figures "
           f"({meta['wall_time_s']:.1f} s, {meta['packings_reused']} packing(s) reused)")
+    for key, th in meta.get("thresholds", {}).items():
+        eq = meta.get("equal_model", {}).get("thresholds", {}).get(key, {}).get("number")
+        print(f"  threshold {key}: mass fraction {_fm(th['mass'])} (number {_fm(th['number'])})"
+              + (f"; equal-size model {_fm(eq)}" if "equal_model" in meta else ""))
+    xname = "alpha" if params.legacy else f"alpha_{params.fraction}"
     for r in t:
         if any(abs(r["alpha"] - a) < 1e-9 for a in (0.2, 0.3, 0.4, 0.5, 0.6)):
-            print(f"  alpha = {r['alpha']:.2f}: beta_c = {r['beta_c_mean']:.3f} ± "
+            print(f"  {xname} = {r['alpha']:.2f}: beta_c = {r['beta_c_mean']:.3f} ± "
                   f"{r['beta_c_std']:.3f}, Z = {r['z_cluster_mean']:.3f}, beta_r = "
                   f"{r['beta_r_mean']:.3f} ± {r['beta_r_std']:.3f}")
     return 0
