@@ -218,10 +218,19 @@ def test_mixed_derivative_and_affine_term_match_finite_differences():
 
 # ----------------------------------------------------------------------------- jammed packing
 def test_elastic_tensor_symmetric_and_positive(jammed, jammed_el):
+    """C is symmetric. Without prestress (the contact network) it is the Schur complement of the
+    positive semidefinite Hessian in (R, e), hence PSD. With prestress only the R block must be
+    PSD at a fixed-box minimum: a finite packing can be unstable to some box shear (Dagois-Bohy
+    et al., PRL 109, 095703 (2012)), so the interaction C and B may have one negative direction
+    of the order of the pressure; the FIRE strain test checks every direction's response."""
     c = jammed_el.elastic_tensor
     np.testing.assert_allclose(c, c.T, atol=1e-14)
+    net = Elasticity("network", bonds="contacts").compute(jammed)
+    assert np.linalg.eigvalsh(net.elastic_tensor).min() > 0.0
     lam = np.linalg.eigvalsh(c)
-    assert lam.min() > 0.0
+    p = -np.trace(jammed_el.prestress) / 3
+    assert np.sum(lam < 0) <= 1 and lam.min() > -5 * p
+    assert lam.max() > 0.5  # the bulk direction
     assert jammed_el.info["max_force"] < 1e-12
     assert max(jammed_el.info["residuals"]) < 1e-9
     # the prestress is the (negated) virial pressure tensor of the engine

@@ -14,7 +14,10 @@ strain, and A = d2U/de2 the affine term: the Born term plus the prestress term t
 (symmetric) strain parametrisation gives (Lutsko, J. Appl. Phys. 65, 2991 (1989),
 doi:10.1063/1.342716; Maloney and Lemaitre, PRE 74, 016118 (2006),
 doi:10.1103/PhysRevE.74.016118). This C is the quantity that JAX MD's
-``elasticity.athermal_moduli`` returns (in tensor form) and is symmetric.
+``elasticity.athermal_moduli`` returns (in tensor form) and is symmetric. It is positive
+semidefinite for a stress-free network; with prestress, a packing that is stable at fixed box
+can still be unstable to one box shear (Dagois-Bohy et al., PRL 109, 095703 (2012)), and C, B
+then have a negative direction of the order of the pressure.
 
 What a stress measurement gives is the change of the Cauchy stress (tension positive) under
 the strain, the stress-strain coefficients B (Wallace's B):
@@ -34,6 +37,12 @@ Two modes:
   repulsion plus the coated well), with its prestress.
 * ``"network"``: a spring network, each bond a spring of stiffness k at its current length
   (rest length = current length, no prestress): the coated bond network by default.
+
+Limits: the result is the strain -> 0 limit at a mechanical equilibrium (check
+``info["max_force"]``). Harmonic contacts change stiffness at r = s and the well's force
+jumps at r = r_c s, so a finite strain that opens or closes a pair (gaps of the order of the
+strain) responds non-linearly; for the N = 500 test packings a strain of 1e-6 stays linear to
+about 1e-4.
 """
 
 from __future__ import annotations
@@ -581,7 +590,8 @@ class NewtonResult:
 
 
 def newton_relax(system, potential: Harmonic | None = None, *, ftol: float = 1e-12,
-                 max_iter: int = 30, tol: float = 1e-12) -> tuple[Packing, NewtonResult]:
+                 max_iter: int = 30, tol: float = 1e-12,
+                 cg_maxiter: int = 5000) -> tuple[Packing, NewtonResult]:
     """Polish a nearly relaxed packing with damped Newton steps on the sparse Hessian.
 
     For piecewise-harmonic pair forces one step reaches the minimum of the current contact set,
@@ -597,6 +607,8 @@ def newton_relax(system, potential: Harmonic | None = None, *, ftol: float = 1e-
         ftol (float): stop when max_i |F_i| < ftol [energy/length].
         max_iter (int): Newton iteration cap.
         tol (float): relative CG residual [dimensionless].
+        cg_maxiter (int): CG iteration cap per Newton step (an inexact step is still accepted
+            when it lowers max |F|).
     """
     from ..potentials import energy_and_forces
 
@@ -604,6 +616,7 @@ def newton_relax(system, potential: Harmonic | None = None, *, ftol: float = 1e-
     potential = potential or Harmonic()
     ftol = check_real(ftol, "ftol", low=0.0)
     max_iter = check_int(max_iter, "max_iter", low=0)
+    cg_maxiter = check_int(cg_maxiter, "cg_maxiter", low=1)
     e, f = energy_and_forces(p, potential)
     fm = float(np.sqrt(np.max(np.einsum("ij,ij->i", f, f)))) if p.n else 0.0
     hist = [fm]
@@ -618,7 +631,7 @@ def newton_relax(system, potential: Harmonic | None = None, *, ftol: float = 1e-
         mu = md * max(1e-10, fm)
         a = h + mu * sp.identity(dim, format="csr")
         blocks = _kh.block_jacobi(p.n, rows, cols, vals, mu)
-        dx, _, _ = _block_pcg(a, f.reshape(dim, 1), blocks, tol, 20 * dim)
+        dx, _, _ = _block_pcg(a, f.reshape(dim, 1), blocks, tol, cg_maxiter)
         dx = dx.reshape(p.n, 3)
         step = 1.0
         while True:
