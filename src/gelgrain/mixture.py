@@ -751,7 +751,8 @@ class Mixture:
             >>> round(m.convert(0.6, "mass", "number"), 3)
             0.759
         """
-        frm, to = check_fraction_kind(frm, "frm"), check_fraction_kind(to, "to")
+        frm = check_fraction_kind(frm, "frm (fraction)")
+        to = check_fraction_kind(to, "to (fraction)")
         return convert_weighted(alpha, self.weights(frm), self.weights(to), name=f"alpha_{frm}")
 
     def fractions(self, alpha, kind: str = "number") -> dict:
