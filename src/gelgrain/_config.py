@@ -15,6 +15,11 @@ import numba
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
 
+# Number of force-accumulation chunks of the half-list force kernel (each has its own force
+# buffer). A fixed number, not the thread count, so results are bitwise identical whatever the
+# number of threads; on a many-core machine set GELGRAIN_FORCE_CHUNKS to the core count.
+FORCE_CHUNKS = max(1, int(os.environ.get("GELGRAIN_FORCE_CHUNKS", "2")))
+
 NJIT = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
 NJIT_PAR = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True, "parallel": True}
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_PAR
+from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
 from .box import wrap_positions
 from .cells import build_list, shift_table, spatial_order
-from .pair import forces_full
+from .pair import chunk_bounds, forces_half
 
 _NCHUNK = 64
 
@@ -55,28 +55,41 @@ def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, f
                      dt, gamma, n_steps, ext):
     n = pos.shape[0]
     t = shift_table(h)
-    wrap_positions(pos, images, h)
-    start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+    xd = np.empty((n, 4))
+    xd[:, :3] = pos
+    xd[:, 3] = 0.5 * diam
+    wrap_positions(xd, images, h)
+    start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
     if status != 0:
         return np.nan, 0, status
-    ref = pos.copy()
+    bounds = chunk_bounds(start, FORCE_CHUNKS)
+    fbuf = np.empty((FORCE_CHUNKS, n, 3))
+    ref = xd.copy()
     f = np.zeros((n, 3))
-    ep = np.zeros(n)
     lim2 = (0.5 * skin) ** 2
     rebuilds = 1
     c = dt / gamma
     e = 0.0
+    status = 0
     for _ in range(n_steps):
-        e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f)
         if not np.isfinite(e):
-            return e, rebuilds, 1
-        if _euler(pos, f, ext, c, ref) > lim2:
-            wrap_positions(pos, images, h)
-            start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+            status = 1
+            break
+        if _euler(xd, f, ext, c, ref) > lim2:
+            wrap_positions(xd, images, h)
+            start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
             if status != 0:
-                return e, rebuilds, status
-            ref[:, :] = pos
+                break
+            bounds = chunk_bounds(start, FORCE_CHUNKS)
+            ref[:, :] = xd
             rebuilds += 1
-    wrap_positions(pos, images, h)
-    e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
-    return e, rebuilds, 0
+    if status == 0:
+        wrap_positions(xd, images, h)
+        start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
+        bounds = chunk_bounds(start, FORCE_CHUNKS)
+        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f)
+    pos[:, :] = xd[:, :3]
+    return e, rebuilds, status

@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_PAR
+from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
 from .box import wrap_positions
 from .cells import build_list, shift_table, spatial_order
-from .pair import forces_full
+from .pair import chunk_bounds, forces_half
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -126,15 +126,20 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
                ftol, etol, max_steps, params, variant):
     n = pos.shape[0]
     t = shift_table(h)
-    wrap_positions(pos, images, h)
-    start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+    # positions and radii side by side: one cache line per neighbour in the force loop
+    xd = np.empty((n, 4))
+    xd[:, :3] = pos
+    xd[:, 3] = 0.5 * diam
+    wrap_positions(xd, images, h)
+    start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, status
-    ref = pos.copy()
+    bounds = chunk_bounds(start, FORCE_CHUNKS)
+    fbuf = np.empty((FORCE_CHUNKS, n, 3))
+    ref = xd.copy()
     f = np.zeros((n, 3))
-    ep = np.zeros(n)
     v = np.zeros((n, 3))
-    e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+    e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
     dtmin = params[P_DTMIN]
@@ -158,6 +163,7 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
     p, ff, vv, fmax2 = _half_kick_dots(v, f, 0.0, inv_m, False)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
+            pos[:, :] = xd[:, :3]
             return step, 0, e, np.sqrt(fmax2), rebuilds, 1
         if e < etol:
             reason = REASON_ENERGY
@@ -187,17 +193,20 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
                 halfback = step > 0
                 a = 1.0
                 b = 0.0
-            disp2 = _update(pos, v, f, ref, dt, inv_m, a, b, False, halfback, 1)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, False, halfback, 1)
         else:
-            disp2 = _update(pos, v, f, ref, dt, inv_m, mix_a, mix_b, zero, False, 0)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, zero, False, 0)
         if disp2 > lim2:
-            wrap_positions(pos, images, h)
-            start, nbr, code, status = build_list(pos, diam, h, factor, skin, False)
+            wrap_positions(xd, images, h)
+            start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
             if status != 0:
+                pos[:, :] = xd[:, :3]
                 return step, 0, e, np.sqrt(fmax2), rebuilds, status
-            ref[:, :] = pos
+            bounds = chunk_bounds(start, FORCE_CHUNKS)
+            ref[:, :] = xd
             rebuilds += 1
-        e = forces_full(pos, diam, species, kmat, kamat, rcmat, shift, start, nbr, code, t, f, ep)
+        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, dt, inv_m, variant == 0)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
@@ -221,5 +230,6 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
                 alpha = alpha0
                 zero = True
         step += 1
-    wrap_positions(pos, images, h)
+    wrap_positions(xd, images, h)
+    pos[:, :] = xd[:, :3]
     return step, reason, e, np.sqrt(fmax2), rebuilds, 0

@@ -146,3 +146,88 @@ def contact_counts_full(pos, diam, species, kamat, rcmat, start, nbr, code, t):
         nc[i] = a
         nb[i] = b
     return nc, nb
+
+
+@njit(**NJIT)
+def chunk_bounds(start, nchunk):
+    """Split the particles 0..N into ``nchunk`` ranges with about equal numbers of list pairs."""
+    n = start.shape[0] - 1
+    m = start[n]
+    b = np.empty(nchunk + 1, np.int64)
+    b[0] = 0
+    b[nchunk] = n
+    i = 0
+    for c in range(1, nchunk):
+        target = (m * c) // nchunk
+        while i < n and start[i] < target:
+            i += 1
+        b[c] = i
+    return b
+
+
+@njit(**NJIT_PAR)
+def forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f):
+    """Forces from a half list (each pair once) with Newton's third law; returns the energy.
+
+    ``xd`` is (N, 4): positions in columns 0-2 and radii d/2 in column 3, so one cache line
+    holds everything the inner loop needs about a neighbour. Each of the ``C`` chunks (split by
+    ``bounds``, see :func:`chunk_bounds`) accumulates into its own buffer ``fbuf`` (C, N, 3),
+    which are then summed into ``f`` (N, 3): no atomics, and results do not depend on the
+    thread schedule (only on the number of chunks). The pair loop is branch-free apart from the
+    choice of stiffness (k in contact, k_att inside the well, 0 outside).
+    """
+    nchunk = bounds.shape[0] - 1
+    n = xd.shape[0]
+    ech = np.zeros(nchunk)
+    for c in prange(nchunk):
+        fb = fbuf[c]
+        fb[:, :] = 0.0
+        e = 0.0
+        for i in range(bounds[c], bounds[c + 1]):
+            xi = xd[i, 0]
+            yi = xd[i, 1]
+            zi = xd[i, 2]
+            ri = xd[i, 3]
+            si = species[i]
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            for p in range(start[i], start[i + 1]):
+                j = nbr[p]
+                k = code[p]
+                dx = xd[j, 0] + t[k, 0] - xi
+                dy = xd[j, 1] + t[k, 1] - yi
+                dz = xd[j, 2] + t[k, 2] - zi
+                r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                s = ri + xd[j, 3]
+                sj = species[j]
+                ext = r - s
+                ka = kamat[si, sj]
+                inwell = r < rcmat[si, sj] * s
+                coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
+                cc = coef * ext / r
+                gx = cc * dx
+                gy = cc * dy
+                gz = cc * dz
+                fx += gx
+                fy += gy
+                fz += gz
+                fb[j, 0] -= gx
+                fb[j, 1] -= gy
+                fb[j, 2] -= gz
+                e += coef * ext * ext
+                if shift:
+                    if inwell and ka > 0.0:
+                        g = (rcmat[si, sj] - 1.0) * s
+                        e -= ka * g * g
+            fb[i, 0] += fx
+            fb[i, 1] += fy
+            fb[i, 2] += fz
+        ech[c] = 0.5 * e
+    for i in prange(n):
+        for d in range(3):
+            acc = 0.0
+            for c in range(nchunk):
+                acc += fbuf[c, i, d]
+            f[i, d] = acc
+    return np.sum(ech)
