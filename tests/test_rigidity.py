@@ -232,3 +232,15 @@ def test_bad_input():
         rigidity_matrix(2, [(0, 1)], [(0.0, 0.0, 0.0)])
     with pytest.raises(ValueError, match="shapes"):
         compare_labels([0, 1], [0])
+
+
+def test_largest_cluster_without_bonds_does_not_wrap():
+    """Sparse frictional network: the largest rigid 'cluster' can be a lone grain (no bond)."""
+    from gelgrain import Box, Packing
+    from gelgrain.analysis.rigidity import PebbleGame
+
+    pos = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 3.0, 3.0]]
+    pk = Packing(Box.cube(8.0), pos, [1.02, 1.02, 1.0], typeid=[1, 1, 1])
+    for kind in ("central", "frictional"):
+        g = PebbleGame(kind=kind).compute(pk)
+        assert g.wrap_dimension == 0 and not g.percolates

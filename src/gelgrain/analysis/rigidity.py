@@ -207,16 +207,19 @@ class PebbleGame:
             big_size = int(sizes_valid[big])
         else:
             big, big_size = -1, 0
-        if big >= 0 and images is not None:
+        if big >= 0 and images is not None and m:
             mask = (blabel == big) if self.kind == "central" else \
                 ((nlabel[bi] == big) & (nlabel[bj] == big))
             # wrapping of the largest cluster's bond subgraph: the image-tracking union-find of
             # the percolation analysis (rank of the wrap vectors = percolation dimension)
-            root, _, _, _, _, rank, basis = _kcl.label_clusters(
-                n, bi[mask], bj[mask], np.ascontiguousarray(images[mask]), np.ones(n, bool))
-            r0 = root[bi[mask][0]]
-            wrap_dim = int(rank[r0])
-            wraps = np.any(basis[r0, :wrap_dim] != 0, axis=0)
+            if np.any(mask):
+                root, _, _, _, _, rank, basis = _kcl.label_clusters(
+                    n, bi[mask], bj[mask], np.ascontiguousarray(images[mask]), np.ones(n, bool))
+                r0 = root[bi[mask][0]]
+                wrap_dim = int(rank[r0])
+                wraps = np.any(basis[r0, :wrap_dim] != 0, axis=0)
+            else:  # the largest cluster holds no bond (a single grain)
+                wraps, wrap_dim = np.zeros(3, bool), 0
         else:
             wraps, wrap_dim = np.zeros(3, bool), 0
         self._r = {
