@@ -346,3 +346,23 @@ def test_overlay_plot_returns_axes():
     ax2 = plot_lab_vs_simulation([0.4, 1.0], [1.0, 2.0], [0.4, 1.0], [3.0, 4.0], ax=ax,
                                  normalize=False)
     assert ax2 is ax
+
+
+def test_cli_overlay_with_simulation_table(lab_run, tmp_path):
+    """`gelgrain lab --simulation compress.csv` overlays the simulated E(alpha)."""
+    from gelgrain.cli.lab import read_simulation_table
+
+    root, info = lab_run
+    sim = tmp_path / "compress.csv"
+    sim.write_text("# gelgrain_version: test\nalpha,n,E,E_err\n0.4,600,0.02,0.001\n"
+                   "0.6,600,0.03,0.001\n1.0,600,0.045,0.002\n")
+    a, E, err = read_simulation_table(sim)
+    assert list(a) == [0.4, 0.6, 1.0] and list(E) == [0.02, 0.03, 0.045] and err[2] == 0.002
+    rc = main(["lab", str(root / "data"), "--manifest", str(info["manifest"]), "--out",
+               str(tmp_path / "o"), "--quiet", "--simulation", str(sim),
+               "--overlay-speed", "0.1"])
+    assert rc == 0 and (tmp_path / "o" / "lab_vs_simulation.png").stat().st_size > 1000
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y\n1,2\n")
+    with pytest.raises(ValueError, match="needs columns 'alpha' and 'E'"):
+        read_simulation_table(bad)

@@ -42,6 +42,12 @@ def add_parser(sub):
     p.add_argument("--skip-bad", action="store_true",
                    help="flag unreadable recordings in moduli.csv instead of stopping")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--simulation", default=None, metavar="CSV",
+                   help="simulated E(alpha) table with columns alpha, E (and E_err), e.g. the "
+                        "compress.csv of `gelgrain compress`; overlaid on the lab E(alpha) in "
+                        "lab_vs_simulation.png (each series normalised by its maximum)")
+    p.add_argument("--overlay-speed", type=float, default=None,
+                   help="lab speed v [mm/s] drawn in the overlay (default: the slowest)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -81,6 +87,8 @@ def run(args) -> int:
     command = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     paths = write_outputs(result, args.out, folder=folder, command=command,
                           figures=not args.no_figures)
+    if args.simulation is not None:
+        paths["overlay"] = _overlay(result, args.simulation, args.overlay_speed, args.out)
     tr = result.transition
     n_fit = sum(fr.fit is not None for fr in result.files)
     msg = f"wrote {args.out}: {n_fit}/{len(result.files)} recordings fitted"
@@ -94,3 +102,49 @@ def run(args) -> int:
     if not args.quiet:
         print("  " + ", ".join(Path(p).name for p in paths.values()))
     return 0
+
+
+def read_simulation_table(path):
+    """Read ``alpha, E[, E_err]`` columns of a CSV (lines starting with # are comments)."""
+    import csv
+
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"--simulation: {path} does not exist")
+    with open(path, newline="") as fh:
+        lines = [ln for ln in fh if not ln.startswith("#") and ln.strip()]
+    rows = list(csv.DictReader(lines))
+    if not rows or "alpha" not in rows[0] or "E" not in rows[0]:
+        raise ValueError(f"--simulation: {path} needs columns 'alpha' and 'E'; found "
+                         f"{list(rows[0]) if rows else 'no rows'}")
+    def col(name):
+        return np.array([float(r[name]) if r.get(name, "") not in ("", None) else np.nan
+                         for r in rows])
+    return col("alpha"), col("E"), (col("E_err") if "E_err" in rows[0] else None)
+
+
+def _overlay(result, sim_path, speed, out):
+    """Draw lab E(alpha) at one speed against the simulated E(alpha); returns the PNG path."""
+    import numpy as np
+
+    from ..experiment.plots import plot_lab_vs_simulation
+    from ..io.atomic import atomic_write
+
+    sa, sE, serr = read_simulation_table(sim_path)
+    speeds = sorted({r["v"] for r in result.summary})
+    if not speeds:
+        raise ValueError("no fitted laboratory recordings to overlay")
+    v = speeds[0] if speed is None else min(speeds, key=lambda s: abs(s - speed))
+    rows = sorted((r for r in result.summary if r["v"] == v), key=lambda r: r["alpha"])
+    la = np.array([r["alpha"] for r in rows], float)
+    lE = np.array([r["E_mean"] for r in rows], float)
+    lerr = np.array([r["E_std"] for r in rows], float)
+    ax = plot_lab_vs_simulation(la, lE, sa, sE, lab_err=lerr, sim_err=serr,
+                                lab_label=f"experiment, v = {v:g} mm/s",
+                                sim_label=f"simulation ({Path(sim_path).name})")
+    path = Path(out) / "lab_vs_simulation.png"
+    with atomic_write(path) as tmp:
+        ax.figure.savefig(tmp, dpi=150, format="png")
+    return path
