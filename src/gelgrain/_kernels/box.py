@@ -35,37 +35,32 @@ def min_image(dx, dy, dz, h):
     return dx, dy, dz
 
 
+@njit(**NJIT)
+def _wrap_one(pos, images, h, i):
+    sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
+    nx = np.floor(sx + 0.5)
+    ny = np.floor(sy + 0.5)
+    nz = np.floor(sz + 0.5)
+    pos[i, 0] -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
+    pos[i, 1] -= h[1, 1] * ny + h[1, 2] * nz
+    pos[i, 2] -= h[2, 2] * nz
+    images[i, 0] += np.int64(nx)
+    images[i, 1] += np.int64(ny)
+    images[i, 2] += np.int64(nz)
+
+
 @njit(**NJIT_PAR)
 def wrap_positions(pos, images, h):
-    """Wrap ``pos`` (N, 3) into the box in place and add the crossings to ``images`` (N, 3)."""
-    n = pos.shape[0]
-    for i in prange(n):
-        sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
-        nx = np.floor(sx + 0.5)
-        ny = np.floor(sy + 0.5)
-        nz = np.floor(sz + 0.5)
-        pos[i, 0] -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
-        pos[i, 1] -= h[1, 1] * ny + h[1, 2] * nz
-        pos[i, 2] -= h[2, 2] * nz
-        images[i, 0] += np.int64(nx)
-        images[i, 1] += np.int64(ny)
-        images[i, 2] += np.int64(nz)
+    """Wrap ``pos`` (N, 3+) into the box in place and add the crossings to ``images`` (N, 3)."""
+    for i in prange(pos.shape[0]):
+        _wrap_one(pos, images, h, i)
 
 
 @njit(**NJIT)
 def wrap_positions_serial(pos, images, h):
     """Serial :func:`wrap_positions` (no thread start-up cost; used when building a Packing)."""
     for i in range(pos.shape[0]):
-        sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
-        nx = np.floor(sx + 0.5)
-        ny = np.floor(sy + 0.5)
-        nz = np.floor(sz + 0.5)
-        pos[i, 0] -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
-        pos[i, 1] -= h[1, 1] * ny + h[1, 2] * nz
-        pos[i, 2] -= h[2, 2] * nz
-        images[i, 0] += np.int64(nx)
-        images[i, 1] += np.int64(ny)
-        images[i, 2] += np.int64(nz)
+        _wrap_one(pos, images, h, i)
 
 
 @njit(**NJIT)

@@ -20,30 +20,33 @@ def degrees(n, i, j, mask):
 
 
 @njit(**NJIT)
+def csr_adjacency(n, bi, bj):
+    """CSR adjacency (start (n+1,), bond ids (2m,)) of an undirected multigraph."""
+    m = bi.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for e in range(m):
+        start[bi[e] + 1] += 1
+        start[bj[e] + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    fill = start[:-1].copy()
+    adj = np.empty(2 * m, np.int64)
+    for e in range(m):
+        adj[fill[bi[e]]] = e
+        fill[bi[e]] += 1
+        adj[fill[bj[e]]] = e
+        fill[bj[e]] += 1
+    return start, adj
+
+
+@njit(**NJIT)
 def strip_low_degree(n, i, j, zmin):
     """Iteratively remove nodes with fewer than ``zmin`` links among the remaining nodes.
 
     Returns a (N,) bool mask of the nodes that stay (the backbone). O(N + M) with a queue.
     """
-    deg = np.zeros(n, np.int64)
-    m = i.shape[0]
-    for p in range(m):
-        deg[i[p]] += 1
-        deg[j[p]] += 1
-    # CSR adjacency
-    start = np.zeros(n + 1, np.int64)
-    for p in range(m):
-        start[i[p] + 1] += 1
-        start[j[p] + 1] += 1
-    for a in range(n):
-        start[a + 1] += start[a]
-    fill = start[:-1].copy()
-    adj = np.empty(2 * m, np.int64)
-    for p in range(m):
-        adj[fill[i[p]]] = j[p]
-        fill[i[p]] += 1
-        adj[fill[j[p]]] = i[p]
-        fill[j[p]] += 1
+    start, adj = csr_adjacency(n, i, j)
+    deg = np.diff(start)
     alive = np.ones(n, np.bool_)
     queue = np.empty(n, np.int64)
     head = 0
@@ -57,7 +60,8 @@ def strip_low_degree(n, i, j, zmin):
         a = queue[head]
         head += 1
         for q in range(start[a], start[a + 1]):
-            b = adj[q]
+            e = adj[q]
+            b = i[e] + j[e] - a
             if alive[b]:
                 deg[b] -= 1
                 if deg[b] < zmin:

@@ -50,26 +50,6 @@ from .._config import NJIT
 
 
 @njit(**NJIT)
-def csr_adjacency(n, bi, bj):
-    """CSR adjacency (start (n+1,), bond ids (2m,)) of an undirected multigraph."""
-    m = bi.shape[0]
-    start = np.zeros(n + 1, np.int64)
-    for e in range(m):
-        start[bi[e] + 1] += 1
-        start[bj[e] + 1] += 1
-    for a in range(n):
-        start[a + 1] += start[a]
-    fill = start[:-1].copy()
-    adj = np.empty(2 * m, np.int64)
-    for e in range(m):
-        adj[fill[bi[e]]] = e
-        fill[bi[e]] += 1
-        adj[fill[bj[e]]] = e
-        fill[bj[e]] += 1
-    return start, adj
-
-
-@njit(**NJIT)
 def _nfree(peb, a):
     c = 0
     for s in range(peb.shape[1]):
@@ -166,7 +146,7 @@ def central_play(n, bi, bj, start, adj):
 
     Args:
         n: number of nodes; bi, bj (m,) int64 bond ends (bi != bj); start, adj: CSR adjacency
-            from :func:`csr_adjacency`.
+            from :func:`gelgrain._kernels.graph.csr_adjacency`.
 
     Returns:
         (independent (m,) bool, stressed (m,) bool, peb (n, 3) final pebble state).

@@ -43,6 +43,7 @@ import time
 import numpy as np
 
 from .._kernels import clusters as _kcl
+from .._kernels import graph as _kgraph
 from .._kernels import pebble as _kp
 from .._validate import check_int, check_real, convert_array
 from .._version import __version__
@@ -171,7 +172,7 @@ class PebbleGame:
             pr = coated_bonds(p, self.r_c, self.network)
             bi, bj, images = pr.i, pr.j, pr.images
             norm = int(p.coated.sum()) if self.network == "coated" else n
-        start, adj = _kp.csr_adjacency(n, bi, bj)
+        start, adj = _kgraph.csr_adjacency(n, bi, bj)
         m = bi.shape[0]
         if self.kind == "central":
             indep, stressed, peb = _kp.central_play(n, bi, bj, start, adj)
@@ -182,7 +183,7 @@ class PebbleGame:
             n_red = m - nind
         else:
             ri, rj, mult, spinners = _reduce_two_contact_grains(n, bi, bj)
-            rstart, radj = _kp.csr_adjacency(n, ri, rj)
+            rstart, radj = _kgraph.csr_adjacency(n, ri, rj)
             nbar, peb = _kp.bodybar_play(n, ri, rj, mult)
             nlabel, csize = _kp.bodybar_clusters(n, ri, rj, rstart, radj, peb)
             deg = np.diff(start)
