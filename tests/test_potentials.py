@@ -104,3 +104,30 @@ def test_bad_parameters():
         Harmonic(k_att=-1)
     with pytest.raises(ValueError, match="unknown keys"):
         Harmonic(pair_params={("coated", "coated"): {"eps": 1}}).matrices(("uncoated", "coated"))
+
+
+def test_half_list_kernels_match_full_list():
+    """The FIRE kernels (half list, Newton's third law; specialised repulsive path) give the
+    forces and energy of the reference full-list kernel."""
+    from gelgrain import NeighborList
+    from gelgrain._kernels import pair as kp
+    from gelgrain._kernels.cells import shift_table
+
+    for frac_coated in (0.0, 0.5):
+        p = make_random(n=500, phi=0.63, seed=21, frac_coated=frac_coated)
+        pot = Harmonic(k_att=0.1 if frac_coated else 0.0)
+        e0, f0 = potentials.energy_and_forces(p, pot)
+        kmat, kamat, rcmat = pot.matrices(p.types)
+        nl = NeighborList.build(p, factor=pot.cutoff_factor(p), skin=0.3, half=True)
+        xd = np.column_stack([p.positions, 0.5 * p.diameters])
+        t = shift_table(p.box.to_matrix())
+        ku = kp.uniform_repulsion(kmat, kamat, p.typeid)
+        assert (ku > 0) == (frac_coated == 0.0)
+        for nch in (1, 3):
+            b = kp.chunk_bounds(nl.start, nch)
+            f = np.zeros((p.n, 3))
+            for k_uniform in ((ku, -1.0) if ku > 0 else (-1.0,)):
+                e = kp.forces_auto(xd, p.typeid, kmat, kamat, rcmat, False, nl.start, nl.nbr,
+                                   nl.code, t, b, np.empty((nch, p.n, 3)), f, k_uniform)
+                assert e == pytest.approx(e0, rel=1e-12)
+                assert np.allclose(f, f0, atol=1e-12)

@@ -8,7 +8,7 @@ from numba import njit, prange
 from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
 from .box import wrap_positions
 from .cells import build_list, shift_table, spatial_order
-from .pair import chunk_bounds, forces_half
+from .pair import chunk_bounds, forces_auto, uniform_repulsion
 
 _NCHUNK = 64
 
@@ -64,6 +64,7 @@ def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, f
         return np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     fbuf = np.empty((FORCE_CHUNKS, n, 3))
+    ku = uniform_repulsion(kmat, kamat, species)
     ref = xd.copy()
     f = np.zeros((n, 3))
     lim2 = (0.5 * skin) ** 2
@@ -72,8 +73,8 @@ def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, f
     e = 0.0
     status = 0
     for _ in range(n_steps):
-        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
-                        f)
+        e = forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f, ku)
         if not np.isfinite(e):
             status = 1
             break
@@ -89,7 +90,7 @@ def _overdamped_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, f
         wrap_positions(xd, images, h)
         start, nbr, code, status = build_list(xd, diam, h, factor, skin, True)
         bounds = chunk_bounds(start, FORCE_CHUNKS)
-        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
-                        f)
+        e = forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f, ku)
     pos[:, :] = xd[:, :3]
     return e, rebuilds, status

@@ -18,7 +18,7 @@ from numba import njit, prange
 from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
 from .box import wrap_positions
 from .cells import build_list, shift_table, spatial_order
-from .pair import chunk_bounds, forces_half
+from .pair import chunk_bounds, forces_auto, uniform_repulsion
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -136,10 +136,12 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
         return 0, 0, np.nan, np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     fbuf = np.empty((FORCE_CHUNKS, n, 3))
+    ku = uniform_repulsion(kmat, kamat, species)
     ref = xd.copy()
     f = np.zeros((n, 3))
     v = np.zeros((n, 3))
-    e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f)
+    e = forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f, ku)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
     dtmin = params[P_DTMIN]
@@ -205,8 +207,8 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
             bounds = chunk_bounds(start, FORCE_CHUNKS)
             ref[:, :] = xd
             rebuilds += 1
-        e = forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
-                        f)
+        e = forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
+                        f, ku)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, dt, inv_m, variant == 0)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing

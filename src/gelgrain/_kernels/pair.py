@@ -231,3 +231,95 @@ def forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bou
                 acc += fbuf[c, i, d]
             f[i, d] = acc
     return np.sum(ech)
+
+
+@njit(**NJIT)
+def _rep_chunk(xd, k, start, nbr, code, t, lo, hi, fb):
+    """Pure harmonic repulsion with one stiffness ``k`` for particles lo..hi (half list)."""
+    e = 0.0
+    for i in range(lo, hi):
+        xi = xd[i, 0]
+        yi = xd[i, 1]
+        zi = xd[i, 2]
+        ri = xd[i, 3]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            kk = code[p]
+            dx = xd[j, 0] + t[kk, 0] - xi
+            dy = xd[j, 1] + t[kk, 1] - yi
+            dz = xd[j, 2] + t[kk, 2] - zi
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            ext = r - (ri + xd[j, 3])
+            coef = k if ext < 0.0 else 0.0
+            cc = coef * ext / r
+            gx = cc * dx
+            gy = cc * dy
+            gz = cc * dz
+            fx += gx
+            fy += gy
+            fz += gz
+            fb[j, 0] -= gx
+            fb[j, 1] -= gy
+            fb[j, 2] -= gz
+            e += coef * ext * ext
+        fb[i, 0] += fx
+        fb[i, 1] += fy
+        fb[i, 2] += fz
+    return 0.5 * e
+
+
+@njit(**NJIT_PAR)
+def forces_half_repulsive(xd, k, start, nbr, code, t, bounds, fbuf, f):
+    """:func:`forces_half` specialised to repulsion only with one stiffness (no attracting
+    species present): no species look-ups in the pair loop, about 2.5x fewer ns per pair."""
+    nchunk = bounds.shape[0] - 1
+    n = xd.shape[0]
+    ech = np.zeros(nchunk)
+    for c in prange(nchunk):
+        fb = fbuf[c]
+        fb[:, :] = 0.0
+        ech[c] = _rep_chunk(xd, k, start, nbr, code, t, bounds[c], bounds[c + 1], fb)
+    for i in prange(n):
+        for d in range(3):
+            acc = 0.0
+            for c in range(nchunk):
+                acc += fbuf[c, i, d]
+            f[i, d] = acc
+    return np.sum(ech)
+
+
+@njit(**NJIT)
+def uniform_repulsion(kmat, kamat, species):
+    """Stiffness k if every present type pair is plain repulsion with the same k, else -1."""
+    s = kmat.shape[0]
+    present = np.zeros(s, np.bool_)
+    for i in range(species.shape[0]):
+        present[species[i]] = True
+    k = -1.0
+    for a in range(s):
+        if not present[a]:
+            continue
+        for b in range(s):
+            if not present[b]:
+                continue
+            if kamat[a, b] > 0.0:
+                return -1.0
+            if k < 0.0:
+                k = kmat[a, b]
+            elif kmat[a, b] != k:
+                return -1.0
+    return k
+
+
+@njit(**NJIT)
+def forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f,
+                k_uniform):
+    """Dispatch to :func:`forces_half_repulsive` when ``k_uniform`` > 0, else
+    :func:`forces_half`."""
+    if k_uniform > 0.0:
+        return forces_half_repulsive(xd, k_uniform, start, nbr, code, t, bounds, fbuf, f)
+    return forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds,
+                       fbuf, f)
