@@ -14,7 +14,7 @@ import sys
 from .._version import __version__
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
-COMMANDS = ["pack", "export-lammps", "reproduce", "lab", "sweep", "elasticity", "slump",
+COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "lab", "sweep", "elasticity", "slump",
             "compress", "shear", "rate"]
 
 
