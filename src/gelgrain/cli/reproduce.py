@@ -41,7 +41,8 @@ def add_parser(sub):
             "replacement draw. Writes percolation.csv, beta_c.png, beta_r.png, 3D cluster views, "
             "GSD snapshots and report.md under --out. Default N = 10000 grains: large enough "
             "for clear curves (finite-size width of the transition ~N^(-1/(3 nu)) ~ 0.03 in "
-            "alpha) while the 3 packings take a few minutes on 2 cores; packings are cached "
+            "alpha) while the whole default run takes about 10 s on 2 cores once numba's cache "
+            "is warm (the first run adds 1-2 minutes of compilation); packings are cached "
             "under OUT/packings and reused on the next run with the same parameters."),
     )
     p.add_argument("--config", help="TOML file with any of the options below (keys n, configs, "
