@@ -202,3 +202,21 @@ def test_cli_analyses_given_packings(cache, tmp_path):
     meta = json.loads((out / "percolation.json").read_text())
     assert meta["parameters"]["n"] == 300 and meta["parameters"]["n_configs"] == len(files)
     assert meta["packing_files"] == files and not (out / "packings").exists()
+
+
+def test_configurations_through_the_sweep_layer_match_in_process(cache, tmp_path):
+    """`--workers 0` runs the configuration tasks through gelgrain.sweep (resumable store):
+    same table as the plain run; a re-run skips the finished tasks."""
+    argv = ["reproduce", "--n", "300", "--configs", "1", "--replacements", "2",
+            "--alphas", "0.2:0.6:0.2", "--rc", "1.05", "--seed", "4", "--quiet"]
+    plain, swept = tmp_path / "plain", tmp_path / "swept"
+    for out in (plain, swept):
+        _seed_cache(cache, out)
+    assert main([*argv, "--out", str(plain)]) == 0
+    assert main([*argv, "--out", str(swept), "--workers", "0"]) == 0
+    assert (plain / "percolation.csv").read_text() == (swept / "percolation.csv").read_text()
+    tasks = list((swept / "store" / "tasks").glob("*.json"))
+    assert tasks
+    mtimes = {f: f.stat().st_mtime_ns for f in tasks}
+    assert main([*argv, "--out", str(swept), "--workers", "0"]) == 0
+    assert all(f.stat().st_mtime_ns == m for f, m in mtimes.items())

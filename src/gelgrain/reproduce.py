@@ -792,8 +792,38 @@ def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snaps
         Path(tmp).write_text("\n".join(L) + "\n")
 
 
+def sweep_task(task, params, packing_dir=None) -> list[dict]:
+    """Adapter for :func:`gelgrain.sweep.run` (``call="task"``): configuration
+    ``task.params["config"]`` of the study, seeded by the study's root seed (the sweep seed), so
+    the rows are those of the in-process run whatever the worker count."""
+    return run_config(task.params["config"], params, task.sweep_seed, packing_dir)
+
+
+def _run_configs_on_sweep(params, seed: int, out: Path, packdir: Path, scheduler, workers,
+                          progress: bool) -> tuple[list[dict], int]:
+    """Run the per-configuration tasks through the sweep layer (Dask or serial) into the
+    resumable store ``out/store``; returns the sample rows in configuration order and the
+    number of configurations already finished in the store."""
+    from functools import partial
+
+    from . import sweep
+
+    grid = sweep.Grid({"config": list(range(params.n_configs))},
+                      parameters={"config": sweep.integer(0)}, seed=seed)
+    client = False if (workers == 0 and scheduler is None) else None
+    res = sweep.run(partial(sweep_task, params=params.to_dict(), packing_dir=str(packdir)), grid,
+                    store=out / "store", client=client, scheduler=scheduler,
+                    n_workers=workers or None, call="task", progress=progress)
+    if res.failures:
+        f = res.failures[0]
+        raise RuntimeError(f"{len(res.failures)} configuration task(s) failed; first: "
+                           f"{getattr(f, 'params', '')}: {getattr(f, 'error', f)}")
+    return [dict(r) for r in res.rows], res.n_skipped
+
+
 def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
-              packing_files=None, command: str | None = None) -> dict:
+              packing_files=None, command: str | None = None, scheduler: str | None = None,
+              workers: int | None = None) -> dict:
     """Run the whole study and write every output under ``out``.
 
     Args:
@@ -804,6 +834,11 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
         packing_files: optional list of GSD packings to analyse instead of generating
             ``n_configs`` packings (then n_configs = len(packing_files)).
         command (str): the command line, recorded in the outputs.
+        scheduler (str): run the configurations as tasks of :func:`gelgrain.sweep.run` on this
+            Dask scheduler (``tcp://host:8786`` or a scheduler file); results go to the
+            resumable store ``out/store`` (a re-run skips finished configurations).
+        workers (int): run them through the sweep layer on a LocalCluster of this many worker
+            processes (0: serially in this process, still through the store).
 
     Returns:
         dict: the metadata written to ``percolation.json`` plus ``tables`` (per r_c).
@@ -848,6 +883,12 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
         bar.close()
         t_pack = time.perf_counter() - t0
         packings = [kept[k][0] for k in sorted(kept)]
+    elif (scheduler is not None or workers is not None) and not given:
+        t0 = time.perf_counter()
+        rows, reused = _run_configs_on_sweep(params, seed, out, packdir, scheduler, workers,
+                                             progress)
+        t_pack = time.perf_counter() - t0
+        packings = [get_packing(0, params, seed, packdir)[0]]
     else:
         bar = tqdm(range(params.n_configs), desc="packings", unit="config",
                    disable=not progress)

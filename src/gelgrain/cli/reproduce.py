@@ -75,6 +75,13 @@ def add_parser(sub):
                    "for --mixture equal, central and frictional otherwise)")
     p.add_argument("--packings", nargs="+", metavar="GSD",
                    help="analyse these GSD packings instead of generating --configs packings")
+    p.add_argument("--scheduler", default=None,
+                   help="run the configurations as tasks on this Dask scheduler "
+                        "(tcp://host:8786 or a scheduler file), through the resumable store "
+                        "OUT/store")
+    p.add_argument("--workers", type=int, default=None,
+                   help="run the configurations on a local Dask cluster of this many worker "
+                        "processes (0: serially, still through the resumable store OUT/store)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -130,7 +137,8 @@ def run(args) -> int:
                          placement=opts["placement"], pebble=_pebble(opts))
     cmd = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     meta = reproduce(params, seed=opts["seed"], out=opts["out"], progress=not args.quiet,
-                     packing_files=args.packings, command=cmd)
+                     packing_files=args.packings, command=cmd, scheduler=args.scheduler,
+                     workers=args.workers)
     t = meta["tables"][params.rcs[0]]
     out = Path(opts["out"])
     print(f"wrote {out / 'percolation.csv'}, {out / 'report.md'} and figures "
