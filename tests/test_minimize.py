@@ -76,3 +76,57 @@ def test_overdamped_external_force_drift():
     p = Packing(Box.cube(10.0), [[0, 0, 0]], [1.0])
     q, _ = overdamped(p, dt=0.1, n_steps=100, gamma=2.0, external_force=[0.0, 0.0, -0.3])
     assert np.allclose(q.unwrapped_positions[0], [0, 0, -0.3 / 2.0 * 10.0])
+
+
+@pytest.mark.parametrize("variant", ["fire", "fire2"])
+def test_continued_fire_calls_reproduce_themselves(variant):
+    """FireState carries velocities, dt, alpha and the pending mixing across calls: two runs
+    split at the same points agree bitwise, and a continued run gets further than a restart."""
+    p = make_random(n=300, phi=0.66, seed=4, frac_coated=0.3)
+    pot = Harmonic()
+    runs = []
+    for _ in range(2):
+        q, r = fire(p, pot, ftol=0.0, max_steps=150, variant=variant)
+        assert r.state.steps == 150 and np.any(r.state.velocities != 0)
+        q, r2 = fire(q, pot, ftol=0.0, max_steps=150, variant=variant, state=r.state)
+        assert r2.state.steps == 300
+        runs.append((q.positions, r2.energy))
+    assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
+    with pytest.raises(ValueError, match="state.velocities"):
+        fire(p, pot, max_steps=1, state=r.state.__class__(np.zeros((3, 3)), r.state.scalars))
+
+
+def test_paper_protocol_checkpoint_resume(tmp_path, monkeypatch):
+    """Interrupted after the first checkpoint and resumed, the protocol gives the packing of an
+    uninterrupted run with the same checkpoint interval; the checkpoint file is removed."""
+    from gelgrain import protocols
+
+    ck = tmp_path / "run.ckpt.gsd"
+    kw = {"seed": 3, "phi0": 0.66, "checkpoint_every": 200}
+    full = protocols.paper_protocol(500, checkpoint=tmp_path / "other.gsd", **kw)
+    assert full.metadata["steps"] > 400 and not (tmp_path / "other.gsd").exists()
+    assert full.metadata["parameters"]["checkpoint_every"] == 200
+    real_fire = protocols.fire
+    calls = {"n": 0}
+
+    def crashing_fire(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real_fire(*a, **k)
+
+    monkeypatch.setattr(protocols, "fire", crashing_fire)
+    with pytest.raises(KeyboardInterrupt):
+        protocols.paper_protocol(500, checkpoint=ck, **kw)
+    assert ck.exists()
+    monkeypatch.setattr(protocols, "fire", real_fire)
+    resumed = protocols.paper_protocol(500, checkpoint=ck, **kw)
+    assert np.array_equal(resumed.positions, full.positions)
+    assert resumed.metadata["steps"] == full.metadata["steps"] and not ck.exists()
+    with pytest.raises(ValueError, match="other parameters"):
+        monkeypatch.setattr(protocols, "fire", crashing_fire)
+        calls["n"] = 0
+        with pytest.raises(KeyboardInterrupt):
+            protocols.paper_protocol(500, checkpoint=ck, **kw)
+        monkeypatch.setattr(protocols, "fire", real_fire)
+        protocols.paper_protocol(500, checkpoint=ck, **{**kw, "seed": 4})

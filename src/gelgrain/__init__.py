@@ -7,7 +7,7 @@ See ``docs/units.md``.
 
 from ._version import __version__
 from .box import Box
-from .minimize import FireParams, MinimizeResult, fire
+from .minimize import FireParams, FireState, MinimizeResult, fire
 from .neighbors import NeighborList, pairs
 from .packing import Packing, from_system
 from .potentials import Harmonic
@@ -15,6 +15,7 @@ from .potentials import Harmonic
 __all__ = [
     "Box",
     "FireParams",
+    "FireState",
     "Harmonic",
     "MinimizeResult",
     "NeighborList",

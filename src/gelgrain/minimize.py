@@ -7,12 +7,12 @@ Guenole et al., Comput. Mater. Sci. 175, 109584 (2020), doi:10.1016/j.commatsci.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from ._kernels import fire as _kfire
-from ._validate import check_int, check_real
+from ._validate import check_int, check_real, convert_array
 from .errors import raise_for_status
 from .packing import Packing, from_system
 from .potentials import Harmonic
@@ -60,6 +60,40 @@ class FireParams:
                          self.alpha, self.f_alpha, self.mass], dtype=np.float64)
 
 
+@dataclass
+class FireState:
+    """The FIRE state between two calls (JAX MD's split of state and step): particle velocities
+    and the integrator's scalars, so a long minimisation can stop, checkpoint and continue.
+
+    Attributes:
+        velocities: (N, 3) float64 [length/time], in the packing's particle order.
+        scalars: (7,) float64: dt [time], alpha, N_P>0 count, pending mixing a, b, reset flag,
+            steps done so far.
+    """
+
+    velocities: np.ndarray
+    scalars: np.ndarray
+
+    @classmethod
+    def fresh(cls, n: int) -> FireState:
+        """A state that starts a new minimisation (zero velocities, initial dt and alpha)."""
+        return cls(np.zeros((n, 3)), np.zeros(_kfire.N_STATE))
+
+    @property
+    def steps(self) -> int:
+        """FIRE steps done so far with this state."""
+        return int(self.scalars[_kfire.S_STEPS])
+
+    def to_dict(self) -> dict:
+        """Arrays for :class:`gelgrain.sweep.checkpoint.Checkpoint` state dicts."""
+        return {"fire_velocities": self.velocities, "fire_scalars": self.scalars}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FireState:
+        return cls(np.array(d["fire_velocities"], dtype=np.float64),
+                   np.array(d["fire_scalars"], dtype=np.float64))
+
+
 @dataclass(frozen=True)
 class MinimizeResult:
     """Outcome of a minimisation.
@@ -72,6 +106,7 @@ class MinimizeResult:
         energy (float): final total energy [energy].
         fmax (float): final max |F_i| [energy/length].
         rebuilds (int): neighbour-list builds.
+        state (FireState): the FIRE state at the end (pass it to :func:`fire` to continue).
     """
 
     converged: bool
@@ -80,14 +115,18 @@ class MinimizeResult:
     energy: float
     fmax: float
     rebuilds: int
+    state: FireState | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d.pop("state", None)
+        return d
 
 
 def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
          etol: float = -np.inf, max_steps: int = 1_000_000, variant: str = "fire",
-         params: FireParams | None = None, skin: float = 0.3) -> tuple[Packing, MinimizeResult]:
+         params: FireParams | None = None, skin: float = 0.3,
+         state: FireState | None = None) -> tuple[Packing, MinimizeResult]:
     """Minimise the energy of a packing with FIRE at fixed box and diameters.
 
     Args:
@@ -101,6 +140,10 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         params (FireParams): FIRE constants; FIRE 2.0 defaults use alpha = 0.25 and n_min = 20
             unless given.
         skin (float): Verlet skin [length]; the list is rebuilt when a particle moved > skin/2.
+        state (FireState): continue a minimisation from this state (``result.state`` of an
+            earlier call on the same particles); None starts afresh. Splitting a minimisation
+            into continued calls of fixed length gives the same result every time (the split
+            points, where the neighbour list is rebuilt, are part of the protocol).
 
     Returns:
         (packing, result): a new packing and a :class:`MinimizeResult`.
@@ -118,12 +161,17 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         params = FireParams(alpha=0.25, n_min=20) if variant == "fire2" else FireParams()
     kmat, kamat, rcmat = potential.matrices(p.types)
     factor = potential.cutoff_factor(p)
+    if state is None:
+        st = FireState.fresh(p.n)
+    else:
+        st = FireState(convert_array(state.velocities, "state.velocities", (p.n, 3)).copy(),
+                       convert_array(state.scalars, "state.scalars", (_kfire.N_STATE,)).copy())
     steps, reason, e, fmax, rebuilds, status = _kfire.fire_minimize(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), factor, skin, ftol, float(etol), max_steps, params.to_array(),
-        VARIANTS[variant])
+        VARIANTS[variant], st.velocities, st.scalars)
     raise_for_status(status, "fire")
     res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
-                         float(e), float(fmax), int(rebuilds))
+                         float(e), float(fmax), int(rebuilds), st)
     p.metadata["energy"] = res.energy
     return p, res

@@ -21,7 +21,7 @@ from ._validate import check_int, check_real
 from ._version import __version__
 from .box import Box
 from .errors import ConvergenceError
-from .minimize import FireParams, MinimizeResult, fire
+from .minimize import FireParams, FireState, MinimizeResult, fire
 from .packing import Packing
 from .potentials import Harmonic
 
@@ -110,7 +110,8 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
                    ftol: float = 1e-8, max_steps_per_stage: int = 50000, max_stages: int = 500,
                    seed=0, variant: str = "fire", fire_params: FireParams | None = None,
                    progress=None, diameters_in=None, typeid=None,
-                   types=("uncoated", "coated")) -> Packing:
+                   types=("uncoated", "coated"), checkpoint=None,
+                   checkpoint_every: int | None = None) -> Packing:
     """The paper's random-close-packing protocol (see the module docstring).
 
     Args:
@@ -132,6 +133,15 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         typeid: optional (N,) type indices carried through the protocol (species drawn before
             packing); the protocol itself is purely repulsive.
         types (tuple): type names for ``typeid``.
+        checkpoint: path of a GSD checkpoint file (:class:`gelgrain.sweep.checkpoint.
+            Checkpoint`). Each stage runs in continued FIRE calls of ``checkpoint_every`` steps
+            and the state (packing, stage, FIRE velocities and scalars) is saved after each; a
+            call with an existing checkpoint of the same parameters resumes from it and gives
+            the packing an uninterrupted run with the same ``checkpoint_every`` gives. The file
+            is removed when the protocol ends.
+        checkpoint_every (int): FIRE steps between checkpoints (default 5000 with a
+            checkpoint; part of the protocol's parameters, since the calls' boundaries rebuild
+            the neighbour list).
 
     Returns:
         Packing: with metadata protocol, parameters, seed, version, phi, energy, pressure, Z,
@@ -153,24 +163,70 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         distribution = "given"
     p = random_packing(d, phi0, seed, types=types, typeid=typeid)
     pot = Harmonic(k_att=0.0)
+    chunk = max_steps_per_stage
+    ckpt = None
+    ck_params = None
+    if checkpoint is not None:
+        from .sweep.checkpoint import Checkpoint
+
+        chunk = check_int(5000 if checkpoint_every is None else checkpoint_every,
+                          "checkpoint_every", low=1)
+        ckpt = Checkpoint(checkpoint, every=1)
+        ck_params = {"n": int(n), "distribution": distribution, "polydispersity": polydispersity,
+                     "phi0": phi0, "energy_tol": energy_tol, "shrink": shrink, "ftol": ftol,
+                     "max_steps_per_stage": max_steps_per_stage, "variant": variant,
+                     "seed": _seed_repr(seed), "checkpoint_every": chunk}
     total_steps = 0
+    first_stage = 0
+    stage_steps = 0
+    fstate = None
+    if ckpt is not None:
+        restart = ckpt.load()
+        if restart is not None:
+            st = restart.state
+            if st.get("params") != ck_params:
+                raise ValueError(f"checkpoint {checkpoint}: it belongs to other parameters "
+                                 f"({st.get('params')}); remove it or use another path")
+            p = restart.packing
+            first_stage, stage_steps, total_steps = st["stage"], st["stage_steps"], st["steps"]
+            fstate = FireState.from_dict(st) if st["has_fire"] else None
     res: MinimizeResult | None = None
-    for stage in range(max_stages):
-        p, res = fire(p, pot, ftol=ftol, etol=energy_tol, max_steps=max_steps_per_stage,
-                      variant=variant, params=fire_params)
-        total_steps += res.steps
+    stage = first_stage
+    for stage in range(first_stage, max_stages):
+        while True:
+            p, res = fire(p, pot, ftol=ftol, etol=energy_tol,
+                          max_steps=min(chunk, max_steps_per_stage - stage_steps),
+                          variant=variant, params=fire_params, state=fstate)
+            total_steps += res.steps
+            stage_steps += res.steps
+            fstate = res.state
+            if res.reason != "max_steps" or stage_steps >= max_steps_per_stage:
+                break
+            if ckpt is not None:
+                ckpt.save(total_steps, p, {"params": ck_params, "stage": stage,
+                                           "stage_steps": stage_steps, "steps": total_steps,
+                                           "has_fire": True, **fstate.to_dict()})
         if progress is not None:
             progress(stage, p.phi, res.energy)
         if res.energy < energy_tol:
             break
         p = p.replace(diameters=p.diameters * (1.0 - shrink))
+        fstate = None
+        stage_steps = 0
+        if ckpt is not None:
+            ckpt.save(total_steps, p, {"params": ck_params, "stage": stage + 1, "stage_steps": 0,
+                                       "steps": total_steps, "has_fire": False})
     else:
         raise ConvergenceError(
             f"paper_protocol: energy still {res.energy:.3e} >= energy_tol = {energy_tol} after "
             f"{max_stages} stages (phi = {p.phi:.4f}); raise max_stages or shrink")
+    if ckpt is not None:
+        ckpt.clear()
     params = {"n": n, "distribution": distribution, "polydispersity": polydispersity,
               "phi0": phi0, "energy_tol": energy_tol, "shrink": shrink, "ftol": ftol,
               "max_steps_per_stage": max_steps_per_stage, "variant": variant}
+    if ckpt is not None:
+        params["checkpoint_every"] = chunk
     return _finish(p, "paper", params, seed, t0, stages=stage + 1, steps=total_steps,
                    d_stats=size_stats(d))
 

@@ -28,6 +28,10 @@ REASON_MAX_STEPS = 3
 P_DT0, P_DTMAX, P_DTMIN, P_NMIN, P_FINC, P_FDEC, P_ALPHA0, P_FALPHA, P_MASS = range(9)
 N_PARAMS = 9
 
+# indices into the state array carried between calls
+S_DT, S_ALPHA, S_NPOS, S_MIXA, S_MIXB, S_ZERO, S_STEPS = range(7)
+N_STATE = 7
+
 _NCHUNK = 64
 
 
@@ -103,27 +107,31 @@ def _half_kick_dots(v, f, dt, inv_m, kick):
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                  ftol, etol, max_steps, params, variant):
+                  ftol, etol, max_steps, params, variant, vel, state):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, status).
 
-    The particles are sorted by cell internally (memory locality) and put back in their order
-    at the end, so the caller sees no reordering.
+    ``vel`` (N, 3) and ``state`` (N_STATE,) hold the FIRE state (velocities; dt, alpha,
+    N_P>0, pending mixing, steps done) and are updated in place, so a minimisation can be
+    continued (checkpoints); ``state[S_DT] <= 0`` starts afresh. The particles are sorted by
+    cell internally (memory locality) and put back in their order at the end.
     """
     order = spatial_order(pos, h, factor * np.max(diam) + skin)
     p_pos = pos[order]
     p_img = images[order]
     p_diam = diam[order]
     p_spec = species[order]
+    p_vel = vel[order]
     out = _fire_core(p_pos, p_img, p_diam, p_spec, kmat, kamat, rcmat, shift, h, factor, skin,
-                     ftol, etol, max_steps, params, variant)
+                     ftol, etol, max_steps, params, variant, p_vel, state)
     pos[order] = p_pos
     images[order] = p_img
+    vel[order] = p_vel
     return out
 
 
 @njit(**NJIT)
 def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-               ftol, etol, max_steps, params, variant):
+               ftol, etol, max_steps, params, variant, v, state):
     n = pos.shape[0]
     t = shift_table(h)
     # positions and radii side by side: one cache line per neighbour in the force loop
@@ -139,7 +147,6 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd.copy()
     f = np.zeros((n, 3))
-    v = np.zeros((n, 3))
     e = forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf,
                         f, ku)
     dt = params[P_DT0]
@@ -153,15 +160,26 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
     inv_m = 1.0 / params[P_MASS]
     alpha = alpha0
     npos = 0
+    # pending mixing of the classic variant: v <- 0 (zero) or a v + b f
+    mix_a = 1.0
+    mix_b = 0.0
+    zero = True
+    done = 0  # steps of earlier calls (continued minimisation)
+    if state[S_DT] > 0.0:
+        dt = state[S_DT]
+        alpha = state[S_ALPHA]
+        npos = np.int64(state[S_NPOS])
+        mix_a = state[S_MIXA]
+        mix_b = state[S_MIXB]
+        zero = state[S_ZERO] != 0.0
+        done = np.int64(state[S_STEPS])
+    else:
+        v[:, :] = 0.0
     rebuilds = 1
     lim2 = (0.5 * skin) ** 2
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
-    # pending mixing of the classic variant: v <- 0 (zero) or a v + b f
-    mix_a = 1.0
-    mix_b = 0.0
-    zero = True
     p, ff, vv, fmax2 = _half_kick_dots(v, f, 0.0, inv_m, False)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
@@ -188,11 +206,11 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
                 b = alpha * np.sqrt(vv / ff) if ff > 0.0 else 0.0
             else:
                 npos = 0
-                if step >= nmin:
+                if step + done >= nmin:
                     if dt * fdec >= dtmin:
                         dt *= fdec
                     alpha = alpha0
-                halfback = step > 0
+                halfback = step + done > 0
                 a = 1.0
                 b = 0.0
             disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, False, halfback, 1)
@@ -234,4 +252,11 @@ def _fire_core(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor,
         step += 1
     wrap_positions(xd, images, h)
     pos[:, :] = xd[:, :3]
+    state[S_DT] = dt
+    state[S_ALPHA] = alpha
+    state[S_NPOS] = npos
+    state[S_MIXA] = mix_a
+    state[S_MIXB] = mix_b
+    state[S_ZERO] = 1.0 if zero else 0.0
+    state[S_STEPS] = done + step
     return step, reason, e, np.sqrt(fmax2), rebuilds, 0
