@@ -22,6 +22,11 @@ def add_parser(sub):
                    help="paper protocol: target total energy (default 1e-3)")
     p.add_argument("--variant", choices=["fire", "fire2"], default="fire",
                    help="FIRE variant: fire (Bitzek 2006, default) or fire2 (Guenole 2020)")
+    p.add_argument("--checkpoint", default=None, metavar="GSD",
+                   help="paper protocol: checkpoint file; rerunning the same command after a "
+                        "crash resumes from it (removed at the end)")
+    p.add_argument("--checkpoint-every", type=int, default=5000,
+                   help="FIRE steps between checkpoints (default 5000)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -38,7 +43,8 @@ def run(args) -> int:
         pk = paper_protocol(args.n, distribution=args.distribution,
                             polydispersity=args.polydispersity, phi0=args.phi0,
                             energy_tol=args.energy_tol, seed=args.seed, variant=args.variant,
-                            progress=progress)
+                            progress=progress, checkpoint=args.checkpoint,
+                            checkpoint_every=args.checkpoint_every if args.checkpoint else None)
     else:
         pk = bisection_protocol(args.n, distribution=args.distribution,
                                 polydispersity=args.polydispersity, seed=args.seed,
