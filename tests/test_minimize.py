@@ -92,7 +92,7 @@ def test_continued_fire_calls_reproduce_themselves(variant):
         assert r2.state.steps == 300
         runs.append((q.positions, r2.energy))
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
-    with pytest.raises(ValueError, match="state.velocities"):
+    with pytest.raises(ValueError, match=r"state\.velocities"):
         fire(p, pot, max_steps=1, state=r.state.__class__(np.zeros((3, 3)), r.state.scalars))
 
 
