@@ -165,6 +165,65 @@ def chunk_bounds(start, nchunk):
     return b
 
 
+@njit(**NJIT)
+def _mix_chunk(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, lo, hi, fb):
+    """General pair loop (species matrices, attractive well) for particles lo..hi into ``fb``."""
+    e = 0.0
+    for i in range(lo, hi):
+        xi = xd[i, 0]
+        yi = xd[i, 1]
+        zi = xd[i, 2]
+        ri = xd[i, 3]
+        si = species[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            k = code[p]
+            dx = xd[j, 0] + t[k, 0] - xi
+            dy = xd[j, 1] + t[k, 1] - yi
+            dz = xd[j, 2] + t[k, 2] - zi
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            s = ri + xd[j, 3]
+            sj = species[j]
+            ext = r - s
+            ka = kamat[si, sj]
+            inwell = r < rcmat[si, sj] * s
+            coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
+            cc = coef * ext / r
+            gx = cc * dx
+            gy = cc * dy
+            gz = cc * dz
+            fx += gx
+            fy += gy
+            fz += gz
+            fb[j, 0] -= gx
+            fb[j, 1] -= gy
+            fb[j, 2] -= gz
+            e += coef * ext * ext
+            if shift:
+                if inwell and ka > 0.0:
+                    g = (rcmat[si, sj] - 1.0) * s
+                    e -= ka * g * g
+        fb[i, 0] += fx
+        fb[i, 1] += fy
+        fb[i, 2] += fz
+    return 0.5 * e
+
+
+@njit(**NJIT_PAR)
+def _reduce_chunks(fbuf, f):
+    """f = sum over chunks of fbuf (C, N, 3), in a fixed order."""
+    nchunk = fbuf.shape[0]
+    for i in prange(f.shape[0]):
+        for d in range(3):
+            acc = 0.0
+            for c in range(nchunk):
+                acc += fbuf[c, i, d]
+            f[i, d] = acc
+
+
 @njit(**NJIT_PAR)
 def forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f):
     """Forces from a half list (each pair once) with Newton's third law; returns the energy.
@@ -177,59 +236,13 @@ def forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bou
     choice of stiffness (k in contact, k_att inside the well, 0 outside).
     """
     nchunk = bounds.shape[0] - 1
-    n = xd.shape[0]
     ech = np.zeros(nchunk)
     for c in prange(nchunk):
         fb = fbuf[c]
         fb[:, :] = 0.0
-        e = 0.0
-        for i in range(bounds[c], bounds[c + 1]):
-            xi = xd[i, 0]
-            yi = xd[i, 1]
-            zi = xd[i, 2]
-            ri = xd[i, 3]
-            si = species[i]
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
-            for p in range(start[i], start[i + 1]):
-                j = nbr[p]
-                k = code[p]
-                dx = xd[j, 0] + t[k, 0] - xi
-                dy = xd[j, 1] + t[k, 1] - yi
-                dz = xd[j, 2] + t[k, 2] - zi
-                r = np.sqrt(dx * dx + dy * dy + dz * dz)
-                s = ri + xd[j, 3]
-                sj = species[j]
-                ext = r - s
-                ka = kamat[si, sj]
-                inwell = r < rcmat[si, sj] * s
-                coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
-                cc = coef * ext / r
-                gx = cc * dx
-                gy = cc * dy
-                gz = cc * dz
-                fx += gx
-                fy += gy
-                fz += gz
-                fb[j, 0] -= gx
-                fb[j, 1] -= gy
-                fb[j, 2] -= gz
-                e += coef * ext * ext
-                if shift:
-                    if inwell and ka > 0.0:
-                        g = (rcmat[si, sj] - 1.0) * s
-                        e -= ka * g * g
-            fb[i, 0] += fx
-            fb[i, 1] += fy
-            fb[i, 2] += fz
-        ech[c] = 0.5 * e
-    for i in prange(n):
-        for d in range(3):
-            acc = 0.0
-            for c in range(nchunk):
-                acc += fbuf[c, i, d]
-            f[i, d] = acc
+        ech[c] = _mix_chunk(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t,
+                            bounds[c], bounds[c + 1], fb)
+    _reduce_chunks(fbuf, f)
     return np.sum(ech)
 
 
@@ -276,18 +289,12 @@ def forces_half_repulsive(xd, k, start, nbr, code, t, bounds, fbuf, f):
     """:func:`forces_half` specialised to repulsion only with one stiffness (no attracting
     species present): no species look-ups in the pair loop, about 2.5x fewer ns per pair."""
     nchunk = bounds.shape[0] - 1
-    n = xd.shape[0]
     ech = np.zeros(nchunk)
     for c in prange(nchunk):
         fb = fbuf[c]
         fb[:, :] = 0.0
         ech[c] = _rep_chunk(xd, k, start, nbr, code, t, bounds[c], bounds[c + 1], fb)
-    for i in prange(n):
-        for d in range(3):
-            acc = 0.0
-            for c in range(nchunk):
-                acc += fbuf[c, i, d]
-            f[i, d] = acc
+    _reduce_chunks(fbuf, f)
     return np.sum(ech)
 
 
