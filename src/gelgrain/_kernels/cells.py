@@ -43,17 +43,6 @@ def shift_table(h):
 
 
 @njit(**NJIT)
-def code_to_image(code):
-    """Integer image (3,) of an image code."""
-    c = np.int64(code)
-    out = np.empty(3, np.int64)
-    out[0] = c // 9 - 1
-    out[1] = (c // 3) % 3 - 1
-    out[2] = c % 3 - 1
-    return out
-
-
-@njit(**NJIT)
 def _bin_particles(pos, h, nc):
     """Cell index of every particle and a counting sort of the particles by cell."""
     n = pos.shape[0]

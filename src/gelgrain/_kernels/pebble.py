@@ -141,6 +141,29 @@ def _find(parent, a):
 
 
 @njit(**NJIT)
+def _probe(x, cid, peb, bi, bj, npin, seen, stamp, dead, stack, fn, fs, visited, floppy, queue,
+           tail):
+    """Cluster sweep step: node ``x`` is floppy relative to the pinned triple if a free pebble
+    can reach it; otherwise every node its failed search visited joins cluster ``cid`` (marked
+    ``dead`` and queued). Returns the new queue length."""
+    if _nfree(peb, x) - npin[x] > 0:
+        floppy[x] = cid
+        return tail
+    stamp[0] += 1
+    r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs, visited)
+    if r >= 0:
+        floppy[x] = cid
+    else:
+        for t in range(-r - 1):
+            y = visited[t]
+            if dead[y] != cid:
+                dead[y] = cid
+                queue[tail] = y
+                tail += 1
+    return tail
+
+
+@njit(**NJIT)
 def central_play(n, bi, bj, start, adj):
     """Play the 3D central-force pebble game on bonds in the given order.
 
@@ -344,21 +367,8 @@ def central_clusters(n, bi, bj, start, adj, independent, peb):
                 x = bi[f] + bj[f] - a
                 if dead[x] == cid or floppy[x] == cid:
                     continue
-                if _nfree(peb, x) - npin[x] > 0:
-                    floppy[x] = cid
-                    continue
-                stamp[0] += 1
-                r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs,
-                            visited)
-                if r >= 0:
-                    floppy[x] = cid
-                else:
-                    for t in range(-r - 1):
-                        y = visited[t]
-                        if dead[y] != cid:
-                            dead[y] = cid
-                            queue[tail] = y
-                            tail += 1
+                tail = _probe(x, cid, peb, bi, bj, npin, seen, stamp, dead, stack, fn, fs,
+                              visited, floppy, queue, tail)
         npin[u] = 0
         npin[v] = 0
         npin[w] = 0
@@ -585,21 +595,8 @@ def bodybar_clusters(n, bi, bj, start, adj, peb):
                 x = bi[f] + bj[f] - a
                 if dead[x] == cid or floppy[x] == cid or label[x] >= 0:
                     continue
-                if _nfree(peb, x) - npin[x] > 0:
-                    floppy[x] = cid
-                    continue
-                stamp[0] += 1
-                r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs,
-                            visited)
-                if r >= 0:
-                    floppy[x] = cid
-                else:
-                    for t in range(-r - 1):
-                        y = visited[t]
-                        if dead[y] != cid:
-                            dead[y] = cid
-                            queue[tail] = y
-                            tail += 1
+                tail = _probe(x, cid, peb, bi, bj, npin, seen, stamp, dead, stack, fn, fs,
+                              visited, floppy, queue, tail)
         npin[u] = 0
         for t in range(tail):
             label[queue[t]] = cid
