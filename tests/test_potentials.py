@@ -106,59 +106,45 @@ def test_bad_parameters():
         Harmonic(pair_params={("coated", "coated"): {"eps": 1}}).matrices(("uncoated", "coated"))
 
 
-def test_half_list_kernels_match_full_list():
-    """The FIRE kernels (half list, Newton's third law; specialised repulsive path) give the
-    forces and energy of the reference full-list kernel."""
-    from gelgrain import NeighborList
-    from gelgrain._kernels import pair as kp
-    from gelgrain._kernels.cells import shift_table
-
-    for frac_coated in (0.0, 0.5):
-        p = make_random(n=500, phi=0.63, seed=21, frac_coated=frac_coated)
-        pot = Harmonic(k_att=0.1 if frac_coated else 0.0)
-        e0, f0 = potentials.energy_and_forces(p, pot)
-        kmat, kamat, rcmat = pot.matrices(p.types)
-        nl = NeighborList.build(p, factor=pot.cutoff_factor(p), skin=0.3, half=True)
-        xd = np.column_stack([p.positions, 0.5 * p.diameters])
-        t = shift_table(p.box.to_matrix())
-        ku = kp.uniform_repulsion(kmat, kamat, p.typeid)
-        assert (ku > 0) == (frac_coated == 0.0)
-        for nch in (1, 3):
-            b = kp.chunk_bounds(nl.start, nch)
-            f = np.zeros((p.n, 3))
-            for k_uniform in ((ku, -1.0) if ku > 0 else (-1.0,)):
-                e = kp.forces_auto(xd, p.typeid, kmat, kamat, rcmat, False, nl.start, nl.nbr,
-                                   nl.code, t, b, np.empty((nch, p.n, 3)), f, k_uniform)
-                assert e == pytest.approx(e0, rel=1e-12)
-                assert np.allclose(f, f0, atol=1e-12)
-
-
 @pytest.mark.parametrize("frac_coated", [0.0, 0.5])
-def test_sorted_engine_kernel_matches_full_list(frac_coated):
-    """forces_sorted (cell-sorted half-shell list, split rows, chunk 0 in f) gives the forces
-    and energy of the reference full-list kernel, for 1 and 3 chunks and both loops."""
+@pytest.mark.parametrize("n", [700, 60])
+def test_engine_kernel_matches_full_list(frac_coated, n):
+    """The engine's force kernel (cell-sorted half-shell list, ghost rows for the pairs across
+    the boundary, chunk 0 in f) gives the forces and energy of the reference full-list kernel,
+    for 1 and 3 chunks and both pair loops, in a tilted box; n = 60 has fewer than 3 cells
+    per direction (the build_list path)."""
     from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
     from gelgrain._kernels import pair as kp
 
-    p = make_random(n=700, phi=0.63, seed=5, frac_coated=frac_coated, tilt=(0.2, 0.0, -0.1))
+    p = make_random(n=n, phi=0.63 if n > 60 else 0.5, seed=5, frac_coated=frac_coated,
+                    tilt=(0.2, 0.0, -0.1))
     pot = Harmonic(k_att=0.1 if frac_coated else 0.0, shift_well=True)
     e0, f0 = potentials.energy_and_forces(p, pot)
     kmat, kamat, rcmat = pot.matrices(p.types)
     h = p.box.to_matrix()
     factor = pot.cutoff_factor(p)
     nc = kc.cell_grid(h, factor * p.diameters.max() + 0.3)
+    assert (nc.min() >= 3) == (n > 60)
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    order, cstart = kc.cell_sort(xd, h, nc)
-    xd = np.ascontiguousarray(xd[order])
-    spec = np.ascontiguousarray(p.typeid[order])
-    start, mid, nbr, code = kc.build_sorted_half(xd, h, nc, cstart, factor, 0.3, 0)
-    t = kc.shift_table(h)
+    xd, img, spec, _, perm, start, nbr, gsrc, gshift, status = kf.resort_and_build(
+        xd, p.n, np.zeros((p.n, 3), np.int64), p.typeid.copy(), np.zeros((p.n, 3)),
+        np.arange(p.n), h, nc, factor, 0.3, 0)
+    assert status == 0
+    ng = gsrc.shape[0]
+    assert ng > 0 and xd.shape == (p.n + ng, 4) and spec.shape == (p.n + ng,)
+    # every ghost is its source's periodic image
+    d = xd[p.n:, :3] - xd[gsrc, :3]
+    assert np.allclose(d, gshift) and not np.allclose(gshift, 0.0, atol=1e-9)
+    assert np.allclose(p.box.wrap(d), 0.0, atol=1e-9)
     ku = kp.uniform_repulsion(kmat, kamat, spec)
     for nch in (1, 3):
         b = kp.chunk_bounds(start, nch)
         for k_uniform in ((ku, -1.0) if ku > 0 else (-1.0,)):
-            f = np.full((p.n, 3), np.nan)
-            e = kp.forces_sorted(xd, spec, kmat, kamat, rcmat, True, start, mid, nbr, code, t,
-                                 b, np.full((nch - 1, p.n, 3), np.nan), f, k_uniform)
+            f = np.full((p.n + ng, 3), np.nan)
+            e = kp.forces_sorted(xd, spec, kmat, kamat, rcmat, True, start, nbr, b,
+                                 np.full((nch - 1, p.n + ng, 3), np.nan), f, k_uniform, p.n,
+                                 gsrc)
             assert e == pytest.approx(e0, rel=1e-12)
-            assert np.allclose(f, f0[order], atol=1e-12)
+            assert np.allclose(f[: p.n], f0[perm], atol=1e-12)
+            assert np.all(f[p.n:] == 0.0)

@@ -14,6 +14,9 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_PAR
 
+# loops with numpy's error model (no ZeroDivisionError branches)
+NJIT_NP = {**NJIT, "error_model": "numpy"}
+
 
 @njit(**NJIT)
 def perpendicular_widths(h):
@@ -420,6 +423,84 @@ def _stencil(ci, nc):
 
 
 @njit(**NJIT)
+def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
+    """The forward half shell of cell ``ci`` as particle ranges: cells adjacent in z are
+    adjacent in the cell order, so the 13 forward cells make 5 ranges away from the z faces
+    ((0, 0, 1) joined to the own cell by the caller, (0, 1, -1..1), (1, -1..1, -1..1)).
+
+    Fills ``rlo``, ``rhi`` (particle index ranges) and ``rcode`` (image codes), unshifted
+    first; returns ``(n_ranges, n_plain, a_joined)``, ``a_joined`` true when the (0, 0, 1) cell
+    is unshifted and left to the caller (range ``cstart[ci + 1]..cstart[ci + 2]``).
+    """
+    n0 = nc[0]
+    n1 = nc[1]
+    n2 = nc[2]
+    cz = ci % n2
+    cy = (ci // n2) % n1
+    cx = ci // (n1 * n2)
+    # pieces: (first cell, last cell, code), at most 2 per group of 3 z-cells
+    tl = np.empty(16, np.int64)
+    th = np.empty(16, np.int64)
+    tk = np.empty(16, np.int64)
+    m = 0
+    a_joined = cz + 1 < n2
+    for g in range(5):
+        if g == 0:
+            ox, oy, z0, z1 = 0, 0, 1, 1
+        elif g == 1:
+            ox, oy, z0, z1 = 0, 1, -1, 1
+        else:
+            ox, oy, z0, z1 = 1, g - 3, -1, 1
+        if g == 0 and a_joined:
+            continue
+        jx = cx + ox
+        ix = 0
+        if jx >= n0:
+            jx -= n0
+            ix = 1
+        jy = cy + oy
+        iy = 0
+        if jy < 0:
+            jy += n1
+            iy = -1
+        elif jy >= n1:
+            jy -= n1
+            iy = 1
+        base = (jx * n1 + jy) * n2
+        prev_jz = -2
+        prev_iz = -2
+        for oz in range(z0, z1 + 1):
+            jz = cz + oz
+            iz = 0
+            if jz < 0:
+                jz += n2
+                iz = -1
+            elif jz >= n2:
+                jz -= n2
+                iz = 1
+            if m > 0 and jz == prev_jz + 1 and iz == prev_iz:
+                th[m - 1] = base + jz
+            else:
+                tl[m] = base + jz
+                th[m] = base + jz
+                tk[m] = 9 * (ix + 1) + 3 * (iy + 1) + (iz + 1)
+                m += 1
+            prev_jz = jz
+            prev_iz = iz
+    r = 0
+    for shifted in range(2):
+        for q in range(m):
+            if (tk[q] != IMAGE_NONE) == (shifted == 1):
+                rlo[r] = cstart[tl[q]]
+                rhi[r] = cstart[th[q] + 1]
+                rcode[r] = tk[q]
+                r += 1
+        if shifted == 0:
+            nplain = r
+    return r, nplain, a_joined
+
+
+@njit(**NJIT_NP)
 def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, code, p0, cap,
                 store):
     """Scan cells c_lo..c_hi: write the rows of their particles from slot ``p0`` on.
@@ -428,50 +509,57 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
     (no data-dependent branch: about 2x faster than testing first), so slot ``cap`` must exist
     and is scratch; the count goes on past ``cap``, so the return value is the slot after the
     last pair whether or not all fitted. (``store`` is kept for the signature: a counting pass
-    passes ``cap = p0``, a single scratch slot.)
+    passes ``cap = p0``, a single scratch slot.) The candidates come as the ranges of
+    :func:`_stencil_ranges`; indices are unsigned (no wrap-around code in the loops).
     ``start[i]`` and ``mid[i]`` are set for every particle of the cells.
     """
-    p = p0
+    x = xd.reshape(xd.shape[0] * 4)
+    rlo = np.empty(16, np.int64)
+    rhi = np.empty(16, np.int64)
+    rcode = np.empty(16, np.int64)
+    ucap = np.uint64(cap)
+    p = np.uint64(p0)
     for ci in range(c_lo, c_hi):
-        cells, codes, nplain = _stencil(ci, nc)
-        a0 = cstart[ci]
-        a1 = cstart[ci + 1]
-        for i in range(a0, a1):
-            xi = xd[i, 0]
-            yi = xd[i, 1]
-            zi = xd[i, 2]
-            ri = xd[i, 3]
+        nr, nplain, a_joined = _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode)
+        a1 = cstart[ci + 2] if a_joined else cstart[ci + 1]
+        for i in range(np.uint64(cstart[ci]), np.uint64(cstart[ci + 1])):
+            b = 4 * i
+            xi = x[b]
+            yi = x[b + 1]
+            zi = x[b + 2]
+            ri = x[b + 3]
             start[i] = p
-            # same cell, j > i, no shift
-            for j in range(i + 1, a1):
-                dx = xd[j, 0] - xi
-                dy = xd[j, 1] - yi
-                dz = xd[j, 2] - zi
-                c = factor * (ri + xd[j, 3]) + skin
-                w = min(p, cap)  # branch-free: slot ``cap`` is scratch
+            # own cell j > i (and the (0, 0, 1) cell when unshifted), no shift
+            for j in range(i + 1, np.uint64(a1)):
+                c = 4 * j
+                dx = x[c] - xi
+                dy = x[c + 1] - yi
+                dz = x[c + 2] - zi
+                cut = factor * (ri + x[c + 3]) + skin
+                w = min(p, ucap)  # branch-free: slot ``cap`` is scratch
                 nbr[w] = j
                 code[w] = IMAGE_NONE
-                p += dx * dx + dy * dy + dz * dz < c * c
-            for q in range(13):
+                p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            for q in range(nr):
                 if q == nplain:
                     mid[i] = p
-                cj = cells[q]
-                k = codes[q]
+                k = rcode[q]
                 sx = t[k, 0]
                 sy = t[k, 1]
                 sz = t[k, 2]
-                for j in range(cstart[cj], cstart[cj + 1]):
-                    dx = xd[j, 0] + sx - xi
-                    dy = xd[j, 1] + sy - yi
-                    dz = xd[j, 2] + sz - zi
-                    c = factor * (ri + xd[j, 3]) + skin
-                    w = min(p, cap)
+                for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
+                    c = 4 * j
+                    dx = x[c] + sx - xi
+                    dy = x[c + 1] + sy - yi
+                    dz = x[c + 2] + sz - zi
+                    cut = factor * (ri + x[c + 3]) + skin
+                    w = min(p, ucap)
                     nbr[w] = j
                     code[w] = k
-                    p += dx * dx + dy * dy + dz * dz < c * c
-            if nplain == 13:
+                    p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            if nplain == nr:
                 mid[i] = p
-    return p
+    return np.int64(p)
 
 
 @njit(**NJIT_PAR)
@@ -584,3 +672,33 @@ def split_rows(start, nbr, code):
                 cd[p] = code[q]
                 p += 1
     return mid, nb, cd
+
+
+@njit(**NJIT)
+def ghost_rows(n, start, mid, nbr, code, t):
+    """Turn a split list's boundary-crossing pairs into pairs with ghost particles.
+
+    Every shifted entry p of row i (``mid[i] <= p < start[i + 1]``, image code ``code[p]``) gets
+    its own ghost ``g``: ``nbr[p]`` becomes ``n + g``, the ghost's source is ``gsrc[g]`` (the
+    old ``nbr[p]``) and its shift ``gshift[g] = t[code[p]]``, so that a ghost at
+    ``x[gsrc[g]] + gshift[g]`` stands for the image the pair sees. The force kernels then need
+    one loop per row and no shift look-ups. Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
+    (G, 3))``; rows keep their order and ``start``.
+    """
+    ng = 0
+    for i in range(n):
+        ng += start[i + 1] - mid[i]
+    out = nbr.copy()
+    gsrc = np.empty(ng, np.int64)
+    gshift = np.empty((ng, 3))
+    g = 0
+    for i in range(n):
+        for p in range(mid[i], start[i + 1]):
+            gsrc[g] = nbr[p]
+            k = code[p]
+            gshift[g, 0] = t[k, 0]
+            gshift[g, 1] = t[k, 1]
+            gshift[g, 2] = t[k, 2]
+            out[p] = n + g
+            g += 1
+    return out, gsrc, gshift

@@ -6,18 +6,19 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
-from .cells import cell_grid, pair_bound2, shift_table, top_two
+from .cells import cell_grid, pair_bound2, top_two
 from .fire import resort_and_build
-from .pair import chunk_bounds, forces_sorted, uniform_repulsion
+from .pair import chunk_bounds, forces_sorted, uniform_repulsion, update_ghosts
 
 _NCHUNK = 64
 
 
 @njit(**NJIT_PAR)
 def _euler(pos, f, ext, c, ref):
-    """x += c (f + ext); returns (u_1 + u_2)^2, u_1 and u_2 the two largest displacements
+    """x += c (f + ext) for the N real particles (rows of ``ext``; ``pos`` and ``f`` may have
+    ghost rows after them); returns (u_1 + u_2)^2, u_1 and u_2 the two largest displacements
     from ``ref`` (:func:`gelgrain._kernels.cells.pair_bound2`; rebuild above skin^2)."""
-    n = pos.shape[0]
+    n = ext.shape[0]
     part = np.zeros((_NCHUNK, 2))
     for ch in prange(_NCHUNK):
         best = 0.0
@@ -47,45 +48,54 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     xd = np.empty((n, 4))
     xd[:, :3] = pos
     xd[:, 3] = 0.5 * diam
-    t = shift_table(h)
     nc = cell_grid(h, factor * np.max(diam) + skin)
     perm = np.arange(n)
-    xd, img, spec, ex, perm, start, mid, nbr, code, status = resort_and_build(
-        xd, images.copy(), species.copy(), ext.copy(), perm, h, nc, factor, skin, 0)
+    xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+        xd, n, images.copy(), species.copy(), ext.copy(), perm, h, nc, factor, skin, 0)
     if status != 0:
         return np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
-    fbuf = np.empty((FORCE_CHUNKS - 1, n, 3))
+    ng = gsrc.shape[0]
+    fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
+    f = np.zeros((n + ng, 3))
     ku = uniform_repulsion(kmat, kamat, spec)
-    ref = xd.copy()
-    f = np.zeros((n, 3))
+    ref = xd[:n, :3].copy()
     lim2 = skin * skin  # against (u_1 + u_2)^2 of _euler
     rebuilds = 1
     c = dt / gamma
     e = 0.0
     for _ in range(n_steps):
-        e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, mid, nbr, code, t, bounds,
-                          fbuf, f, ku)
+        e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f, ku,
+                          n, gsrc)
         if not np.isfinite(e):
             status = 1
             break
         if _euler(xd, f, ex, c, ref) > lim2:
             cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-            xd, img, spec, ex, perm, start, mid, nbr, code, status = resort_and_build(
-                xd, img, spec, ex, perm, h, nc, factor, skin, cap)
+            xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+                xd, n, img, spec, ex, perm, h, nc, factor, skin, cap)
             if status != 0:
                 break
             bounds = chunk_bounds(start, FORCE_CHUNKS)
-            ref = xd.copy()
+            ng = gsrc.shape[0]
+            if f.shape[0] != n + ng:
+                f = np.zeros((n + ng, 3))
+                fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
+            ref = xd[:n, :3].copy()
             rebuilds += 1
+        else:
+            update_ghosts(xd, n, gsrc, gshift)
     if status == 0:
         cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-        xd, img, spec, ex, perm, start, mid, nbr, code, status = resort_and_build(
-            xd, img, spec, ex, perm, h, nc, factor, skin, cap)
+        xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+            xd, n, img, spec, ex, perm, h, nc, factor, skin, cap)
         if status == 0:
             bounds = chunk_bounds(start, FORCE_CHUNKS)
-            e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, mid, nbr, code, t,
-                              bounds, fbuf, f, ku)
+            ng = gsrc.shape[0]
+            f = np.zeros((n + ng, 3))
+            fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
+            e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+                              ku, n, gsrc)
     for q in range(n):
         i = perm[q]
         for a in range(3):

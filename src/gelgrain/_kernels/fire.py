@@ -22,13 +22,14 @@ from .cells import (
     build_sorted_half,
     cell_grid,
     cell_sort,
+    ghost_rows,
     pair_bound2,
     perpendicular_widths,
     shift_table,
     split_rows,
     top_two,
 )
-from .pair import chunk_bounds, forces_sorted_acc, uniform_repulsion
+from .pair import chunk_bounds, fold_ghosts, forces_sorted_acc, uniform_repulsion, update_ghosts
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -44,87 +45,141 @@ N_STATE = 7
 
 _NCHUNK = 64
 
+# Update passes: flat views and unsigned indices (no wrap-around code), one pass per step each.
+NJIT_NP = {**NJIT, "error_model": "numpy"}
+
+
+@njit(**NJIT_NP)
+def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
+    """Rows lo..hi of :func:`_update` on flat arrays (``x`` 4 per particle, the others 3)."""
+    best = 0.0
+    second = 0.0
+    h2 = 0.5 * dt * dt * inv_m
+    hk = 0.5 * dt * inv_m
+    dk = dt * inv_m
+    for i in range(np.uint64(lo), np.uint64(hi)):
+        p = 4 * i
+        q = 3 * i
+        d2 = 0.0
+        for d in range(3):
+            fd = f[q + d]
+            if mode == 0:
+                vi = a * v[q + d] + b * fd
+                xx = x[p + d] + dt * vi + h2 * fd
+                v[q + d] = vi + hk * fd
+            else:
+                xx = x[p + d]
+                vi = v[q + d]
+                if halfback:
+                    xx -= 0.5 * dt * vi
+                    vi = 0.0
+                vi = a * (vi + dk * fd) + b * fd
+                xx += dt * vi
+                v[q + d] = vi
+            x[p + d] = xx
+            dd = xx - ref[q + d]
+            d2 += dd * dd
+            f[q + d] = 0.0
+        best, second = top_two(d2, best, second)
+    return best, second
+
 
 @njit(**NJIT_PAR)
-def _update(pos, v, f, fbuf, ref, dt, inv_m, a, b, zero, halfback, mode):
-    """One fused pass over the particles; returns (u_1 + u_2)^2, u_1 and u_2 the two largest
-    displacements from ``ref`` (see :func:`gelgrain._kernels.cells.pair_bound2`; rebuild when
-    it exceeds skin^2).
+def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode):
+    """One fused pass over the N real particles (N = rows of ``v``); returns (u_1 + u_2)^2,
+    u_1 and u_2 the two largest displacements from ``ref`` (N, 3) (see
+    :func:`gelgrain._kernels.cells.pair_bound2`; rebuild when it exceeds skin^2).
 
-    The forces ``f`` and the force buffers ``fbuf`` (C - 1, N, 3) are zeroed once used, ready
-    for :func:`gelgrain._kernels.pair.forces_sorted_acc` (no separate zeroing pass).
+    The forces ``f`` are zeroed once used, ready for
+    :func:`gelgrain._kernels.pair.forces_sorted_acc` (no separate zeroing pass).
 
-    mode 0 (velocity Verlet, classic FIRE): v <- 0 if ``zero`` else a v + b f (the mixing
-    decided at the end of the previous step); x += dt v + dt^2/2 f/m; v += dt/2 f/m.
+    mode 0 (velocity Verlet, classic FIRE): v <- a v + b f (the mixing decided at the end of
+    the previous step; a = b = 0 zeroes v); x += dt v + dt^2/2 f/m; v += dt/2 f/m.
     mode 1 (semi-implicit Euler, FIRE 2.0): if ``halfback``: x -= dt/2 v, v <- 0; then
     v += dt f/m; v <- a v + b f; x += dt v.
     """
-    n = pos.shape[0]
+    n = v.shape[0]
+    x = xd.reshape(xd.shape[0] * 4)
+    vf = v.reshape(n * 3)
+    ff = f.reshape(f.shape[0] * 3)
+    rf = ref.reshape(n * 3)
     part = np.zeros((_NCHUNK, 2))
     for c in prange(_NCHUNK):
-        best = 0.0
-        second = 0.0
-        for i in range(c * n // _NCHUNK, (c + 1) * n // _NCHUNK):
-            d2 = 0.0
-            for d in range(3):
-                fi = f[i, d] * inv_m
-                if mode == 0:
-                    vi = 0.0 if zero else a * v[i, d] + b * f[i, d]
-                    x = pos[i, d] + dt * vi + 0.5 * dt * dt * fi
-                    v[i, d] = vi + 0.5 * dt * fi
-                else:
-                    x = pos[i, d]
-                    vi = v[i, d]
-                    if halfback:
-                        x -= 0.5 * dt * vi
-                        vi = 0.0
-                    vi = a * (vi + dt * fi) + b * f[i, d]
-                    x += dt * vi
-                    v[i, d] = vi
-                pos[i, d] = x
-                dd = x - ref[i, d]
-                d2 += dd * dd
-                f[i, d] = 0.0
-                for q in range(fbuf.shape[0]):
-                    fbuf[q, i, d] = 0.0
-            best, second = top_two(d2, best, second)
-        part[c, 0] = best
-        part[c, 1] = second
+        b1, b2 = _update_chunk(x, vf, ff, rf, c * n // _NCHUNK, (c + 1) * n // _NCHUNK, dt,
+                               inv_m, a, b, halfback, mode)
+        part[c, 0] = b1
+        part[c, 1] = b2
     return pair_bound2(part)
+
+
+@njit(**NJIT_NP)
+def _dots_chunk(v, f, fb, lo, hi, hk, kick):
+    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle); ``fb`` is the
+    sum of the chunk buffers (flat, zeroed once read) or an empty array when there are none.
+
+    Two simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
+    p = 0.0
+    ff = 0.0
+    vv = 0.0
+    fm = 0.0
+    k0 = np.uint64(3 * lo)
+    k1 = np.uint64(3 * hi)
+    if fb.shape[0] > 0:
+        for k in range(k0, k1):
+            fd = f[k] + fb[k]
+            fb[k] = 0.0
+            f[k] = fd
+    if kick:
+        for k in range(k0, k1):
+            fd = f[k]
+            vd = v[k] + hk * fd
+            v[k] = vd
+            p += fd * vd
+            ff += fd * fd
+            vv += vd * vd
+    else:
+        for k in range(k0, k1):
+            fd = f[k]
+            vd = v[k]
+            p += fd * vd
+            ff += fd * fd
+            vv += vd * vd
+    for i in range(np.uint64(lo), np.uint64(hi)):
+        q = 3 * i
+        fm = max(fm, f[q] * f[q] + f[q + 1] * f[q + 1] + f[q + 2] * f[q + 2])
+    return p, ff, vv, fm
+
+
+@njit(**NJIT_NP)
+def _merge_buffers(fbuf, lo, hi):
+    """fbuf[0, lo:hi] += fbuf[1, lo:hi] + ... (fixed order; the others zeroed once read)."""
+    for c in range(1, fbuf.shape[0]):
+        for q in range(np.uint64(lo), np.uint64(hi)):
+            fbuf[0, q] += fbuf[c, q]
+            fbuf[c, q] = 0.0
 
 
 @njit(**NJIT_PAR)
 def _half_kick_dots(v, f, fbuf, dt, inv_m, kick):
-    """f += fbuf[0] + fbuf[1] + ... (the force buffers' reduction, in a fixed order);
-    optionally v += dt/2 f/m; then return (F.v, |F|^2, |v|^2, max_i |F_i|^2)."""
-    n = f.shape[0]
+    """For the N real particles (rows of ``v``): f += fbuf[0] + fbuf[1] + ... (the force
+    buffers' reduction, in a fixed order; the buffers are zeroed once read); optionally
+    v += dt/2 f/m; then return (F.v, |F|^2, |v|^2, max_i |F_i|^2)."""
+    n = v.shape[0]
+    vf = v.reshape(n * 3)
+    ff = f.reshape(f.shape[0] * 3)
+    fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
+    fb0 = fb[0] if fb.shape[0] > 0 else np.empty(0)
     part = np.zeros((_NCHUNK, 4))
     for c in prange(_NCHUNK):
-        p = 0.0
-        ff = 0.0
-        vv = 0.0
-        fm = 0.0
-        for i in range(c * n // _NCHUNK, (c + 1) * n // _NCHUNK):
-            fi2 = 0.0
-            for d in range(3):
-                fd = f[i, d]
-                for q in range(fbuf.shape[0]):
-                    fd += fbuf[q, i, d]
-                f[i, d] = fd
-                vd = v[i, d]
-                if kick:
-                    vd += 0.5 * dt * fd * inv_m
-                    v[i, d] = vd
-                p += fd * vd
-                fi2 += fd * fd
-                vv += vd * vd
-            ff += fi2
-            if fi2 > fm:
-                fm = fi2
-        part[c, 0] = p
-        part[c, 1] = ff
-        part[c, 2] = vv
-        part[c, 3] = fm
+        lo = c * n // _NCHUNK
+        hi = (c + 1) * n // _NCHUNK
+        if fb.shape[0] > 1:
+            _merge_buffers(fb, 3 * lo, 3 * hi)
+        a0, a1, a2, a3 = _dots_chunk(vf, ff, fb0, lo, hi, 0.5 * dt * inv_m, kick)
+        part[c, 0] = a0
+        part[c, 1] = a1
+        part[c, 2] = a2
+        part[c, 3] = a3
     # explicit serial sums: under parallel=True numba turns np.sum into a parallel reduction
     # whose order depends on the thread count (results would differ at rounding level)
     s0 = 0.0
@@ -140,34 +195,48 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick):
 
 
 @njit(**NJIT)
-def resort_and_build(xd, images, species, extra, perm, h, nc, factor, skin, cap_hint):
-    """Wrap, renumber the particles in cell order and build the split half list.
+def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
+    """Wrap, renumber the particles in cell order and build the ghost-row half list.
 
-    ``xd`` (N, 4) positions and radii, ``images`` (N, 3), ``species`` (N,), ``extra`` (N, 3)
-    (velocities, external forces...) and ``perm`` (N,) (original index of each place) are
-    returned permuted together, with ``(start, mid, nbr, code, status)`` of
+    ``xd`` (N [+ G], 4) positions and radii (only the N real rows are read), ``images`` (N, 3),
+    ``species`` (N [+ G],), ``extra`` (N, 3) (velocities, external forces...) and ``perm``
+    (N,) (original index of each place) are returned permuted together, ``xd`` and
+    ``species`` with the G ghost rows appended (:func:`gelgrain._kernels.cells.ghost_rows`),
+    and with ``(start, nbr, gsrc, gshift, status)``. The list is
     :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
     direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
     exceeds half a box width.
     """
-    wrap_positions(xd, images, h)
-    rmax = factor * 2.0 * np.max(xd[:, 3]) + skin
+    xr = xd[:n].copy()
+    sp = species[:n].copy()
+    wrap_positions(xr, images, h)
+    rmax = factor * 2.0 * np.max(xr[:, 3]) + skin
     if rmax >= 0.5 * np.min(perpendicular_widths(h)):
         e0 = np.empty(0, np.int64)
-        return (xd, images, species, extra, perm, e0, e0, np.empty(0, np.int32),
-                np.empty(0, np.int8), 2)
+        return (xr, images, sp, extra, perm, e0, np.empty(0, np.int32), e0,
+                np.empty((0, 3)), 2)
     if nc[0] >= 3 and nc[1] >= 3 and nc[2] >= 3:
-        order, cstart = cell_sort(xd, h, nc)
-        xd = xd[order]
+        order, cstart = cell_sort(xr, h, nc)
+        xr = xr[order]
         images = images[order]
-        species = species[order]
+        sp = sp[order]
         extra = extra[order]
         perm = perm[order]
-        start, mid, nbr, code = build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint)
-        return xd, images, species, extra, perm, start, mid, nbr, code, 0
-    start, nb0, cd0, status = build_list(xd, 2.0 * xd[:, 3], h, factor, skin, True)
-    mid, nbr, code = split_rows(start, nb0, cd0)
-    return xd, images, species, extra, perm, start, mid, nbr, code, status
+        start, mid, nbr, code = build_sorted_half(xr, h, nc, cstart, factor, skin, cap_hint)
+        status = 0
+    else:
+        start, nb0, cd0, status = build_list(xr, 2.0 * xr[:, 3], h, factor, skin, True)
+        mid, nbr, code = split_rows(start, nb0, cd0)
+    nbr, gsrc, gshift = ghost_rows(n, start, mid, nbr, code, shift_table(h))
+    ng = gsrc.shape[0]
+    xg = np.empty((n + ng, 4))
+    xg[:n] = xr
+    update_ghosts(xg, n, gsrc, gshift)
+    sg = np.empty(n + ng, sp.dtype)
+    sg[:n] = sp
+    for g in range(ng):
+        sg[n + g] = sp[gsrc[g]]
+    return xg, images, sg, extra, perm, start, nbr, gsrc, gshift, status
 
 
 @njit(**NJIT)
@@ -207,23 +276,25 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out):
     n = xd.shape[0]
-    t = shift_table(h)
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0:
         v[:, :] = 0.0
-    xd, images, species, v, perm, start, mid, nbr, code, status = resort_and_build(
-        xd, images, species, v, perm, h, nc, factor, skin, 0)
+    xd, images, species, v, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+        xd, n, images, species, v, perm, h, nc, factor, skin, 0)
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
-    # f and fbuf are zero on entry to the force kernel (zeroed by _update once used) and
-    # summed by _half_kick_dots
-    fbuf = np.zeros((FORCE_CHUNKS - 1, n, 3))
+    # f and fbuf (rows: N particles, then G ghosts) are zero on entry to the force kernel:
+    # real rows of f are zeroed by _update once used, those of fbuf by _half_kick_dots (which
+    # sums them), ghost rows by fold_ghosts
+    ng = gsrc.shape[0]
+    fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+    f = np.zeros((n + ng, 3))
     ku = uniform_repulsion(kmat, kamat, species)
-    ref = xd.copy()
-    f = np.zeros((n, 3))
-    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code, t,
-                          bounds, fbuf, f, ku)
+    ref = xd[:n, :3].copy()
+    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+                          ku)
+    fold_ghosts(f, fbuf, n, gsrc)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
     dtmin = params[P_DTMIN]
@@ -286,21 +357,30 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 halfback = step + done > 0
                 a = 1.0
                 b = 0.0
-            disp2 = _update(xd, v, f, fbuf, ref, dt, inv_m, a, b, False, halfback, 1)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, halfback, 1)
+        elif zero:
+            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0)
         else:
-            disp2 = _update(xd, v, f, fbuf, ref, dt, inv_m, mix_a, mix_b, zero, False, 0)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0)
         if disp2 > lim2:
             cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-            xd, images, species, v, perm, start, mid, nbr, code, status = resort_and_build(
-                xd, images, species, v, perm, h, nc, factor, skin, cap)
+            xd, images, species, v, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+                xd, n, images, species, v, perm, h, nc, factor, skin, cap)
             if status != 0:
                 _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
                 return step, 0, e, np.sqrt(fmax2), rebuilds, status
             bounds = chunk_bounds(start, FORCE_CHUNKS)
-            ref = xd.copy()
+            ng = gsrc.shape[0]
+            if f.shape[0] != n + ng:
+                f = np.zeros((n + ng, 3))
+                fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+            ref = xd[:n, :3].copy()
             rebuilds += 1
-        e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code, t,
-                              bounds, fbuf, f, ku)
+        else:
+            update_ghosts(xd, n, gsrc, gshift)
+        e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf,
+                              f, ku)
+        fold_ghosts(f, fbuf, n, gsrc)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
@@ -324,8 +404,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 alpha = alpha0
                 zero = True
         step += 1
-    wrap_positions(xd, images, h)
     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
+    wrap_positions(pos_out, images_out, h)
     state[S_DT] = dt
     state[S_ALPHA] = alpha
     state[S_NPOS] = npos

@@ -182,139 +182,6 @@ def chunk_bounds(start, nchunk):
 
 
 @njit(**NJIT)
-def _mix_chunk(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, lo, hi, fb):
-    """General pair loop (species matrices, attractive well) for particles lo..hi into ``fb``."""
-    e = 0.0
-    for i in range(lo, hi):
-        xi = xd[i, 0]
-        yi = xd[i, 1]
-        zi = xd[i, 2]
-        ri = xd[i, 3]
-        si = species[i]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for p in range(start[i], start[i + 1]):
-            j = nbr[p]
-            k = code[p]
-            dx = xd[j, 0] + t[k, 0] - xi
-            dy = xd[j, 1] + t[k, 1] - yi
-            dz = xd[j, 2] + t[k, 2] - zi
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            s = ri + xd[j, 3]
-            sj = species[j]
-            ext = r - s
-            ka = kamat[si, sj]
-            inwell = r < rcmat[si, sj] * s
-            coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
-            cc = coef * ext / r
-            gx = cc * dx
-            gy = cc * dy
-            gz = cc * dz
-            fx += gx
-            fy += gy
-            fz += gz
-            fb[j, 0] -= gx
-            fb[j, 1] -= gy
-            fb[j, 2] -= gz
-            e += coef * ext * ext
-            if shift:
-                if inwell and ka > 0.0:
-                    g = (rcmat[si, sj] - 1.0) * s
-                    e -= ka * g * g
-        fb[i, 0] += fx
-        fb[i, 1] += fy
-        fb[i, 2] += fz
-    return 0.5 * e
-
-
-@njit(**NJIT_PAR)
-def _reduce_chunks(fbuf, f):
-    """f = sum over chunks of fbuf (C, N, 3), in a fixed order."""
-    nchunk = fbuf.shape[0]
-    for i in prange(f.shape[0]):
-        for d in range(3):
-            acc = 0.0
-            for c in range(nchunk):
-                acc += fbuf[c, i, d]
-            f[i, d] = acc
-
-
-@njit(**NJIT_PAR)
-def forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f):
-    """Forces from a half list (each pair once) with Newton's third law; returns the energy.
-
-    ``xd`` is (N, 4): positions in columns 0-2 and radii d/2 in column 3, so one cache line
-    holds everything the inner loop needs about a neighbour. Each of the ``C`` chunks (split by
-    ``bounds``, see :func:`chunk_bounds`) accumulates into its own buffer ``fbuf`` (C, N, 3),
-    which are then summed into ``f`` (N, 3): no atomics, and results do not depend on the
-    thread schedule (only on the number of chunks). The pair loop is branch-free apart from the
-    choice of stiffness (k in contact, k_att inside the well, 0 outside).
-    """
-    nchunk = bounds.shape[0] - 1
-    ech = np.zeros(nchunk)
-    for c in prange(nchunk):
-        fb = fbuf[c]
-        fb[:, :] = 0.0
-        ech[c] = _mix_chunk(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t,
-                            bounds[c], bounds[c + 1], fb)
-    _reduce_chunks(fbuf, f)
-    return _serial_sum(ech)
-
-
-@njit(**NJIT)
-def _rep_chunk(xd, k, start, nbr, code, t, lo, hi, fb):
-    """Pure harmonic repulsion with one stiffness ``k`` for particles lo..hi (half list)."""
-    e = 0.0
-    for i in range(lo, hi):
-        xi = xd[i, 0]
-        yi = xd[i, 1]
-        zi = xd[i, 2]
-        ri = xd[i, 3]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for p in range(start[i], start[i + 1]):
-            j = nbr[p]
-            kk = code[p]
-            dx = xd[j, 0] + t[kk, 0] - xi
-            dy = xd[j, 1] + t[kk, 1] - yi
-            dz = xd[j, 2] + t[kk, 2] - zi
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            ext = r - (ri + xd[j, 3])
-            coef = k if ext < 0.0 else 0.0
-            cc = coef * ext / r
-            gx = cc * dx
-            gy = cc * dy
-            gz = cc * dz
-            fx += gx
-            fy += gy
-            fz += gz
-            fb[j, 0] -= gx
-            fb[j, 1] -= gy
-            fb[j, 2] -= gz
-            e += coef * ext * ext
-        fb[i, 0] += fx
-        fb[i, 1] += fy
-        fb[i, 2] += fz
-    return 0.5 * e
-
-
-@njit(**NJIT_PAR)
-def forces_half_repulsive(xd, k, start, nbr, code, t, bounds, fbuf, f):
-    """:func:`forces_half` specialised to repulsion only with one stiffness (no attracting
-    species present): no species look-ups in the pair loop, about 2.5x fewer ns per pair."""
-    nchunk = bounds.shape[0] - 1
-    ech = np.zeros(nchunk)
-    for c in prange(nchunk):
-        fb = fbuf[c]
-        fb[:, :] = 0.0
-        ech[c] = _rep_chunk(xd, k, start, nbr, code, t, bounds[c], bounds[c + 1], fb)
-    _reduce_chunks(fbuf, f)
-    return _serial_sum(ech)
-
-
-@njit(**NJIT)
 def uniform_repulsion(kmat, kamat, species):
     """Stiffness k if every present type pair is plain repulsion with the same k, else -1."""
     s = kmat.shape[0]
@@ -337,46 +204,44 @@ def uniform_repulsion(kmat, kamat, species):
     return k
 
 
-@njit(**NJIT)
-def forces_auto(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds, fbuf, f,
-                k_uniform):
-    """Dispatch to :func:`forces_half_repulsive` when ``k_uniform`` > 0, else
-    :func:`forces_half`."""
-    if k_uniform > 0.0:
-        return forces_half_repulsive(xd, k_uniform, start, nbr, code, t, bounds, fbuf, f)
-    return forces_half(xd, species, kmat, kamat, rcmat, shift, start, nbr, code, t, bounds,
-                       fbuf, f)
-
-
 # ------------------------------------------------------------------------------------------
-# Kernels over the sorted half-shell list of :func:`gelgrain._kernels.cells.build_sorted_half`:
-# rows split at ``mid`` into unshifted pairs (no shift look-up) and shifted ones. Chunk 0
-# accumulates straight into ``f``; chunks 1.. have their own buffers ``fbuf`` (C - 1, N, 3),
-# added to ``f`` in a fixed order, so results do not depend on the thread count.
+# Engine kernels over the cell-sorted half-shell list with ghost rows (see
+# :func:`gelgrain._kernels.cells.ghost_rows`): each row is one loop over neighbour indices;
+# a pair across the periodic boundary points at a ghost row n + g, an image of a real particle
+# that :func:`update_ghosts` keeps in step and whose force :func:`fold_ghosts` adds back.
+# Indices are converted to unsigned integers and the arrays flattened, which removes numba's
+# negative-index wrap-around and stride multiplications from the pair loop (about 20% fewer
+# instructions per pair). Chunk 0 accumulates straight into ``f``; chunks 1.. have their own
+# buffers ``fbuf`` (C - 1, N + G, 3), added to ``f`` in a fixed order, so results do not depend
+# on the thread count.
 
 
 @njit(**NJIT_NP)
-def _rep_rows(xd, k, start, mid, nbr, code, t, lo, hi, fb):
-    """Harmonic repulsion, one stiffness ``k``, rows lo..hi of a split list, into ``fb``.
+def _rep_rows(xd, k, start, nbr, lo, hi, fb):
+    """Harmonic repulsion, one stiffness ``k``, rows lo..hi, into ``fb`` (N + G, 3).
 
     Branch-free: the overlap is min(r - s, 0), zero for pairs out of contact.
     """
+    x = xd.reshape(xd.shape[0] * 4)
+    g = fb.reshape(fb.shape[0] * 3)
     e = 0.0
-    for i in range(lo, hi):
-        xi = xd[i, 0]
-        yi = xd[i, 1]
-        zi = xd[i, 2]
-        ri = xd[i, 3]
+    for i in range(np.uint64(lo), np.uint64(hi)):
+        a = 4 * i
+        xi = x[a]
+        yi = x[a + 1]
+        zi = x[a + 2]
+        ri = x[a + 3]
         fx = 0.0
         fy = 0.0
         fz = 0.0
-        for p in range(start[i], mid[i]):
-            j = nbr[p]
-            dx = xd[j, 0] - xi
-            dy = xd[j, 1] - yi
-            dz = xd[j, 2] - zi
+        for p in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = np.uint64(nbr[p])
+            b = 4 * j
+            dx = x[b] - xi
+            dy = x[b + 1] - yi
+            dz = x[b + 2] - zi
             r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            ext = min(r - (ri + xd[j, 3]), 0.0)
+            ext = min(r - (ri + x[b + 3]), 0.0)
             cc = k * ext / r
             gx = cc * dx
             gy = cc * dy
@@ -384,32 +249,15 @@ def _rep_rows(xd, k, start, mid, nbr, code, t, lo, hi, fb):
             fx += gx
             fy += gy
             fz += gz
-            fb[j, 0] -= gx
-            fb[j, 1] -= gy
-            fb[j, 2] -= gz
+            c = 3 * j
+            g[c] -= gx
+            g[c + 1] -= gy
+            g[c + 2] -= gz
             e += ext * ext
-        for p in range(mid[i], start[i + 1]):
-            j = nbr[p]
-            kk = code[p]
-            dx = xd[j, 0] + t[kk, 0] - xi
-            dy = xd[j, 1] + t[kk, 1] - yi
-            dz = xd[j, 2] + t[kk, 2] - zi
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            ext = min(r - (ri + xd[j, 3]), 0.0)
-            cc = k * ext / r
-            gx = cc * dx
-            gy = cc * dy
-            gz = cc * dz
-            fx += gx
-            fy += gy
-            fz += gz
-            fb[j, 0] -= gx
-            fb[j, 1] -= gy
-            fb[j, 2] -= gz
-            e += ext * ext
-        fb[i, 0] += fx
-        fb[i, 1] += fy
-        fb[i, 2] += fz
+        c = 3 * i
+        g[c] += fx
+        g[c + 1] += fy
+        g[c + 2] += fz
     return 0.5 * k * e
 
 
@@ -431,54 +279,93 @@ def _mix_pair(dx, dy, dz, ri, rj, si, sj, kmat, kamat, rcmat, shift):
 
 
 @njit(**NJIT_NP)
-def _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code, t, lo, hi, fb):
+def _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, lo, hi, fb):
     """General interaction (species matrices, attractive well), rows lo..hi, into ``fb``."""
+    x = xd.reshape(xd.shape[0] * 4)
+    g = fb.reshape(fb.shape[0] * 3)
     e = 0.0
-    for i in range(lo, hi):
-        xi = xd[i, 0]
-        yi = xd[i, 1]
-        zi = xd[i, 2]
-        ri = xd[i, 3]
-        si = species[i]
+    for i in range(np.uint64(lo), np.uint64(hi)):
+        a = 4 * i
+        xi = x[a]
+        yi = x[a + 1]
+        zi = x[a + 2]
+        ri = x[a + 3]
+        si = np.uint64(species[i])
         fx = 0.0
         fy = 0.0
         fz = 0.0
-        for p in range(start[i], start[i + 1]):
-            j = nbr[p]
-            if p < mid[i]:
-                dx = xd[j, 0] - xi
-                dy = xd[j, 1] - yi
-                dz = xd[j, 2] - zi
-            else:
-                kk = code[p]
-                dx = xd[j, 0] + t[kk, 0] - xi
-                dy = xd[j, 1] + t[kk, 1] - yi
-                dz = xd[j, 2] + t[kk, 2] - zi
-            cc, e2 = _mix_pair(dx, dy, dz, ri, xd[j, 3], si, species[j], kmat, kamat, rcmat,
-                               shift)
+        for p in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = np.uint64(nbr[p])
+            b = 4 * j
+            dx = x[b] - xi
+            dy = x[b + 1] - yi
+            dz = x[b + 2] - zi
+            cc, e2 = _mix_pair(dx, dy, dz, ri, x[b + 3], si, np.uint64(species[j]), kmat,
+                               kamat, rcmat, shift)
             gx = cc * dx
             gy = cc * dy
             gz = cc * dz
             fx += gx
             fy += gy
             fz += gz
-            fb[j, 0] -= gx
-            fb[j, 1] -= gy
-            fb[j, 2] -= gz
+            c = 3 * j
+            g[c] -= gx
+            g[c + 1] -= gy
+            g[c + 2] -= gz
             e += e2
-        fb[i, 0] += fx
-        fb[i, 1] += fy
-        fb[i, 2] += fz
+        c = 3 * i
+        g[c] += fx
+        g[c + 1] += fy
+        g[c + 2] += fz
     return 0.5 * e
 
 
+@njit(**NJIT)
+def update_ghosts(xd, n, gsrc, gshift):
+    """Ghost rows ``xd[n + g] = xd[gsrc[g]] + (gshift[g], 0)``: positions of the periodic
+    images that the list's boundary-crossing pairs point at (radii copied)."""
+    for g in range(gsrc.shape[0]):
+        j = gsrc[g]
+        q = n + g
+        xd[q, 0] = xd[j, 0] + gshift[g, 0]
+        xd[q, 1] = xd[j, 1] + gshift[g, 1]
+        xd[q, 2] = xd[j, 2] + gshift[g, 2]
+        xd[q, 3] = xd[j, 3]
+
+
+@njit(**NJIT)
+def fold_ghosts(f, fbuf, n, gsrc):
+    """Add each ghost row's force (``f`` and the chunk buffers, in order) to its particle's row
+    of ``f`` and zero the ghost rows, in ghost order (deterministic)."""
+    nb = fbuf.shape[0]
+    for g in range(gsrc.shape[0]):
+        q = n + g
+        j = gsrc[g]
+        ax = f[q, 0]
+        ay = f[q, 1]
+        az = f[q, 2]
+        f[q, 0] = 0.0
+        f[q, 1] = 0.0
+        f[q, 2] = 0.0
+        for c in range(nb):
+            ax += fbuf[c, q, 0]
+            ay += fbuf[c, q, 1]
+            az += fbuf[c, q, 2]
+            fbuf[c, q, 0] = 0.0
+            fbuf[c, q, 1] = 0.0
+            fbuf[c, q, 2] = 0.0
+        f[j, 0] += ax
+        f[j, 1] += ay
+        f[j, 2] += az
+
+
 @njit(**NJIT_PAR)
-def _add_buffers(fbuf, f):
-    """f += fbuf[0] + fbuf[1] + ... (fixed order)."""
+def _add_buffers(fbuf, f, n):
+    """f[:n] += fbuf[0, :n] + fbuf[1, :n] + ... (fixed order)."""
     nb = fbuf.shape[0]
     if nb == 0:
         return
-    for i in prange(f.shape[0]):
+    for i in prange(n):
         for d in range(3):
             acc = f[i, d]
             for c in range(nb):
@@ -487,43 +374,39 @@ def _add_buffers(fbuf, f):
 
 
 @njit(**NJIT_PAR)
-def forces_sorted(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code, t, bounds,
-                  fbuf, f, k_uniform):
-    """Forces ``f`` (N, 3) and the energy from a split half list (each pair once, Newton 3).
+def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+                      k_uniform):
+    """Pair forces of a ghost-row half list (each pair once, Newton 3) and the energy.
 
-    ``bounds`` (C + 1,) splits the rows into C chunks (:func:`chunk_bounds`); chunk 0 writes
-    into ``f``, chunk c > 0 into ``fbuf[c - 1]``. ``k_uniform`` > 0 selects the repulsion-only
-    loop (one stiffness, no species look-ups).
+    ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
+    in step by :func:`update_ghosts`); ``start`` (N + 1,) and ``nbr`` are the rows;
+    ``bounds`` (C + 1,) splits them into C chunks (:func:`chunk_bounds`). Chunk 0 adds into
+    ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]``; both must be zero on entry, and the
+    caller reduces them (:func:`fold_ghosts`, then the buffers in order c = 0, 1, ..., which
+    FIRE fuses into its own passes). ``k_uniform`` > 0 selects the repulsion-only loop (one
+    stiffness, no species look-ups).
     """
     nchunk = bounds.shape[0] - 1
     ech = np.zeros(nchunk)
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
-        fb[:, :] = 0.0
         if k_uniform > 0.0:
-            ech[c] = _rep_rows(xd, k_uniform, start, mid, nbr, code, t, bounds[c],
-                               bounds[c + 1], fb)
+            ech[c] = _rep_rows(xd, k_uniform, start, nbr, bounds[c], bounds[c + 1], fb)
         else:
-            ech[c] = _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code,
-                               t, bounds[c], bounds[c + 1], fb)
-    _add_buffers(fbuf, f)
+            ech[c] = _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds[c],
+                               bounds[c + 1], fb)
     return _serial_sum(ech)
 
 
-@njit(**NJIT_PAR)
-def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code, t, bounds,
-                      fbuf, f, k_uniform):
-    """:func:`forces_sorted` without the zeroing and the reduction: ``f`` and ``fbuf`` must be
-    zero on entry, and the caller adds ``fbuf`` to ``f`` (in order c = 0, 1, ...) in one of its
-    own passes over the particles (FIRE fuses both into its update and dot-product passes)."""
-    nchunk = bounds.shape[0] - 1
-    ech = np.zeros(nchunk)
-    for c in prange(nchunk):
-        fb = f if c == 0 else fbuf[c - 1]
-        if k_uniform > 0.0:
-            ech[c] = _rep_rows(xd, k_uniform, start, mid, nbr, code, t, bounds[c],
-                               bounds[c + 1], fb)
-        else:
-            ech[c] = _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, mid, nbr, code,
-                               t, bounds[c], bounds[c + 1], fb)
-    return _serial_sum(ech)
+@njit(**NJIT)
+def forces_sorted(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+                  k_uniform, n, gsrc):
+    """Forces ``f[:n]`` (real particles) and the energy: :func:`forces_sorted_acc` with the
+    zeroing before and the reduction (ghosts folded, buffers added) after."""
+    f[:, :] = 0.0
+    fbuf[:, :, :] = 0.0
+    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+                          k_uniform)
+    fold_ghosts(f, fbuf, n, gsrc)
+    _add_buffers(fbuf, f, n)
+    return e
