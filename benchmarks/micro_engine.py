@@ -1,15 +1,18 @@
-"""Micro-benchmark of the engine's pieces: old and new kernels timed interleaved in one process.
+"""Micro-benchmark of the engine's pieces, and whole FIRE runs against an earlier revision.
 
 Times, on the relaxed benchmark configuration of ``bench_fire.py`` (phi = 0.66, skin 0.3), the
-neighbour-list build and the force evaluation of the previous engine (cell-sorted once, 27-cell
-two-pass ``build_list``, ``forces_half_repulsive``) and of the current one (renumbered in cell
-order at every rebuild, 13 + 1 cell half-shell ``build_sorted_half``, split rows,
-``forces_sorted``), alternating old and new, minimum of ``--repeats`` runs (robust on a busy
-machine). Also times whole FIRE runs (``gelgrain.minimize.fire``, ms per step).
+pieces of one FIRE step of the current engine (force kernel over the ghost-row half list,
+ghost update and fold, the two FIRE passes, a list rebuild: wrap, renumber, build), minimum of
+``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
+(ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported
+to a temporary folder, run in a subprocess with its own ``benchmarks/micro_engine.py``) are
+interleaved with the current ones, so both see the same machine load.
 
 Usage::
 
     NUMBA_NUM_THREADS=2 python benchmarks/micro_engine.py --sizes 4096,32768 --threads 1,2
+    python benchmarks/micro_engine.py --sizes 32768 --threads 1 --no-kernels --fire-steps 1000 \
+        --baseline e1a1309
 """
 
 from __future__ import annotations
@@ -30,26 +33,35 @@ from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
 
 
-def baseline_fire(rev: str):
-    """``fire_minimize`` of ``src/gelgrain/_kernels/fire.py`` at git revision ``rev``, imported
-    as a stand-alone module (relative imports made absolute), to time it beside the current one.
-    """
-    import importlib.util
+def baseline_tree(rev: str) -> Path:
+    """``src`` and ``benchmarks`` of git revision ``rev`` exported to a temporary folder."""
     import subprocess
+    import tarfile
     import tempfile
 
     root = Path(__file__).resolve().parents[1]
-    src = subprocess.run(["git", "show", f"{rev}:src/gelgrain/_kernels/fire.py"], cwd=root,
-                         check=True, capture_output=True, text=True).stdout
-    src = src.replace("from .._config", "from gelgrain._config").replace(
-        "from .", "from gelgrain._kernels.")
     d = Path(tempfile.mkdtemp(prefix="gg_base_"))
-    f = d / f"fire_{rev.replace('/', '_')}.py"
-    f.write_text(src.replace('"cache": CACHE', '"cache": False'))
-    spec = importlib.util.spec_from_file_location(f.stem, f)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.fire_minimize
+    tar = subprocess.run(["git", "archive", rev, "src", "benchmarks"], cwd=root, check=True,
+                         capture_output=True).stdout
+    import io
+
+    with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+        t.extractall(d, filter="data")
+    return d
+
+
+def baseline_fire_ms(tree: Path, n: int, threads: int, steps: int, cache: str) -> float:
+    """ms per FIRE step of the revision in ``tree`` (one run, in a subprocess)."""
+    import os
+    import re
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(tree / "src")}
+    out = subprocess.run([sys.executable, str(tree / "benchmarks" / "micro_engine.py"),
+                          "--sizes", str(n), "--threads", str(threads), "--no-kernels",
+                          "--fire-steps", str(steps), "--repeats", "1", "--cache", cache],
+                         env=env, check=True, capture_output=True, text=True).stdout
+    return float(re.findall(r"([0-9.]+) ms/step", out)[-1])
 
 
 def run_fire(fm, p, steps, variant=0):
@@ -105,61 +117,48 @@ def best(fn, repeats, inner):
 
 
 def bench(p, threads, repeats):
+    """{piece: seconds} of one FIRE step's pieces, and the number of list pairs."""
+
     h = p.box.to_matrix()
     n = p.n
-    diam = p.diameters
-    rmax = float(diam.max()) + bf.SKIN
-    # old engine: sorted once, 27-cell list
-    order = kc.spatial_order(p.positions, h, rmax)
-    xo = np.empty((n, 4))
-    xo[:, :3] = p.positions[order]
-    xo[:, 3] = 0.5 * diam[order]
-    do = diam[order].copy()
-    t = kc.shift_table(h)
-    start, nbr, code, _ = kc.build_list(xo, do, h, 1.0, bf.SKIN, True)
-    bounds = kp.chunk_bounds(start, FORCE_CHUNKS)
-    fbuf = np.empty((FORCE_CHUNKS, n, 3))
-    f_old = np.zeros((n, 3))
-    m = nbr.shape[0]
-    # new engine
+    rmax = float(p.diameters.max()) + bf.SKIN
     nc = kc.cell_grid(h, rmax)
-    o2, cst = kc.cell_sort(xo, h, nc)
-    xn = xo[o2].copy()
-    s2, mid, nb2, cd2 = kc.build_sorted_half(xn, h, nc, cst, 1.0, bf.SKIN, 0)
-    assert nb2.shape[0] == m, (nb2.shape[0], m)
-    b2 = kp.chunk_bounds(s2, FORCE_CHUNKS)
-    fb2 = np.empty((FORCE_CHUNKS - 1, n, 3))
-    f_new = np.zeros((n, 3))
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    img = np.zeros((n, 3), np.int64)
     spec = np.zeros(n, np.int64)
-    z = np.zeros((1, 1))
+    v = np.zeros((n, 3))
+    xd, img, spec, v, perm, start, nbr, gsrc, gshift, st = kfire.resort_and_build(
+        xd, n, img, spec, v, np.arange(n), h, nc, 1.0, bf.SKIN, 0)
+    assert st == 0
+    m = nbr.shape[0]
+    ng = gsrc.shape[0]
+    b = kp.chunk_bounds(start, FORCE_CHUNKS)
+    f = np.zeros((n + ng, 3))
+    fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+    ref = xd[:n, :3].copy()
     one = np.ones((1, 1))
+    z = np.zeros((1, 1))
+    xr = xd[:n].copy()
     cap = int(1.1 * m)
-    out = {}
     with num_threads(threads):
         fns = {
-            "force old": lambda: kp.forces_half_repulsive(xo, 1.0, start, nbr, code, t, bounds,
-                                                         fbuf, f_old),
-            "force new": lambda: kp.forces_sorted(xn, spec, one, z, one, False, s2, mid, nb2, cd2,
-                                                  t, b2, fb2, f_new, 1.0),
-            "build old": lambda: kc.build_list(xo, do, h, 1.0, bf.SKIN, True),
-            "build new": lambda: (kc.cell_sort(xn, h, nc),
-                                  kc.build_sorted_half(xn, h, nc, cst, 1.0, bf.SKIN, cap)),
+            "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, nbr, b,
+                                                  fbuf, f, 1.0),
+            "ghosts": lambda: (kp.update_ghosts(xd, n, gsrc, gshift),
+                               kp.fold_ghosts(f, fbuf, n, gsrc)),
+            "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0),
+            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True),
+            "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
+                                                      bf.SKIN, cap),
         }
         for fn in fns.values():
             fn()
-        inner = {"force": max(1, 200_000 // n * 10), "build": max(1, 200_000 // n)}
         res = {k: [] for k in fns}
         for _ in range(repeats):
             for k, fn in fns.items():
-                res[k].append(best(fn, 1, inner[k.split()[0]]))
-        out = {k: min(v) for k, v in res.items()}
-    # check: same forces (up to rounding)
-    fo = np.empty_like(f_old)
-    fo[order] = f_old
-    fnw = np.empty_like(f_new)
-    fnw[order[o2]] = f_new
-    err = np.abs(fo - fnw).max() / np.abs(fo).max()
-    return out, m, err
+                res[k].append(best(fn, 1, max(1, (200_000 if k != "rebuild" else 20_000)
+                                            // n * 10)))
+    return {k: min(v) for k, v in res.items()}, m
 
 
 def main(argv=None):
@@ -173,45 +172,39 @@ def main(argv=None):
                     help="repeat each configuration k x k x k times (e.g. 32768 x 27 = 884736)")
     ap.add_argument("--no-kernels", action="store_true", help="only the FIRE runs")
     ap.add_argument("--baseline", default="",
-                    help="git revision whose FIRE kernel is timed beside the current one")
+                    help="git revision whose FIRE runs are timed beside the current ones")
     ap.add_argument("--cache", default="/tmp/gg_h4")
     a = ap.parse_args(argv)
+    tree = baseline_tree(a.baseline) if a.baseline else None
     for n in a.sizes:
         p = tile(load(n, Path(a.cache)), a.tile)
         for th in a.threads:
+            m = kc.build_list(p.positions, p.diameters, p.box.to_matrix(), 1.0, bf.SKIN,
+                              True)[1].shape[0]
             if a.no_kernels:
-                m = kc.build_list(p.positions, p.diameters, p.box.to_matrix(), 1.0, bf.SKIN,
-                                  True)[1].shape[0]
                 print(f"N={p.n} thr={th} pairs={m}", flush=True)
             else:
-                out, m, err = bench(p, th, a.repeats)
-                txt = ", ".join(f"{k} {1e3 * v:.3f} ms ({1e9 * v / m:.2f} ns/pair)"
+                out, m = bench(p, th, a.repeats)
+                txt = ", ".join(f"{k} {1e3 * v:.4f} ms ({1e9 * v / m:.2f} ns/pair)"
                                 for k, v in out.items())
-                print(f"N={p.n} thr={th} pairs={m} maxrel|dF|={err:.1e}: {txt}", flush=True)
+                print(f"N={p.n} thr={th} pairs={m}: {txt}", flush=True)
             if a.fire_steps:
-                kern = {"new": kfire.fire_minimize}
-                if a.baseline:
-                    kern = {f"old ({a.baseline})": baseline_fire(a.baseline), **kern}
                 with num_threads(th):
-                    for fm in kern.values():
-                        run_fire(fm, p, 20)
-                    ts = {k: [] for k in kern}
-                    info = {}
+                    run_fire(kfire.fire_minimize, p, 20)
+                    ts = []
+                    base = []
                     for _ in range(a.repeats):
-                        for k, fm in kern.items():
-                            r, q = run_fire(fm, p, a.fire_steps)
-                            ts[k].append(r[0])
-                            info[k] = (r, q)
-                for k in kern:
-                    r, q = info[k]
-                    ms = 1e3 * min(ts[k]) / a.fire_steps
-                    print(f"   FIRE {k}: {a.fire_steps} steps {ms:.3f} ms/step "
-                          f"({1e6 * ms / m:.2f} ns/pair), rebuilds {r[5]}, energy {r[3]:.12e}, "
-                          f"fmax {r[4]:.6e}", flush=True)
-                if len(kern) == 2:
-                    (_, q0), (_, q1) = info.values()
-                    dx = np.abs(q0.box.wrap(q0.positions - q1.positions)).max()
-                    print(f"   FIRE old vs new: max |dx| = {dx:.2e}", flush=True)
+                        if tree is not None:
+                            base.append(baseline_fire_ms(tree, n, th, a.fire_steps, a.cache))
+                        r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps)
+                        ts.append(r[0])
+                ms = 1e3 * min(ts) / a.fire_steps
+                if base:
+                    print(f"   FIRE {a.baseline}: {a.fire_steps} steps {min(base):.3f} ms/step "
+                          f"({1e6 * min(base) / m:.2f} ns/pair)", flush=True)
+                print(f"   FIRE new: {a.fire_steps} steps {ms:.3f} ms/step "
+                      f"({1e6 * ms / m:.2f} ns/pair), rebuilds {r[5]}, energy {r[3]:.12e}, "
+                      f"fmax {r[4]:.6e}", flush=True)
 
 
 if __name__ == "__main__":

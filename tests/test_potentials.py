@@ -127,7 +127,7 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
     nc = kc.cell_grid(h, factor * p.diameters.max() + 0.3)
     assert (nc.min() >= 3) == (n > 60)
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    xd, img, spec, _, perm, start, nbr, gsrc, gshift, status = kf.resort_and_build(
+    xd, _img, spec, _, perm, start, nbr, gsrc, gshift, status = kf.resort_and_build(
         xd, p.n, np.zeros((p.n, 3), np.int64), p.typeid.copy(), np.zeros((p.n, 3)),
         np.arange(p.n), h, nc, factor, 0.3, 0)
     assert status == 0

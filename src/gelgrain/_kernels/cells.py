@@ -538,11 +538,20 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
                 cut = factor * (ri + x[c + 3]) + skin
                 w = min(p, ucap)  # branch-free: slot ``cap`` is scratch
                 nbr[w] = j
-                code[w] = IMAGE_NONE
                 p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
-            for q in range(nr):
-                if q == nplain:
-                    mid[i] = p
+            # unshifted ranges: codes stay IMAGE_NONE (``code`` is filled with it)
+            for q in range(nplain):
+                for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
+                    c = 4 * j
+                    dx = x[c] - xi
+                    dy = x[c + 1] - yi
+                    dz = x[c + 2] - zi
+                    cut = factor * (ri + x[c + 3]) + skin
+                    w = min(p, ucap)
+                    nbr[w] = j
+                    p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            mid[i] = p
+            for q in range(nplain, nr):
                 k = rcode[q]
                 sx = t[k, 0]
                 sy = t[k, 1]
@@ -557,8 +566,9 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
                     nbr[w] = j
                     code[w] = k
                     p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
-            if nplain == nr:
-                mid[i] = p
+            # the free slot may hold a rejected shifted candidate's code: reset it for the
+            # next row's unshifted pairs
+            code[min(p, ucap)] = IMAGE_NONE
     return np.int64(p)
 
 
@@ -605,7 +615,7 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
             off[c] = tot
             tot += caps[c] + 1  # + the scratch slot of _shell_rows
         nbr = np.empty(tot, np.int32)
-        code = np.empty(tot, np.int8)
+        code = np.full(tot, IMAGE_NONE, np.int8)
         _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code,
                       True, used)
         ok = True
@@ -627,7 +637,7 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
             off[c] = tot
             tot += used[c] + 1
         nbr = np.empty(tot, np.int32)
-        code = np.empty(tot, np.int8)
+        code = np.full(tot, IMAGE_NONE, np.int8)
         _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code,
                       True, used)
     # compact the chunk ranges (destinations never pass their sources)
@@ -682,23 +692,30 @@ def ghost_rows(n, start, mid, nbr, code, t):
     its own ghost ``g``: ``nbr[p]`` becomes ``n + g``, the ghost's source is ``gsrc[g]`` (the
     old ``nbr[p]``) and its shift ``gshift[g] = t[code[p]]``, so that a ghost at
     ``x[gsrc[g]] + gshift[g]`` stands for the image the pair sees. The force kernels then need
-    one loop per row and no shift look-ups. Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
+    one loop per row and no shift look-ups. Ghosts are numbered by source (then by row), so a
+    particle's ghosts are consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` folds them
+    in parallel, in a fixed order). Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
     (G, 3))``; rows keep their order and ``start``.
     """
-    ng = 0
+    cnt = np.zeros(n + 1, np.int64)
     for i in range(n):
-        ng += start[i + 1] - mid[i]
+        for p in range(mid[i], start[i + 1]):
+            cnt[nbr[p] + 1] += 1
+    for j in range(n):
+        cnt[j + 1] += cnt[j]
+    ng = cnt[n]
     out = nbr.copy()
     gsrc = np.empty(ng, np.int64)
     gshift = np.empty((ng, 3))
-    g = 0
     for i in range(n):
         for p in range(mid[i], start[i + 1]):
-            gsrc[g] = nbr[p]
+            j = nbr[p]
+            g = cnt[j]
+            cnt[j] += 1
+            gsrc[g] = j
             k = code[p]
             gshift[g, 0] = t[k, 0]
             gshift[g, 1] = t[k, 1]
             gshift[g, 2] = t[k, 2]
             out[p] = n + g
-            g += 1
     return out, gsrc, gshift

@@ -320,11 +320,11 @@ def _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, lo, hi, fb):
     return 0.5 * e
 
 
-@njit(**NJIT)
+@njit(**NJIT_PAR)
 def update_ghosts(xd, n, gsrc, gshift):
     """Ghost rows ``xd[n + g] = xd[gsrc[g]] + (gshift[g], 0)``: positions of the periodic
     images that the list's boundary-crossing pairs point at (radii copied)."""
-    for g in range(gsrc.shape[0]):
+    for g in prange(gsrc.shape[0]):
         j = gsrc[g]
         q = n + g
         xd[q, 0] = xd[j, 0] + gshift[g, 0]
@@ -333,30 +333,42 @@ def update_ghosts(xd, n, gsrc, gshift):
         xd[q, 3] = xd[j, 3]
 
 
-@njit(**NJIT)
+@njit(**NJIT_PAR)
 def fold_ghosts(f, fbuf, n, gsrc):
-    """Add each ghost row's force (``f`` and the chunk buffers, in order) to its particle's row
-    of ``f`` and zero the ghost rows, in ghost order (deterministic)."""
+    """Add each ghost row's force (``f``, then the chunk buffers in order) to its particle's
+    row of ``f`` and zero the ghost rows. A particle's ghosts are consecutive (numbered by
+    source, :func:`gelgrain._kernels.cells.ghost_rows`) and are added in ghost order, in
+    parallel over particles: the result does not depend on the thread count."""
+    ng = gsrc.shape[0]
     nb = fbuf.shape[0]
-    for g in range(gsrc.shape[0]):
-        q = n + g
-        j = gsrc[g]
-        ax = f[q, 0]
-        ay = f[q, 1]
-        az = f[q, 2]
-        f[q, 0] = 0.0
-        f[q, 1] = 0.0
-        f[q, 2] = 0.0
-        for c in range(nb):
-            ax += fbuf[c, q, 0]
-            ay += fbuf[c, q, 1]
-            az += fbuf[c, q, 2]
-            fbuf[c, q, 0] = 0.0
-            fbuf[c, q, 1] = 0.0
-            fbuf[c, q, 2] = 0.0
-        f[j, 0] += ax
-        f[j, 1] += ay
-        f[j, 2] += az
+    nch = 64
+    for c in prange(nch):
+        lo = (ng * c) // nch
+        hi = (ng * (c + 1)) // nch
+        # a chunk starts at the first ghost of a particle and runs to the end of its last one
+        while lo > 0 and lo < ng and gsrc[lo] == gsrc[lo - 1]:
+            lo += 1
+        while hi > 0 and hi < ng and gsrc[hi] == gsrc[hi - 1]:
+            hi += 1
+        for g in range(lo, hi):
+            q = n + g
+            j = gsrc[g]
+            ax = f[q, 0]
+            ay = f[q, 1]
+            az = f[q, 2]
+            f[q, 0] = 0.0
+            f[q, 1] = 0.0
+            f[q, 2] = 0.0
+            for b in range(nb):
+                ax += fbuf[b, q, 0]
+                ay += fbuf[b, q, 1]
+                az += fbuf[b, q, 2]
+                fbuf[b, q, 0] = 0.0
+                fbuf[b, q, 1] = 0.0
+                fbuf[b, q, 2] = 0.0
+            f[j, 0] += ax
+            f[j, 1] += ay
+            f[j, 2] += az
 
 
 @njit(**NJIT_PAR)
