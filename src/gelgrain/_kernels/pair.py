@@ -320,11 +320,13 @@ def _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, lo, hi, fb):
     return 0.5 * e
 
 
-@njit(**NJIT_PAR)
-def update_ghosts(xd, n, gsrc, gshift):
-    """Ghost rows ``xd[n + g] = xd[gsrc[g]] + (gshift[g], 0)``: positions of the periodic
-    images that the list's boundary-crossing pairs point at (radii copied)."""
-    for g in prange(gsrc.shape[0]):
+# below this many ghosts the ghost passes run serially (a parallel region costs more)
+_GHOST_PARALLEL = 32768
+
+
+@njit(**NJIT)
+def _ghost_positions(xd, n, gsrc, gshift, lo, hi):
+    for g in range(lo, hi):
         j = gsrc[g]
         q = n + g
         xd[q, 0] = xd[j, 0] + gshift[g, 0]
@@ -334,41 +336,71 @@ def update_ghosts(xd, n, gsrc, gshift):
 
 
 @njit(**NJIT_PAR)
-def fold_ghosts(f, fbuf, n, gsrc):
-    """Add each ghost row's force (``f``, then the chunk buffers in order) to its particle's
-    row of ``f`` and zero the ghost rows. A particle's ghosts are consecutive (numbered by
-    source, :func:`gelgrain._kernels.cells.ghost_rows`) and are added in ghost order, in
-    parallel over particles: the result does not depend on the thread count."""
+def _ghost_positions_par(xd, n, gsrc, gshift):
     ng = gsrc.shape[0]
+    for c in prange(64):
+        _ghost_positions(xd, n, gsrc, gshift, (ng * c) // 64, (ng * (c + 1)) // 64)
+
+
+@njit(**NJIT)
+def update_ghosts(xd, n, gsrc, gshift):
+    """Ghost rows ``xd[n + g] = xd[gsrc[g]] + (gshift[g], 0)``: positions of the periodic
+    images that the list's boundary-crossing pairs point at (radii copied)."""
+    if gsrc.shape[0] >= _GHOST_PARALLEL:
+        _ghost_positions_par(xd, n, gsrc, gshift)
+    else:
+        _ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
+
+
+@njit(**NJIT)
+def _fold_range(f, fbuf, n, gsrc, lo, hi):
     nb = fbuf.shape[0]
-    nch = 64
-    for c in prange(nch):
-        lo = (ng * c) // nch
-        hi = (ng * (c + 1)) // nch
+    for g in range(lo, hi):
+        q = n + g
+        j = gsrc[g]
+        ax = f[q, 0]
+        ay = f[q, 1]
+        az = f[q, 2]
+        f[q, 0] = 0.0
+        f[q, 1] = 0.0
+        f[q, 2] = 0.0
+        for b in range(nb):
+            ax += fbuf[b, q, 0]
+            ay += fbuf[b, q, 1]
+            az += fbuf[b, q, 2]
+            fbuf[b, q, 0] = 0.0
+            fbuf[b, q, 1] = 0.0
+            fbuf[b, q, 2] = 0.0
+        f[j, 0] += ax
+        f[j, 1] += ay
+        f[j, 2] += az
+
+
+@njit(**NJIT_PAR)
+def _fold_par(f, fbuf, n, gsrc):
+    ng = gsrc.shape[0]
+    for c in prange(64):
+        lo = (ng * c) // 64
+        hi = (ng * (c + 1)) // 64
         # a chunk starts at the first ghost of a particle and runs to the end of its last one
         while lo > 0 and lo < ng and gsrc[lo] == gsrc[lo - 1]:
             lo += 1
         while hi > 0 and hi < ng and gsrc[hi] == gsrc[hi - 1]:
             hi += 1
-        for g in range(lo, hi):
-            q = n + g
-            j = gsrc[g]
-            ax = f[q, 0]
-            ay = f[q, 1]
-            az = f[q, 2]
-            f[q, 0] = 0.0
-            f[q, 1] = 0.0
-            f[q, 2] = 0.0
-            for b in range(nb):
-                ax += fbuf[b, q, 0]
-                ay += fbuf[b, q, 1]
-                az += fbuf[b, q, 2]
-                fbuf[b, q, 0] = 0.0
-                fbuf[b, q, 1] = 0.0
-                fbuf[b, q, 2] = 0.0
-            f[j, 0] += ax
-            f[j, 1] += ay
-            f[j, 2] += az
+        _fold_range(f, fbuf, n, gsrc, lo, hi)
+
+
+@njit(**NJIT)
+def fold_ghosts(f, fbuf, n, gsrc):
+    """Add each ghost row's force (``f``, then the chunk buffers in order) to its particle's
+    row of ``f`` and zero the ghost rows. A particle's ghosts are consecutive (numbered by
+    source, :func:`gelgrain._kernels.cells.ghost_rows`) and are added in ghost order (in
+    parallel over particles for many ghosts): the result does not depend on the thread
+    count."""
+    if gsrc.shape[0] >= _GHOST_PARALLEL:
+        _fold_par(f, fbuf, n, gsrc)
+    else:
+        _fold_range(f, fbuf, n, gsrc, 0, gsrc.shape[0])
 
 
 @njit(**NJIT_PAR)
