@@ -423,6 +423,16 @@ def _stencil(ci, nc):
 
 
 @njit(**NJIT)
+def _wrap_cell(j, n):
+    """Cell index ``j`` (one step outside 0..n-1 at most) wrapped, with its image -1, 0, 1."""
+    if j < 0:
+        return j + n, -1
+    if j >= n:
+        return j - n, 1
+    return j, 0
+
+
+@njit(**NJIT)
 def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
     """The forward half shell of cell ``ci`` as particle ranges: cells adjacent in z are
     adjacent in the cell order, so the 13 forward cells make 5 ranges away from the z faces
@@ -453,31 +463,13 @@ def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
             ox, oy, z0, z1 = 1, g - 3, -1, 1
         if g == 0 and a_joined:
             continue
-        jx = cx + ox
-        ix = 0
-        if jx >= n0:
-            jx -= n0
-            ix = 1
-        jy = cy + oy
-        iy = 0
-        if jy < 0:
-            jy += n1
-            iy = -1
-        elif jy >= n1:
-            jy -= n1
-            iy = 1
+        jx, ix = _wrap_cell(cx + ox, n0)
+        jy, iy = _wrap_cell(cy + oy, n1)
         base = (jx * n1 + jy) * n2
         prev_jz = -2
         prev_iz = -2
         for oz in range(z0, z1 + 1):
-            jz = cz + oz
-            iz = 0
-            if jz < 0:
-                jz += n2
-                iz = -1
-            elif jz >= n2:
-                jz -= n2
-                iz = 1
+            jz, iz = _wrap_cell(cz + oz, n2)
             if m > 0 and jz == prev_jz + 1 and iz == prev_iz:
                 th[m - 1] = base + jz
             else:
