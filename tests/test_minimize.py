@@ -154,3 +154,25 @@ def test_fire_bitwise_identical_for_any_thread_count_and_input_order():
     qq, rr = fire(pp, pot, ftol=0.0, max_steps=300)
     assert rr.energy == pytest.approx(r.energy, rel=1e-9)
     assert np.allclose(qq.positions, q.positions[perm], atol=1e-8)
+
+
+def test_fire_dot_pass_sums_several_force_buffers():
+    """FIRE's dot-product pass adds every chunk buffer to the forces (more than one buffer:
+    GELGRAIN_FORCE_CHUNKS > 2), zeroes the buffers and returns F.v, |F|^2, |v|^2, max |F_i|^2
+    of the kicked velocities."""
+    from gelgrain._kernels import fire as kf
+
+    rng = np.random.default_rng(3)
+    n, ng = 1000, 37
+    v = rng.normal(size=(n, 3))
+    f = np.zeros((n + ng, 3))
+    f[:n] = rng.normal(size=(n, 3))
+    fbuf = np.zeros((2, n + ng, 3))
+    fbuf[:, :n] = rng.normal(size=(2, n, 3))
+    ft = f[:n] + fbuf[0, :n] + fbuf[1, :n]
+    vt = v + 0.5 * 0.1 * ft
+    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True)
+    assert np.allclose(f[:n], ft) and np.allclose(v, vt) and np.all(fbuf == 0.0)
+    assert p == pytest.approx(np.sum(ft * vt)) and ff == pytest.approx(np.sum(ft**2))
+    assert vv == pytest.approx(np.sum(vt**2))
+    assert fm == pytest.approx(np.max(np.sum(ft**2, axis=1)))

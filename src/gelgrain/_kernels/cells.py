@@ -46,6 +46,22 @@ def shift_table(h):
 
 
 @njit(**NJIT)
+def _stable_order(cell, counts):
+    """Counting sort: ``counts[c + 1]`` (particles in cell c) becomes the prefix sum (cell c
+    holds places counts[c]..counts[c + 1]); returns ``order`` (old index of each place),
+    stable within a cell."""
+    n = cell.shape[0]
+    for c in range(counts.shape[0] - 1):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return order
+
+
+@njit(**NJIT)
 def _bin_particles(pos, h, nc):
     """Cell index of every particle and a counting sort of the particles by cell."""
     n = pos.shape[0]
@@ -66,13 +82,7 @@ def _bin_particles(pos, h, nc):
         idx = (c[0] * nc[1] + c[1]) * nc[2] + c[2]
         cell[i] = idx
         counts[idx + 1] += 1
-    for c in range(ncell):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        order[fill[cell[i]]] = i
-        fill[cell[i]] += 1
+    order = _stable_order(cell, counts)
     return cell, counts, order
 
 
@@ -352,13 +362,7 @@ def cell_sort(pos, h, nc):
         c = (c0 * n1 + c1) * n2 + c2
         cell[i] = c
         counts[c + 1] += 1
-    for c in range(ncell):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        order[fill[cell[i]]] = i
-        fill[cell[i]] += 1
+    order = _stable_order(cell, counts)
     return order, counts
 
 
