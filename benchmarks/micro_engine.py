@@ -127,14 +127,14 @@ def bench(p, threads, repeats):
     img = np.zeros((n, 3), np.int64)
     spec = np.zeros(n, np.int64)
     v = np.zeros((n, 3))
-    xd, img, spec, v, perm, start, nbr, gsrc, gshift, st = kfire.resort_and_build(
+    xd, img, spec, v, perm, start, rows, nbr, gsrc, gshift, st = kfire.resort_and_build(
         xd, n, img, spec, v, np.arange(n), h, nc, 1.0, bf.SKIN, 0)
     assert st == 0
     m = nbr.shape[0]
     ng = gsrc.shape[0]
     b = kp.chunk_bounds(start, FORCE_CHUNKS)
     f = np.zeros((n + ng, 3))
-    fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+    fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
     ref = xd[:n, :3].copy()
     one = np.ones((1, 1))
     z = np.zeros((1, 1))
@@ -142,12 +142,11 @@ def bench(p, threads, repeats):
     cap = int(1.1 * m)
     with num_threads(threads):
         fns = {
-            "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, nbr, b,
-                                                  fbuf, f, 1.0),
-            "ghosts": lambda: (kp.update_ghosts(xd, n, gsrc, gshift),
-                               kp.fold_ghosts(f, fbuf, n, gsrc)),
-            "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0),
-            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True),
+            "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, rows, nbr,
+                                                  b, fbuf, f, 1.0),
+            "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0, gsrc,
+                                            gshift),
+            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc),
             "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
                                                       bf.SKIN, cap),
         }

@@ -156,23 +156,53 @@ def test_fire_bitwise_identical_for_any_thread_count_and_input_order():
     assert np.allclose(qq.positions, q.positions[perm], atol=1e-8)
 
 
-def test_fire_dot_pass_sums_several_force_buffers():
-    """FIRE's dot-product pass adds every chunk buffer to the forces (more than one buffer:
-    GELGRAIN_FORCE_CHUNKS > 2), zeroes the buffers and returns F.v, |F|^2, |v|^2, max |F_i|^2
-    of the kicked velocities."""
+@pytest.mark.parametrize("nb", [1, 2, 3])
+def test_fire_dot_pass_sums_force_buffers_and_ghosts(nb):
+    """FIRE's dot-product pass folds every ghost's force (its row of f and of every buffer)
+    into its source, adds every chunk buffer to the forces (nb = 2 is the default
+    GELGRAIN_FORCE_CHUNKS = 2 with its row buffer, nb > 2 the merging path), zeroes the buffers
+    and ghost rows, and returns F.v, |F|^2, |v|^2, max |F_i|^2 of the kicked velocities."""
     from gelgrain._kernels import fire as kf
 
     rng = np.random.default_rng(3)
     n, ng = 1000, 37
     v = rng.normal(size=(n, 3))
-    f = np.zeros((n + ng, 3))
-    f[:n] = rng.normal(size=(n, 3))
-    fbuf = np.zeros((2, n + ng, 3))
-    fbuf[:, :n] = rng.normal(size=(2, n, 3))
-    ft = f[:n] + fbuf[0, :n] + fbuf[1, :n]
+    f = rng.normal(size=(n + ng, 3))
+    fbuf = rng.normal(size=(nb, n + ng, 3))
+    fbuf[-1, n:] = 0.0  # the row buffer's ghost rows (ghosts have no rows)
+    gsrc = np.sort(rng.integers(0, n, ng))
+    ft = f[:n] + fbuf[:, :n].sum(axis=0)
+    np.add.at(ft, gsrc, f[n:] + fbuf[:, n:].sum(axis=0))
     vt = v + 0.5 * 0.1 * ft
-    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True)
+    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc)
     assert np.allclose(f[:n], ft) and np.allclose(v, vt) and np.all(fbuf == 0.0)
+    assert np.all(f[n:] == 0.0)
     assert p == pytest.approx(np.sum(ft * vt)) and ff == pytest.approx(np.sum(ft**2))
     assert vv == pytest.approx(np.sum(vt**2))
     assert fm == pytest.approx(np.max(np.sum(ft**2, axis=1)))
+
+
+def test_fire_update_pass_moves_ghosts_and_zeroes_forces():
+    """FIRE's update pass (velocity Verlet, mode 0) moves the particles, keeps every ghost row
+    at its source plus its shift, zeroes the used forces and returns the displacement bound
+    (u_1 + u_2)^2 of the two largest displacements from the reference."""
+    from gelgrain._kernels import fire as kf
+
+    rng = np.random.default_rng(4)
+    n, ng = 500, 41
+    gsrc = np.sort(rng.integers(0, n, ng))
+    gshift = rng.choice([-7.0, 0.0, 7.0], size=(ng, 3))
+    xd = rng.uniform(0, 7, size=(n + ng, 4))
+    v = rng.normal(size=(n, 3))
+    f = rng.normal(size=(n + ng, 3))
+    ref = xd[:n, :3].copy()
+    dt, a, b = 0.05, 0.9, 0.02
+    vmix = a * v + b * f[:n]
+    xt = xd[:n, :3] + dt * vmix + 0.5 * dt * dt * f[:n]
+    vt = vmix + 0.5 * dt * f[:n]
+    disp2 = kf._update(xd, v, f, ref, dt, 1.0, a, b, False, 0, gsrc, gshift)
+    assert np.allclose(xd[:n, :3], xt) and np.allclose(v, vt)
+    assert np.allclose(xd[n:, :3], xd[gsrc, :3] + gshift) and np.all(xd[n:, 3] == xd[gsrc, 3])
+    assert np.all(f[:n] == 0.0)
+    u = np.sort(np.linalg.norm(xt - ref, axis=1))
+    assert disp2 == pytest.approx((u[-1] + u[-2]) ** 2)

@@ -127,12 +127,14 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
     nc = kc.cell_grid(h, factor * p.diameters.max() + 0.3)
     assert (nc.min() >= 3) == (n > 60)
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    xd, _img, spec, _, perm, start, nbr, gsrc, gshift, status = kf.resort_and_build(
+    xd, _img, spec, _, perm, start, rows, nbr, gsrc, gshift, status = kf.resort_and_build(
         xd, p.n, np.zeros((p.n, 3), np.int64), p.typeid.copy(), np.zeros((p.n, 3)),
         np.arange(p.n), h, nc, factor, 0.3, 0)
     assert status == 0
     ng = gsrc.shape[0]
     assert ng > 0 and xd.shape == (p.n + ng, 4) and spec.shape == (p.n + ng,)
+    # the row of every pair, for the kernels' flat pair loop
+    assert np.array_equal(rows, np.repeat(np.arange(p.n), np.diff(start)))
     # every ghost is its source's periodic image
     d = xd[p.n:, :3] - xd[gsrc, :3]
     assert np.allclose(d, gshift) and not np.allclose(gshift, 0.0, atol=1e-9)
@@ -142,9 +144,8 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
         b = kp.chunk_bounds(start, nch)
         for k_uniform in ((ku, -1.0) if ku > 0 else (-1.0,)):
             f = np.full((p.n + ng, 3), np.nan)
-            e = kp.forces_sorted(xd, spec, kmat, kamat, rcmat, True, start, nbr, b,
-                                 np.full((nch - 1, p.n + ng, 3), np.nan), f, k_uniform, p.n,
-                                 gsrc)
+            e = kp.forces_sorted(xd, spec, kmat, kamat, rcmat, True, start, rows, nbr, b,
+                                 np.full((nch, p.n + ng, 3), np.nan), f, k_uniform, p.n, gsrc)
             assert e == pytest.approx(e0, rel=1e-12)
             assert np.allclose(f[: p.n], f0[perm], atol=1e-12)
             assert np.all(f[p.n:] == 0.0)

@@ -715,3 +715,16 @@ def ghost_rows(n, start, mid, nbr, code, t):
             gshift[g, 2] = t[k, 2]
             out[p] = n + g
     return out, gsrc, gshift
+
+
+@njit(**NJIT)
+def pair_rows(start):
+    """The row (first particle) of every entry of a CSR list: ``rows[p] = i`` for
+    ``start[i] <= p < start[i + 1]``, int32 (M,). The force kernels loop over the pairs with it
+    (one flat loop instead of one per row, see :mod:`gelgrain._kernels.pair`)."""
+    n = start.shape[0] - 1
+    rows = np.empty(start[n], np.int32)
+    for i in range(n):
+        for p in range(start[i], start[i + 1]):
+            rows[p] = i
+    return rows

@@ -50,13 +50,13 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     xd[:, 3] = 0.5 * diam
     nc = cell_grid(h, factor * np.max(diam) + skin)
     perm = np.arange(n)
-    xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+    xd, img, spec, ex, perm, start, rows, nbr, gsrc, gshift, status = resort_and_build(
         xd, n, images.copy(), species.copy(), ext.copy(), perm, h, nc, factor, skin, 0)
     if status != 0:
         return np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     ng = gsrc.shape[0]
-    fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
+    fbuf = np.empty((FORCE_CHUNKS, n + ng, 3))
     f = np.zeros((n + ng, 3))
     ku = uniform_repulsion(kmat, kamat, spec)
     ref = xd[:n, :3].copy()
@@ -65,14 +65,14 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     c = dt / gamma
     e = 0.0
     for _ in range(n_steps):
-        e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f, ku,
-                          n, gsrc)
+        e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf,
+                          f, ku, n, gsrc)
         if not np.isfinite(e):
             status = 1
             break
         if _euler(xd, f, ex, c, ref) > lim2:
             cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-            xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+            xd, img, spec, ex, perm, start, rows, nbr, gsrc, gshift, status = resort_and_build(
                 xd, n, img, spec, ex, perm, h, nc, factor, skin, cap)
             if status != 0:
                 break
@@ -80,22 +80,22 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
             ng = gsrc.shape[0]
             if f.shape[0] != n + ng:
                 f = np.zeros((n + ng, 3))
-                fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
+                fbuf = np.empty((FORCE_CHUNKS, n + ng, 3))
             ref = xd[:n, :3].copy()
             rebuilds += 1
         else:
             update_ghosts(xd, n, gsrc, gshift)
     if status == 0:
         cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-        xd, img, spec, ex, perm, start, nbr, gsrc, gshift, status = resort_and_build(
+        xd, img, spec, ex, perm, start, rows, nbr, gsrc, gshift, status = resort_and_build(
             xd, n, img, spec, ex, perm, h, nc, factor, skin, cap)
         if status == 0:
             bounds = chunk_bounds(start, FORCE_CHUNKS)
             ng = gsrc.shape[0]
             f = np.zeros((n + ng, 3))
-            fbuf = np.empty((FORCE_CHUNKS - 1, n + ng, 3))
-            e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
-                              ku, n, gsrc)
+            fbuf = np.empty((FORCE_CHUNKS, n + ng, 3))
+            e = forces_sorted(xd, spec, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
+                              fbuf, f, ku, n, gsrc)
     for q in range(n):
         i = perm[q]
         for a in range(3):

@@ -24,12 +24,20 @@ from .cells import (
     cell_sort,
     ghost_rows,
     pair_bound2,
+    pair_rows,
     perpendicular_widths,
     shift_table,
     split_rows,
     top_two,
 )
-from .pair import chunk_bounds, fold_ghosts, forces_sorted_acc, uniform_repulsion, update_ghosts
+from .pair import (
+    chunk_bounds,
+    fold_range,
+    forces_sorted_acc,
+    ghost_positions,
+    uniform_repulsion,
+    update_ghosts,
+)
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -49,6 +57,10 @@ _NCHUNK = 64
 NJIT_NP = {**NJIT, "error_model": "numpy"}
 
 
+_U3 = np.uint64(3)
+_U4 = np.uint64(4)
+
+
 @njit(**NJIT_NP)
 def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
     """Rows lo..hi of :func:`_update` on flat arrays (``x`` 4 per particle, the others 3)."""
@@ -58,8 +70,8 @@ def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
     hk = 0.5 * dt * inv_m
     dk = dt * inv_m
     for i in range(np.uint64(lo), np.uint64(hi)):
-        p = 4 * i
-        q = 3 * i
+        p = _U4 * i
+        q = _U3 * i
         d2 = 0.0
         for d in range(3):
             fd = f[q + d]
@@ -84,14 +96,23 @@ def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
     return best, second
 
 
+@njit(**NJIT)
+def _ghost_span(gsrc, lo, hi):
+    """The ghosts of particles lo..hi: a range of ghost numbers (ghosts are sorted by
+    source, :func:`gelgrain._kernels.cells.ghost_rows`)."""
+    return np.searchsorted(gsrc, lo), np.searchsorted(gsrc, hi)
+
+
 @njit(**NJIT_PAR)
-def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode):
+def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     """One fused pass over the N real particles (N = rows of ``v``); returns (u_1 + u_2)^2,
     u_1 and u_2 the two largest displacements from ``ref`` (N, 3) (see
     :func:`gelgrain._kernels.cells.pair_bound2`; rebuild when it exceeds skin^2).
 
     The forces ``f`` are zeroed once used, ready for
-    :func:`gelgrain._kernels.pair.forces_sorted_acc` (no separate zeroing pass).
+    :func:`gelgrain._kernels.pair.forces_sorted_acc` (no separate zeroing pass), and each
+    chunk of particles moves its ghosts (``gsrc``, ``gshift``: the ghost rows of ``xd``,
+    :func:`gelgrain._kernels.pair.update_ghosts`) while the particles are in cache.
 
     mode 0 (velocity Verlet, classic FIRE): v <- a v + b f (the mixing decided at the end of
     the previous step; a = b = 0 zeroes v); x += dt v + dt^2/2 f/m; v += dt/2 f/m.
@@ -105,29 +126,38 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode):
     rf = ref.reshape(n * 3)
     part = np.zeros((_NCHUNK, 2))
     for c in prange(_NCHUNK):
-        b1, b2 = _update_chunk(x, vf, ff, rf, c * n // _NCHUNK, (c + 1) * n // _NCHUNK, dt,
-                               inv_m, a, b, halfback, mode)
+        lo = c * n // _NCHUNK
+        hi = (c + 1) * n // _NCHUNK
+        b1, b2 = _update_chunk(x, vf, ff, rf, lo, hi, dt, inv_m, a, b, halfback, mode)
+        glo, ghi = _ghost_span(gsrc, lo, hi)
+        ghost_positions(xd, n, gsrc, gshift, glo, ghi)
         part[c, 0] = b1
         part[c, 1] = b2
     return pair_bound2(part)
 
 
 @njit(**NJIT_NP)
-def _dots_chunk(v, f, fb, lo, hi, hk, kick):
-    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle); ``fb`` is the
-    sum of the chunk buffers (flat, zeroed once read) or an empty array when there are none.
+def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
+    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f += fb0
+    (+ fb1 when ``nb`` is 2), the buffers zeroed once read (``nb`` 0: no buffers).
 
-    Two simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
+    Simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
     p = 0.0
     ff = 0.0
     vv = 0.0
     fm = 0.0
-    k0 = np.uint64(3 * lo)
-    k1 = np.uint64(3 * hi)
-    if fb.shape[0] > 0:
+    k0 = _U3 * np.uint64(lo)
+    k1 = _U3 * np.uint64(hi)
+    if nb == 2:
         for k in range(k0, k1):
-            fd = f[k] + fb[k]
-            fb[k] = 0.0
+            fd = f[k] + fb0[k] + fb1[k]
+            fb0[k] = 0.0
+            fb1[k] = 0.0
+            f[k] = fd
+    elif nb == 1:
+        for k in range(k0, k1):
+            fd = f[k] + fb0[k]
+            fb0[k] = 0.0
             f[k] = fd
     if kick:
         for k in range(k0, k1):
@@ -145,7 +175,7 @@ def _dots_chunk(v, f, fb, lo, hi, hk, kick):
             ff += fd * fd
             vv += vd * vd
     for i in range(np.uint64(lo), np.uint64(hi)):
-        q = 3 * i
+        q = _U3 * i
         fm = max(fm, f[q] * f[q] + f[q + 1] * f[q + 1] + f[q + 2] * f[q + 2])
     return p, ff, vv, fm
 
@@ -160,22 +190,31 @@ def _merge_buffers(fbuf, lo, hi):
 
 
 @njit(**NJIT_PAR)
-def _half_kick_dots(v, f, fbuf, dt, inv_m, kick):
-    """For the N real particles (rows of ``v``): f += fbuf[0] + fbuf[1] + ... (the force
-    buffers' reduction, in a fixed order; the buffers are zeroed once read); optionally
-    v += dt/2 f/m; then return (F.v, |F|^2, |v|^2, max_i |F_i|^2)."""
+def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc):
+    """For the N real particles (rows of ``v``): fold the ghosts' forces into their sources
+    (``gsrc``, :func:`gelgrain._kernels.pair.fold_ghosts`, per chunk of sources), then
+    f += fbuf[0] + fbuf[1] + ... (the force buffers' reduction, in a fixed order; the buffers
+    are zeroed once read); optionally v += dt/2 f/m; then return (F.v, |F|^2, |v|^2,
+    max_i |F_i|^2). The chunks are fixed (not one per thread): results do not depend on the
+    thread count."""
     n = v.shape[0]
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
     fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
-    fb0 = fb[0] if fb.shape[0] > 0 else np.empty(0)
+    nb = fb.shape[0]
+    e0 = np.empty(0)
+    fb0 = fb[0] if nb > 0 else e0
+    fb1 = fb[1] if nb == 2 else e0
     part = np.zeros((_NCHUNK, 4))
     for c in prange(_NCHUNK):
         lo = c * n // _NCHUNK
         hi = (c + 1) * n // _NCHUNK
-        if fb.shape[0] > 1:
+        glo, ghi = _ghost_span(gsrc, lo, hi)
+        fold_range(f, fbuf, n, gsrc, glo, ghi)
+        if nb > 2:
             _merge_buffers(fb, 3 * lo, 3 * hi)
-        a0, a1, a2, a3 = _dots_chunk(vf, ff, fb0, lo, hi, 0.5 * dt * inv_m, kick)
+        a0, a1, a2, a3 = _dots_chunk(vf, ff, fb0, fb1, nb if nb <= 2 else 1, lo, hi,
+                                     0.5 * dt * inv_m, kick)
         part[c, 0] = a0
         part[c, 1] = a1
         part[c, 2] = a2
@@ -202,7 +241,8 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     ``species`` (N [+ G],), ``extra`` (N, 3) (velocities, external forces...) and ``perm``
     (N,) (original index of each place) are returned permuted together, ``xd`` and
     ``species`` with the G ghost rows appended (:func:`gelgrain._kernels.cells.ghost_rows`),
-    and with ``(start, nbr, gsrc, gshift, status)``. The list is
+    and with ``(start, rows, nbr, gsrc, gshift, status)`` (``rows``:
+    :func:`gelgrain._kernels.cells.pair_rows`). The list is
     :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
     direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
     exceeds half a box width.
@@ -213,8 +253,8 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     rmax = factor * 2.0 * np.max(xr[:, 3]) + skin
     if rmax >= 0.5 * np.min(perpendicular_widths(h)):
         e0 = np.empty(0, np.int64)
-        return (xr, images, sp, extra, perm, e0, np.empty(0, np.int32), e0,
-                np.empty((0, 3)), 2)
+        i0 = np.empty(0, np.int32)
+        return (xr, images, sp, extra, perm, e0, i0, i0, e0, np.empty((0, 3)), 2)
     if nc[0] >= 3 and nc[1] >= 3 and nc[2] >= 3:
         order, cstart = cell_sort(xr, h, nc)
         xr = xr[order]
@@ -236,7 +276,7 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     sg[:n] = sp
     for g in range(ng):
         sg[n + g] = sp[gsrc[g]]
-    return xg, images, sg, extra, perm, start, nbr, gsrc, gshift, status
+    return xg, images, sg, extra, perm, start, pair_rows(start), nbr, gsrc, gshift, status
 
 
 @njit(**NJIT)
@@ -279,22 +319,21 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0:
         v[:, :] = 0.0
-    xd, images, species, v, perm, start, nbr, gsrc, gshift, status = resort_and_build(
-        xd, n, images, species, v, perm, h, nc, factor, skin, 0)
+    xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
+        resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     # f and fbuf (rows: N particles, then G ghosts) are zero on entry to the force kernel:
     # real rows of f are zeroed by _update once used, those of fbuf by _half_kick_dots (which
-    # sums them), ghost rows by fold_ghosts
+    # sums them and folds the ghost rows into their sources); _update moves the ghosts
     ng = gsrc.shape[0]
-    fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+    fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
     f = np.zeros((n + ng, 3))
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
-    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
-                          ku)
-    fold_ghosts(f, fbuf, n, gsrc)
+    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
+                          fbuf, f, ku)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
     dtmin = params[P_DTMIN]
@@ -324,7 +363,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
-    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False)
+    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
@@ -357,15 +396,15 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 halfback = step + done > 0
                 a = 1.0
                 b = 0.0
-            disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, halfback, 1)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, halfback, 1, gsrc, gshift)
         elif zero:
-            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0, gsrc, gshift)
         else:
-            disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0)
+            disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc, gshift)
         if disp2 > lim2:
             cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-            xd, images, species, v, perm, start, nbr, gsrc, gshift, status = resort_and_build(
-                xd, n, images, species, v, perm, h, nc, factor, skin, cap)
+            xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
+                resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, cap))
             if status != 0:
                 _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
                 return step, 0, e, np.sqrt(fmax2), rebuilds, status
@@ -373,15 +412,12 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             ng = gsrc.shape[0]
             if f.shape[0] != n + ng:
                 f = np.zeros((n + ng, 3))
-                fbuf = np.zeros((FORCE_CHUNKS - 1, n + ng, 3))
+                fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
             ref = xd[:n, :3].copy()
             rebuilds += 1
-        else:
-            update_ghosts(xd, n, gsrc, gshift)
-        e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf,
-                              f, ku)
-        fold_ghosts(f, fbuf, n, gsrc)
-        p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0)
+        e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
+                              fbuf, f, ku)
+        p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
             if ff > 0.0:

@@ -206,58 +206,74 @@ def uniform_repulsion(kmat, kamat, species):
 
 # ------------------------------------------------------------------------------------------
 # Engine kernels over the cell-sorted half-shell list with ghost rows (see
-# :func:`gelgrain._kernels.cells.ghost_rows`): each row is one loop over neighbour indices;
-# a pair across the periodic boundary points at a ghost row n + g, an image of a real particle
-# that :func:`update_ghosts` keeps in step and whose force :func:`fold_ghosts` adds back.
-# Indices are converted to unsigned integers and the arrays flattened, which removes numba's
-# negative-index wrap-around and stride multiplications from the pair loop (about 20% fewer
-# instructions per pair). Chunk 0 accumulates straight into ``f``; chunks 1.. have their own
-# buffers ``fbuf`` (C - 1, N + G, 3), added to ``f`` in a fixed order, so results do not depend
-# on the thread count.
+# :func:`gelgrain._kernels.cells.ghost_rows`): a pair across the periodic boundary points at a
+# ghost row n + g, an image of a real particle that :func:`update_ghosts` keeps in step and
+# whose force :func:`fold_ghosts` adds back.
+#
+# The pair loop is one flat loop over the pairs of a chunk, with the row (first particle) of
+# each pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row:
+# rows have 5.8 pairs on average and a random length, so a loop per row mispredicts its exit
+# about once per row (measured: 4.55 -> 4.1 ns per pair at N = 32768). The row's own force is
+# a running sum, reset branch-free where the row changes and stored (a plain store, no
+# read-modify-write chain) after every pair into the row buffer ``fr``: the last store of a
+# row leaves the row's total there. The second particle's share is added into ``fb`` as
+# before. Indices are unsigned (the constants too: ``4 * i`` with i unsigned is signed in
+# numba and brings back the negative-index wrap-around code) and the arrays are flat views,
+# which removes wrap-around and stride multiplications from the loop.
+#
+# Chunk 0 adds into ``f``, chunks 1.. into ``fbuf[c - 1]``; all chunks store their rows into
+# the last buffer ``fbuf[C - 1]`` (the rows of different chunks are disjoint). All are added
+# to ``f`` in a fixed order, so results do not depend on the thread count.
+
+_U1 = np.uint64(1)
+_U2 = np.uint64(2)
+_U3 = np.uint64(3)
+_U4 = np.uint64(4)
 
 
 @njit(**NJIT_NP)
-def _rep_rows(xd, k, start, nbr, lo, hi, fb):
-    """Harmonic repulsion, one stiffness ``k``, rows lo..hi, into ``fb`` (N + G, 3).
+def _rep_rows(xd, k, rows, nbr, plo, phi, fb, fr):
+    """Harmonic repulsion, one stiffness ``k``, pairs plo..phi: second particles' forces
+    added into ``fb`` (N + G, 3), row totals stored into ``fr``.
 
     Branch-free: the overlap is min(r - s, 0), zero for pairs out of contact.
     """
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
+    h = fr.reshape(fr.shape[0] * 3)
     e = 0.0
-    for i in range(np.uint64(lo), np.uint64(hi)):
-        a = 4 * i
-        xi = x[a]
-        yi = x[a + 1]
-        zi = x[a + 2]
-        ri = x[a + 3]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for p in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            j = np.uint64(nbr[p])
-            b = 4 * j
-            dx = x[b] - xi
-            dy = x[b + 1] - yi
-            dz = x[b + 2] - zi
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            ext = min(r - (ri + x[b + 3]), 0.0)
-            cc = k * ext / r
-            gx = cc * dx
-            gy = cc * dy
-            gz = cc * dz
-            fx += gx
-            fy += gy
-            fz += gz
-            c = 3 * j
-            g[c] -= gx
-            g[c + 1] -= gy
-            g[c + 2] -= gz
-            e += ext * ext
-        c = 3 * i
-        g[c] += fx
-        g[c + 1] += fy
-        g[c + 2] += fz
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    prev = np.uint64(rows[plo]) if phi > plo else _U1
+    for p in range(np.uint64(plo), np.uint64(phi)):
+        i = np.uint64(rows[p])
+        keep = 1.0 if i == prev else 0.0
+        prev = i
+        a = _U4 * i
+        j = np.uint64(nbr[p])
+        b = _U4 * j
+        dx = x[b] - x[a]
+        dy = x[b + _U1] - x[a + _U1]
+        dz = x[b + _U2] - x[a + _U2]
+        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+        ext = min(r - (x[a + _U3] + x[b + _U3]), 0.0)
+        cc = k * ext / r
+        gx = cc * dx
+        gy = cc * dy
+        gz = cc * dz
+        fx = fx * keep + gx
+        fy = fy * keep + gy
+        fz = fz * keep + gz
+        c = _U3 * j
+        g[c] -= gx
+        g[c + _U1] -= gy
+        g[c + _U2] -= gz
+        q = _U3 * i
+        h[q] = fx
+        h[q + _U1] = fy
+        h[q + _U2] = fz
+        e += ext * ext
     return 0.5 * k * e
 
 
@@ -279,44 +295,44 @@ def _mix_pair(dx, dy, dz, ri, rj, si, sj, kmat, kamat, rcmat, shift):
 
 
 @njit(**NJIT_NP)
-def _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, lo, hi, fb):
-    """General interaction (species matrices, attractive well), rows lo..hi, into ``fb``."""
+def _mix_rows(xd, species, kmat, kamat, rcmat, shift, rows, nbr, plo, phi, fb, fr):
+    """General interaction (species matrices, attractive well), pairs plo..phi, into ``fb``
+    and ``fr`` as :func:`_rep_rows`."""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
+    h = fr.reshape(fr.shape[0] * 3)
     e = 0.0
-    for i in range(np.uint64(lo), np.uint64(hi)):
-        a = 4 * i
-        xi = x[a]
-        yi = x[a + 1]
-        zi = x[a + 2]
-        ri = x[a + 3]
-        si = np.uint64(species[i])
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for p in range(np.uint64(start[i]), np.uint64(start[i + 1])):
-            j = np.uint64(nbr[p])
-            b = 4 * j
-            dx = x[b] - xi
-            dy = x[b + 1] - yi
-            dz = x[b + 2] - zi
-            cc, e2 = _mix_pair(dx, dy, dz, ri, x[b + 3], si, np.uint64(species[j]), kmat,
-                               kamat, rcmat, shift)
-            gx = cc * dx
-            gy = cc * dy
-            gz = cc * dz
-            fx += gx
-            fy += gy
-            fz += gz
-            c = 3 * j
-            g[c] -= gx
-            g[c + 1] -= gy
-            g[c + 2] -= gz
-            e += e2
-        c = 3 * i
-        g[c] += fx
-        g[c + 1] += fy
-        g[c + 2] += fz
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    prev = np.uint64(rows[plo]) if phi > plo else _U1
+    for p in range(np.uint64(plo), np.uint64(phi)):
+        i = np.uint64(rows[p])
+        keep = 1.0 if i == prev else 0.0
+        prev = i
+        a = _U4 * i
+        j = np.uint64(nbr[p])
+        b = _U4 * j
+        dx = x[b] - x[a]
+        dy = x[b + _U1] - x[a + _U1]
+        dz = x[b + _U2] - x[a + _U2]
+        cc, e2 = _mix_pair(dx, dy, dz, x[a + _U3], x[b + _U3], np.uint64(species[i]),
+                           np.uint64(species[j]), kmat, kamat, rcmat, shift)
+        gx = cc * dx
+        gy = cc * dy
+        gz = cc * dz
+        fx = fx * keep + gx
+        fy = fy * keep + gy
+        fz = fz * keep + gz
+        c = _U3 * j
+        g[c] -= gx
+        g[c + _U1] -= gy
+        g[c + _U2] -= gz
+        q = _U3 * i
+        h[q] = fx
+        h[q + _U1] = fy
+        h[q + _U2] = fz
+        e += e2
     return 0.5 * e
 
 
@@ -325,7 +341,7 @@ _GHOST_PARALLEL = 32768
 
 
 @njit(**NJIT)
-def _ghost_positions(xd, n, gsrc, gshift, lo, hi):
+def ghost_positions(xd, n, gsrc, gshift, lo, hi):
     for g in range(lo, hi):
         j = gsrc[g]
         q = n + g
@@ -339,7 +355,7 @@ def _ghost_positions(xd, n, gsrc, gshift, lo, hi):
 def _ghost_positions_par(xd, n, gsrc, gshift):
     ng = gsrc.shape[0]
     for c in prange(64):
-        _ghost_positions(xd, n, gsrc, gshift, (ng * c) // 64, (ng * (c + 1)) // 64)
+        ghost_positions(xd, n, gsrc, gshift, (ng * c) // 64, (ng * (c + 1)) // 64)
 
 
 @njit(**NJIT)
@@ -349,12 +365,14 @@ def update_ghosts(xd, n, gsrc, gshift):
     if gsrc.shape[0] >= _GHOST_PARALLEL:
         _ghost_positions_par(xd, n, gsrc, gshift)
     else:
-        _ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
+        ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
 
 
 @njit(**NJIT)
-def _fold_range(f, fbuf, n, gsrc, lo, hi):
-    nb = fbuf.shape[0]
+def fold_range(f, fbuf, n, gsrc, lo, hi):
+    """Ghosts lo..hi of :func:`fold_ghosts`. The last buffer of ``fbuf`` is the row buffer
+    (:func:`forces_sorted_acc`), whose ghost rows are never written: it is skipped."""
+    nb = fbuf.shape[0] - 1
     for g in range(lo, hi):
         q = n + g
         j = gsrc[g]
@@ -387,20 +405,20 @@ def _fold_par(f, fbuf, n, gsrc):
             lo += 1
         while hi > 0 and hi < ng and gsrc[hi] == gsrc[hi - 1]:
             hi += 1
-        _fold_range(f, fbuf, n, gsrc, lo, hi)
+        fold_range(f, fbuf, n, gsrc, lo, hi)
 
 
 @njit(**NJIT)
 def fold_ghosts(f, fbuf, n, gsrc):
-    """Add each ghost row's force (``f``, then the chunk buffers in order) to its particle's
-    row of ``f`` and zero the ghost rows. A particle's ghosts are consecutive (numbered by
-    source, :func:`gelgrain._kernels.cells.ghost_rows`) and are added in ghost order (in
-    parallel over particles for many ghosts): the result does not depend on the thread
-    count."""
+    """Add each ghost row's force (``f``, then the chunk buffers in order, but the row buffer)
+    to its particle's row of ``f`` and zero the ghost rows. A particle's ghosts are
+    consecutive (numbered by source, :func:`gelgrain._kernels.cells.ghost_rows`) and are
+    added in ghost order (in parallel over particles for many ghosts): the result does not
+    depend on the thread count."""
     if gsrc.shape[0] >= _GHOST_PARALLEL:
         _fold_par(f, fbuf, n, gsrc)
     else:
-        _fold_range(f, fbuf, n, gsrc, 0, gsrc.shape[0])
+        fold_range(f, fbuf, n, gsrc, 0, gsrc.shape[0])
 
 
 @njit(**NJIT_PAR)
@@ -418,39 +436,44 @@ def _add_buffers(fbuf, f, n):
 
 
 @njit(**NJIT_PAR)
-def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
-                      k_uniform):
+def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf,
+                      f, k_uniform):
     """Pair forces of a ghost-row half list (each pair once, Newton 3) and the energy.
 
     ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
-    in step by :func:`update_ghosts`); ``start`` (N + 1,) and ``nbr`` are the rows;
-    ``bounds`` (C + 1,) splits them into C chunks (:func:`chunk_bounds`). Chunk 0 adds into
-    ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]``; both must be zero on entry, and the
-    caller reduces them (:func:`fold_ghosts`, then the buffers in order c = 0, 1, ..., which
-    FIRE fuses into its own passes). ``k_uniform`` > 0 selects the repulsion-only loop (one
-    stiffness, no species look-ups).
+    in step by :func:`update_ghosts`); ``start`` (N + 1,), ``rows`` and ``nbr`` (M,) are the
+    list (row offsets, first and second particle of each pair); ``bounds`` (C + 1,) splits the
+    rows into C chunks (:func:`chunk_bounds`). Chunk 0 adds the second particles' forces into
+    ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]``, and every chunk stores its rows' own
+    forces into ``fbuf[C - 1]`` (``fbuf`` is (C, N + G, 3)). All must be zero on entry, and
+    the caller reduces them (:func:`fold_ghosts`, then the buffers in order c = 0, 1, ...,
+    which FIRE fuses into its own passes). ``k_uniform`` > 0 selects the repulsion-only loop
+    (one stiffness, no species look-ups).
     """
     nchunk = bounds.shape[0] - 1
     ech = np.zeros(nchunk)
+    fr = fbuf[nchunk - 1]
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
+        plo = start[bounds[c]]
+        phi = start[bounds[c + 1]]
         if k_uniform > 0.0:
-            ech[c] = _rep_rows(xd, k_uniform, start, nbr, bounds[c], bounds[c + 1], fb)
+            ech[c] = _rep_rows(xd, k_uniform, rows, nbr, plo, phi, fb, fr)
         else:
-            ech[c] = _mix_rows(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds[c],
-                               bounds[c + 1], fb)
+            ech[c] = _mix_rows(xd, species, kmat, kamat, rcmat, shift, rows, nbr, plo, phi, fb,
+                               fr)
     return _serial_sum(ech)
 
 
 @njit(**NJIT)
-def forces_sorted(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
+def forces_sorted(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf, f,
                   k_uniform, n, gsrc):
     """Forces ``f[:n]`` (real particles) and the energy: :func:`forces_sorted_acc` with the
     zeroing before and the reduction (ghosts folded, buffers added) after."""
     f[:, :] = 0.0
     fbuf[:, :, :] = 0.0
-    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, nbr, bounds, fbuf, f,
-                          k_uniform)
+    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
+                          fbuf, f, k_uniform)
     fold_ghosts(f, fbuf, n, gsrc)
     _add_buffers(fbuf, f, n)
     return e
