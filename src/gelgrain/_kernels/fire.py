@@ -52,6 +52,16 @@ S_DT, S_ALPHA, S_NPOS, S_MIXA, S_MIXB, S_ZERO, S_STEPS = range(7)
 N_STATE = 7
 
 _NCHUNK = 64
+_CHUNK_MIN = 1024  # particles per chunk of the passes, at least (small N: few chunks)
+
+
+@njit(**NJIT)
+def _pass_chunks(n):
+    """Number of chunks of FIRE's passes over n particles: fixed by n, not by the thread count
+    (the chunk sums are added in order, so results do not depend on it), at most 64 and with
+    at least ~1000 particles each (a chunk costs about 0.1 us; at N = 4096 64 chunks of 64
+    particles took ~10% of the pass)."""
+    return max(1, min(_NCHUNK, n // _CHUNK_MIN))
 
 # Update passes: flat views and unsigned indices (no wrap-around code), one pass per step each.
 NJIT_NP = {**NJIT, "error_model": "numpy"}
@@ -124,10 +134,11 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
     rf = ref.reshape(n * 3)
-    part = np.zeros((_NCHUNK, 2))
-    for c in prange(_NCHUNK):
-        lo = c * n // _NCHUNK
-        hi = (c + 1) * n // _NCHUNK
+    nch = _pass_chunks(n)
+    part = np.zeros((nch, 2))
+    for c in prange(nch):
+        lo = c * n // nch
+        hi = (c + 1) * n // nch
         b1, b2 = _update_chunk(x, vf, ff, rf, lo, hi, dt, inv_m, a, b, halfback, mode)
         glo, ghi = _ghost_span(gsrc, lo, hi)
         ghost_positions(xd, n, gsrc, gshift, glo, ghi)
@@ -205,10 +216,11 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc):
     e0 = np.empty(0)
     fb0 = fb[0] if nb > 0 else e0
     fb1 = fb[1] if nb == 2 else e0
-    part = np.zeros((_NCHUNK, 4))
-    for c in prange(_NCHUNK):
-        lo = c * n // _NCHUNK
-        hi = (c + 1) * n // _NCHUNK
+    nch = _pass_chunks(n)
+    part = np.zeros((nch, 4))
+    for c in prange(nch):
+        lo = c * n // nch
+        hi = (c + 1) * n // nch
         glo, ghi = _ghost_span(gsrc, lo, hi)
         fold_range(f, fbuf, n, gsrc, glo, ghi)
         if nb > 2:
@@ -225,7 +237,7 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc):
     s1 = 0.0
     s2 = 0.0
     s3 = 0.0
-    for c in range(_NCHUNK):
+    for c in range(nch):
         s0 += part[c, 0]
         s1 += part[c, 1]
         s2 += part[c, 2]
