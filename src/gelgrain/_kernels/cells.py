@@ -16,6 +16,11 @@ from .._config import NJIT, NJIT_PAR
 
 # loops with numpy's error model (no ZeroDivisionError branches)
 NJIT_NP = {**NJIT, "error_model": "numpy"}
+# unsigned constants: ``4 * i`` with i unsigned is signed in numba (wrap-around code)
+_U1 = np.uint64(1)
+_U2 = np.uint64(2)
+_U3 = np.uint64(3)
+_U4 = np.uint64(4)
 
 
 @njit(**NJIT)
@@ -497,71 +502,118 @@ def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
 
 
 @njit(**NJIT_NP)
+def _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br, bj, bk):
+    """Copy the stencil ranges' particles (positions shifted by their image, radii, indices,
+    image codes) into the contiguous candidate buffers; returns (count, unshifted count)."""
+    m = 0
+    mplain = 0
+    for q in range(nr):
+        if q == nplain:
+            mplain = m
+        k = rcode[q]
+        sx = t[k, 0]
+        sy = t[k, 1]
+        sz = t[k, 2]
+        for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
+            c = _U4 * j
+            bx[m] = x[c] + sx
+            by[m] = x[c + _U1] + sy
+            bz[m] = x[c + _U2] + sz
+            br[m] = x[c + _U3]
+            bj[m] = j
+            bk[m] = k
+            m += 1
+    if nplain == nr:
+        mplain = m
+    return m, mplain
+
+
+@njit(**NJIT_NP)
 def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, code, p0, cap,
                 store):
     """Scan cells c_lo..c_hi: write the rows of their particles from slot ``p0`` on.
 
-    Every candidate is written to slot ``min(p, cap)`` and ``p`` advances when it is a pair
-    (no data-dependent branch: about 2x faster than testing first), so slot ``cap`` must exist
-    and is scratch; the count goes on past ``cap``, so the return value is the slot after the
-    last pair whether or not all fitted. (``store`` is kept for the signature: a counting pass
-    passes ``cap = p0``, a single scratch slot.) The candidates come as the ranges of
-    :func:`_stencil_ranges`; indices are unsigned (no wrap-around code in the loops).
+    The candidates of a cell (the ranges of :func:`_stencil_ranges`, the same for all its
+    particles) are first copied into contiguous buffers, shifted by their image; then for
+    each particle one loop LLVM vectorises tests them all (flags), and a second writes the
+    pairs. Every candidate is written to slot ``min(p, cap)`` and ``p`` advances when it is a
+    pair (no data-dependent branch), so slot ``cap`` must exist and is scratch; the count goes
+    on past ``cap``, so the return value is the slot after the last pair whether or not all
+    fitted. (``store`` is kept for the signature: a counting pass passes ``cap = p0``, a
+    single scratch slot.) Indices are unsigned (no wrap-around code in the loops).
     ``start[i]`` and ``mid[i]`` are set for every particle of the cells.
     """
     x = xd.reshape(xd.shape[0] * 4)
     rlo = np.empty(16, np.int64)
     rhi = np.empty(16, np.int64)
     rcode = np.empty(16, np.int64)
+    nb = 256
+    bx = np.empty(nb)
+    by = np.empty(nb)
+    bz = np.empty(nb)
+    br = np.empty(nb)
+    bj = np.empty(nb, np.int32)
+    bk = np.empty(nb, np.int8)
+    flag = np.empty(nb, np.uint64)
     ucap = np.uint64(cap)
     p = np.uint64(p0)
     for ci in range(c_lo, c_hi):
         nr, nplain, a_joined = _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode)
+        need = 0
+        for q in range(nr):
+            need += rhi[q] - rlo[q]
+        if need > nb:
+            nb = 2 * need
+            bx = np.empty(nb)
+            by = np.empty(nb)
+            bz = np.empty(nb)
+            br = np.empty(nb)
+            bj = np.empty(nb, np.int32)
+            bk = np.empty(nb, np.int8)
+            flag = np.empty(nb, np.uint64)
+        if nr > 0 and cstart[ci + 1] > cstart[ci]:
+            m, mplain = _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br,
+                                           bj, bk)
+        else:
+            m, mplain = 0, 0
+        um = np.uint64(m)
+        ump = np.uint64(mplain)
         a1 = cstart[ci + 2] if a_joined else cstart[ci + 1]
         for i in range(np.uint64(cstart[ci]), np.uint64(cstart[ci + 1])):
-            b = 4 * i
+            b = _U4 * i
             xi = x[b]
-            yi = x[b + 1]
-            zi = x[b + 2]
-            ri = x[b + 3]
+            yi = x[b + _U1]
+            zi = x[b + _U2]
+            ri = x[b + _U3]
             start[i] = p
             # own cell j > i (and the (0, 0, 1) cell when unshifted), no shift
-            for j in range(i + 1, np.uint64(a1)):
-                c = 4 * j
+            for j in range(i + _U1, np.uint64(a1)):
+                c = _U4 * j
                 dx = x[c] - xi
-                dy = x[c + 1] - yi
-                dz = x[c + 2] - zi
-                cut = factor * (ri + x[c + 3]) + skin
+                dy = x[c + _U1] - yi
+                dz = x[c + _U2] - zi
+                cut = factor * (ri + x[c + _U3]) + skin
                 w = min(p, ucap)  # branch-free: slot ``cap`` is scratch
                 nbr[w] = j
                 p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
-            # unshifted ranges: codes stay IMAGE_NONE (``code`` is filled with it)
-            for q in range(nplain):
-                for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
-                    c = 4 * j
-                    dx = x[c] - xi
-                    dy = x[c + 1] - yi
-                    dz = x[c + 2] - zi
-                    cut = factor * (ri + x[c + 3]) + skin
-                    w = min(p, ucap)
-                    nbr[w] = j
-                    p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            # the cell's candidates: test all (vectorised), then write the pairs
+            for q in range(um):
+                dx = bx[q] - xi
+                dy = by[q] - yi
+                dz = bz[q] - zi
+                cut = factor * (ri + br[q]) + skin
+                flag[q] = np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            # unshifted: codes stay IMAGE_NONE (``code`` is filled with it)
+            for q in range(ump):
+                w = min(p, ucap)
+                nbr[w] = bj[q]
+                p += flag[q]
             mid[i] = p
-            for q in range(nplain, nr):
-                k = rcode[q]
-                sx = t[k, 0]
-                sy = t[k, 1]
-                sz = t[k, 2]
-                for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
-                    c = 4 * j
-                    dx = x[c] + sx - xi
-                    dy = x[c + 1] + sy - yi
-                    dz = x[c + 2] + sz - zi
-                    cut = factor * (ri + x[c + 3]) + skin
-                    w = min(p, ucap)
-                    nbr[w] = j
-                    code[w] = k
-                    p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)
+            for q in range(ump, um):
+                w = min(p, ucap)
+                nbr[w] = bj[q]
+                code[w] = bk[q]
+                p += flag[q]
             # the free slot may hold a rejected shifted candidate's code: reset it for the
             # next row's unshifted pairs
             code[min(p, ucap)] = IMAGE_NONE
