@@ -773,10 +773,16 @@ def ghost_rows(n, start, mid, nbr, code, t):
 def pair_rows(start):
     """The row (first particle) of every entry of a CSR list: ``rows[p] = i`` for
     ``start[i] <= p < start[i + 1]``, int32 (M,). The force kernels loop over the pairs with it
-    (one flat loop instead of one per row, see :mod:`gelgrain._kernels.pair`)."""
+    (one flat loop instead of one per row, see :mod:`gelgrain._kernels.pair`). Built as a
+    prefix sum of row-start marks (no loop per row: rows are short, their ends mispredict)."""
     n = start.shape[0] - 1
-    rows = np.empty(start[n], np.int32)
-    for i in range(n):
-        for p in range(start[i], start[i + 1]):
-            rows[p] = i
+    m = start[n]
+    rows = np.zeros(m, np.int32)
+    for i in range(1, n):
+        if start[i] < m:
+            rows[start[i]] += 1
+    acc = np.int32(0)
+    for p in range(m):
+        acc += rows[p]
+        rows[p] = acc
     return rows
