@@ -740,9 +740,9 @@ def ghost_rows(n, start, mid, nbr, code, t):
     its own ghost ``g``: ``nbr[p]`` becomes ``n + g``, the ghost's source is ``gsrc[g]`` (the
     old ``nbr[p]``) and its shift ``gshift[g] = t[code[p]]``, so that a ghost at
     ``x[gsrc[g]] + gshift[g]`` stands for the image the pair sees. The force kernels then need
-    one loop per row and no shift look-ups. Ghosts are numbered by source (then by row), so a
-    particle's ghosts are consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` folds them
-    in parallel, in a fixed order). Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
+    no shift look-ups. Ghosts are numbered by source (then by row), so a particle's ghosts are
+    consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` and FIRE's passes fold them per
+    chunk of sources, in a fixed order). Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
     (G, 3))``; rows keep their order and ``start``.
     """
     cnt = np.zeros(n + 1, np.int64)
