@@ -1,11 +1,11 @@
 """Micro-benchmark of the engine's pieces, and whole FIRE runs against an earlier revision.
 
 Times, on the relaxed benchmark configuration of ``bench_fire.py`` (phi = 0.66, skin 0.3), the
-pieces of one FIRE step of the current engine (force kernel over the ghost-row half list,
-ghost update and fold, the two FIRE passes, a list rebuild: wrap, renumber, build), minimum of
-``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
-(ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported
-to a temporary folder, run in a subprocess with its own ``benchmarks/micro_engine.py``) are
+pieces of one FIRE step of the current engine (force kernel over the ghost-row half list, the
+two FIRE passes with the ghost update and fold, a list rebuild: wrap, renumber, build), minimum
+of ``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
+(ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported to
+a temporary folder, run in a subprocess with its own ``benchmarks/micro_engine.py``) are
 interleaved with the current ones, so both see the same machine load.
 
 Usage::

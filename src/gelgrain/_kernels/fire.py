@@ -338,10 +338,13 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     # f and fbuf (rows: N particles, then G ghosts) are zero on entry to the force kernel:
     # real rows of f are zeroed by _update once used, those of fbuf by _half_kick_dots (which
-    # sums them and folds the ghost rows into their sources); _update moves the ghosts
+    # sums them and folds the ghost rows into their sources); _update moves the ghosts. So
+    # they are all zero at a rebuild, and they are allocated with room for more ghosts: they
+    # stay while the ghosts fit (no new pages to fault in at every rebuild; rows past
+    # N + G are never touched)
     ng = gsrc.shape[0]
-    fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
-    f = np.zeros((n + ng, 3))
+    f = np.zeros((n + ng + ng // 4 + 64, 3))
+    fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
     e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
@@ -422,9 +425,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 return step, 0, e, np.sqrt(fmax2), rebuilds, status
             bounds = chunk_bounds(start, FORCE_CHUNKS)
             ng = gsrc.shape[0]
-            if f.shape[0] != n + ng:
-                f = np.zeros((n + ng, 3))
-                fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
+            if f.shape[0] < n + ng:
+                f = np.zeros((n + ng + ng // 4 + 64, 3))
+                fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
             ref = xd[:n, :3].copy()
             rebuilds += 1
         e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
