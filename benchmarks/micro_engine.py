@@ -1,9 +1,10 @@
 """Micro-benchmark of the engine's pieces, and whole FIRE runs against an earlier revision.
 
 Times, on the relaxed benchmark configuration of ``bench_fire.py`` (phi = 0.66, skin 0.3), the
-pieces of one FIRE step of the current engine (force kernel over the ghost-row half list, the
-two FIRE passes with the ghost update and fold, a list rebuild: wrap, renumber, build), minimum
-of ``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
+pieces of one FIRE step of the current engine (force kernel over the ghost-row half list; its
+general loop, with species table and attractive well, on the same pairs; the two FIRE passes
+with the ghost update and fold; a list rebuild: wrap, renumber, build), minimum of
+``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
 (ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported to
 a temporary folder, run in a subprocess with its own ``benchmarks/micro_engine.py``) are
 interleaved with the current ones, so both see the same machine load.
@@ -144,6 +145,9 @@ def bench(p, threads, repeats):
         fns = {
             "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, rows, nbr,
                                                   b, fbuf, f, 1.0),
+            # the general loop (species table, attractive well) on the same pairs
+            "force_general": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start,
+                                                          rows, nbr, b, fbuf, f, -1.0),
             "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0, gsrc,
                                             gshift),
             "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc),
