@@ -501,6 +501,14 @@ def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
     return r, nplain, a_joined
 
 
+@njit(**NJIT)
+def _candidate_buffers(nb):
+    """Buffers of :func:`_shell_rows` for ``nb`` candidates: x, y, z, radius, index, image
+    code, pair flag."""
+    return (np.empty(nb), np.empty(nb), np.empty(nb), np.empty(nb), np.empty(nb, np.int32),
+            np.empty(nb, np.int8), np.empty(nb, np.uint64))
+
+
 @njit(**NJIT_NP)
 def _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br, bj, bk):
     """Copy the stencil ranges' particles (positions shifted by their image, radii, indices,
@@ -548,13 +556,7 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
     rhi = np.empty(16, np.int64)
     rcode = np.empty(16, np.int64)
     nb = 256
-    bx = np.empty(nb)
-    by = np.empty(nb)
-    bz = np.empty(nb)
-    br = np.empty(nb)
-    bj = np.empty(nb, np.int32)
-    bk = np.empty(nb, np.int8)
-    flag = np.empty(nb, np.uint64)
+    bx, by, bz, br, bj, bk, flag = _candidate_buffers(nb)
     ucap = np.uint64(cap)
     p = np.uint64(p0)
     for ci in range(c_lo, c_hi):
@@ -564,13 +566,7 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
             need += rhi[q] - rlo[q]
         if need > nb:
             nb = 2 * need
-            bx = np.empty(nb)
-            by = np.empty(nb)
-            bz = np.empty(nb)
-            br = np.empty(nb)
-            bj = np.empty(nb, np.int32)
-            bk = np.empty(nb, np.int8)
-            flag = np.empty(nb, np.uint64)
+            bx, by, bz, br, bj, bk, flag = _candidate_buffers(nb)
         if nr > 0 and cstart[ci + 1] > cstart[ci]:
             m, mplain = _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br,
                                            bj, bk)

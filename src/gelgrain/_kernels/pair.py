@@ -248,20 +248,10 @@ def _pair_table(kmat, kamat, rcmat, shift):
 
 
 @njit(**NJIT_NP)
-def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
-    """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
-    continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
-    fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
-    overlap min(r - s, 0) is zero out of contact."""
-    keep = 1.0 if i == prev else 0.0
-    a = _U4 * i
-    b = _U4 * j
-    dx = x[b] - x[a]
-    dy = x[b + _U1] - x[a + _U1]
-    dz = x[b + _U2] - x[a + _U2]
-    r = np.sqrt(dx * dx + dy * dy + dz * dz)
-    ext = min(r - (x[a + _U3] + x[b + _U3]), 0.0)
-    cc = k * ext / r
+def _add_pair(g, h, i, j, cc, dx, dy, dz, keep, fx, fy, fz):
+    """The force cc (dx, dy, dz) of pair (i, j) on j added into ``g``; the running row sum
+    (fx, fy, fz), restarted when ``keep`` is 0, continued with it and stored at row i of
+    ``h``; returns the sum."""
     gx = cc * dx
     gy = cc * dy
     gz = cc * dz
@@ -276,6 +266,24 @@ def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
     h[q] = fx
     h[q + _U1] = fy
     h[q + _U2] = fz
+    return fx, fy, fz
+
+
+@njit(**NJIT_NP)
+def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
+    """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
+    continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
+    fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
+    overlap min(r - s, 0) is zero out of contact."""
+    keep = 1.0 if i == prev else 0.0
+    a = _U4 * i
+    b = _U4 * j
+    dx = x[b] - x[a]
+    dy = x[b + _U1] - x[a + _U1]
+    dz = x[b + _U2] - x[a + _U2]
+    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+    ext = min(r - (x[a + _U3] + x[b + _U3]), 0.0)
+    fx, fy, fz = _add_pair(g, h, i, j, k * ext / r, dx, dy, dz, keep, fx, fy, fz)
     return fx, fy, fz, ext * ext
 
 
@@ -298,21 +306,7 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
     cin = 1.0 if ext < 0.0 else 0.0
     cwell = 1.0 if r < tab[t + _U2] * s else 0.0
     coef = cin * tab[t] + (1.0 - cin) * cwell * tab[t + _U1]
-    cc = coef * ext / r
-    gx = cc * dx
-    gy = cc * dy
-    gz = cc * dz
-    fx = fx * keep + gx
-    fy = fy * keep + gy
-    fz = fz * keep + gz
-    c = _U3 * j
-    g[c] -= gx
-    g[c + _U1] -= gy
-    g[c + _U2] -= gz
-    q = _U3 * i
-    h[q] = fx
-    h[q + _U1] = fy
-    h[q + _U2] = fz
+    fx, fy, fz = _add_pair(g, h, i, j, coef * ext / r, dx, dy, dz, keep, fx, fy, fz)
     return fx, fy, fz, coef * ext * ext - cwell * tab[t + _U3] * s * s
 
 
