@@ -381,9 +381,11 @@ def parse(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="timed runs, median taken (3)")
     ap.add_argument("--large", action="store_true", help="add N = 262144")
     ap.add_argument("--protocol-sizes", type=csv_ints, default=None,
-                    help="N for paper_protocol in-process (default: 4096, 32768 if in --sizes)")
+                    help="N for paper_protocol in-process (default: 4096, 32768 if in --sizes; "
+                         "'' or 0 for none)")
     ap.add_argument("--pack-sizes", type=csv_ints, default=[10_000, 100_000],
-                    help="N for the whole `gelgrain pack` process (10000,100000; '' for none)")
+                    help="N for the whole `gelgrain pack` process (10000,100000; '' or 0 for "
+                         "none)")
     ap.add_argument("--no-force-check", action="store_true")
     ap.add_argument("--seed", type=int, default=0, help="seed of the benchmark configuration")
     ap.add_argument("--timeout", type=float, default=1800.0, help="per peer run [s]")
@@ -395,6 +397,13 @@ def parse(argv=None):
         a.sizes.append(262144)
     if a.protocol_sizes is None:
         a.protocol_sizes = [n for n in a.sizes if n <= 32768]
+    # 0 stands for "none" as well as an empty list
+    a.protocol_sizes = [n for n in a.protocol_sizes if n != 0]
+    a.pack_sizes = [n for n in a.pack_sizes if n != 0]
+    for name in ("sizes", "protocol_sizes", "pack_sizes"):
+        if any(n < 2 for n in getattr(a, name)):
+            ap.error(f"--{name.replace('_', '-')}: {getattr(a, name)}; expected N >= 2 "
+                     "(or 0 for none where allowed)")
     a.peers = {x.strip() for x in a.peers.split(",") if x.strip()}
     bad = a.peers - {"gelgrain", "lammps", "jaxmd"}
     if bad:
@@ -439,8 +448,8 @@ def main(argv=None) -> int:
         f"{args.steps} FIRE steps per run, median of {args.repeats}. Force check on N = 1000 "
         "(against gelgrain.potentials.energy_and_forces):",
         *[f"- {nt}" for nt in notes], "",
-        "## Packing protocol (paper: phi0 = 0.645, shrink until E < 1e-3)", "",
-        protocol_table(prot), "",
+        *(["## Packing protocol (paper: phi0 = 0.645, shrink until E < 1e-3)", "",
+           protocol_table(prot), ""] if prot else []),
     ])
     print(text)
     if args.out:
