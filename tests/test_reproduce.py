@@ -68,6 +68,11 @@ def test_aggregate_and_crossing_by_hand():
     assert aggregate(rows, 1.10, [0.3]) == []
     assert crossing([0.1, 0.2, 0.3], [0.0, 0.2, 0.6], 0.4) == pytest.approx(0.25)
     assert crossing([0.1, 0.2], [0.0, 0.1], 0.5) is None
+    # NaN is a hole: leading holes are skipped, a crossing right after one is not located
+    nan = float("nan")
+    assert crossing([0.1, 0.2, 0.3], [nan, 0.2, 0.6], 0.4) == pytest.approx(0.25)
+    assert crossing([0.1, 0.2, 0.3], [0.0, nan, 0.6], 0.4) is None
+    assert crossing([0.1, 0.2], [nan, nan], 0.4) is None
 
 
 @pytest.fixture(scope="module")

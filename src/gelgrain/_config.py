@@ -11,6 +11,7 @@ import contextlib
 import os
 
 import numba
+import numpy as np
 
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
@@ -26,6 +27,18 @@ FORCE_CHUNKS = max(1, int(os.environ.get("GELGRAIN_FORCE_CHUNKS", "2")))
 
 NJIT = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
 NJIT_PAR = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True, "parallel": True}
+# Hot loops of the engine: numpy's error model (x / 0 gives inf or nan, caught by the callers'
+# finiteness checks) instead of Python's, which puts a zero test and a ZeroDivisionError branch
+# on every division and keeps LLVM from vectorising the loop.
+NJIT_NP = {**NJIT, "error_model": "numpy"}
+
+# Unsigned index constants for those loops: in numba ``4 * i`` with an unsigned ``i`` is
+# signed (int64 literal), which brings back the negative-index wrap-around code; ``U4 * i``
+# stays unsigned.
+U1 = np.uint64(1)
+U2 = np.uint64(2)
+U3 = np.uint64(3)
+U4 = np.uint64(4)
 
 
 def get_num_threads() -> int:

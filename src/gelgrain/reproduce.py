@@ -583,13 +583,22 @@ def write_csv(path, rows, columns) -> None:
 
 
 def crossing(alphas, values, level: float):
-    """First alpha where ``values`` reaches ``level`` (linear interpolation; None if never)."""
+    """First alpha where ``values`` reaches ``level`` (linear interpolation; None if never).
+
+    NaN values are holes of the grid: leading ones are skipped, and a crossing right after a
+    hole cannot be located (None)."""
     a = np.asarray(alphas, float)
     v = np.asarray(values, float)
-    for k in range(len(a)):
-        if v[k] >= level:
-            if k == 0:
-                return float(a[0])
+    ok = np.isfinite(v)
+    if not ok.any():
+        return None
+    k0 = int(np.argmax(ok))
+    for k in range(k0, len(a)):
+        if ok[k] and v[k] >= level:
+            if k == k0:
+                return float(a[k])
+            if not ok[k - 1]:
+                return None
             return float(a[k - 1] + (level - v[k - 1]) * (a[k] - a[k - 1]) / (v[k] - v[k - 1]))
     return None
 

@@ -222,23 +222,16 @@ def modulus_onset(alphas, values, level: float = MODULUS_LEVEL):
     points). NaN (a state without moduli, e.g. an unconverged relaxation) is a hole, not a 0:
     None if the crossing falls next to a hole (it cannot be located), or if M_max - M_0 < 1e-8
     (a modulus that does not rise on the grid)."""
-    a, v = np.asarray(alphas, float), np.asarray(values, float)
+    from .reproduce import crossing
+
+    v = np.asarray(values, float)
     ok = np.isfinite(v)
     if not ok.any():
         return None
     base, top = float(v[ok][0]), float(v[ok].max())
     if top - base < 1e-8:
         return None
-    u = (v - base) / (top - base)
-    k0 = int(np.argmax(ok))
-    for k in range(k0, len(a)):
-        if ok[k] and u[k] >= level:
-            if k == k0:
-                return float(a[k])
-            if not ok[k - 1]:
-                return None
-            return float(a[k - 1] + (level - u[k - 1]) * (a[k] - a[k - 1]) / (u[k] - u[k - 1]))
-    return None
+    return crossing(alphas, (v - base) / (top - base), level)
 
 
 def modulus_jump(alphas, values):

@@ -12,15 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_PAR
-
-# loops with numpy's error model (no ZeroDivisionError branches)
-NJIT_NP = {**NJIT, "error_model": "numpy"}
-# unsigned constants: ``4 * i`` with i unsigned is signed in numba (wrap-around code)
-_U1 = np.uint64(1)
-_U2 = np.uint64(2)
-_U3 = np.uint64(3)
-_U4 = np.uint64(4)
+from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4
 
 
 @njit(**NJIT)
@@ -304,17 +296,13 @@ def spatial_order(pos, h, cell_size):
 def list_to_pairs(start, nbr, code):
     """Expand a CSR list to pair arrays ``(i, j, image)`` with image (M, 3) int64."""
     m = nbr.shape[0]
-    n = start.shape[0] - 1
-    ii = np.empty(m, np.int64)
     img = np.empty((m, 3), np.int64)
-    for i in range(n):
-        for p in range(start[i], start[i + 1]):
-            ii[p] = i
-            c = np.int64(code[p])
-            img[p, 0] = c // 9 - 1
-            img[p, 1] = (c // 3) % 3 - 1
-            img[p, 2] = c % 3 - 1
-    return ii, nbr.copy(), img
+    for p in range(m):
+        c = np.int64(code[p])
+        img[p, 0] = c // 9 - 1
+        img[p, 1] = (c // 3) % 3 - 1
+        img[p, 2] = c % 3 - 1
+    return pair_rows(start).astype(np.int64), nbr.copy(), img
 
 
 # ------------------------------------------------------------------------------------------
@@ -369,66 +357,6 @@ def cell_sort(pos, h, nc):
         counts[c + 1] += 1
     order = _stable_order(cell, counts)
     return order, counts
-
-
-@njit(**NJIT)
-def _stencil(ci, nc):
-    """The 13 forward neighbour cells of cell ``ci`` and their image codes, unshifted first.
-
-    Returns ``(cells, codes, n_plain)``: the first ``n_plain`` entries have code 13.
-    """
-    cz = ci % nc[2]
-    cy = (ci // nc[2]) % nc[1]
-    cx = ci // (nc[1] * nc[2])
-    cells = np.empty(13, np.int64)
-    codes = np.empty(13, np.int64)
-    tmpc = np.empty(13, np.int64)
-    tmpk = np.empty(13, np.int64)
-    a = 0
-    b = 0
-    for o in range(13):
-        # forward offsets: (1, *, *) 9, (0, 1, *) 3, (0, 0, 1) 1
-        if o < 9:
-            ox, oy, oz = 1, o // 3 - 1, o % 3 - 1
-        elif o < 12:
-            ox, oy, oz = 0, 1, o - 10
-        else:
-            ox, oy, oz = 0, 0, 1
-        jx = cx + ox
-        jy = cy + oy
-        jz = cz + oz
-        ix = 0
-        iy = 0
-        iz = 0
-        if jx >= nc[0]:
-            jx -= nc[0]
-            ix = 1
-        if jy < 0:
-            jy += nc[1]
-            iy = -1
-        elif jy >= nc[1]:
-            jy -= nc[1]
-            iy = 1
-        if jz < 0:
-            jz += nc[2]
-            iz = -1
-        elif jz >= nc[2]:
-            jz -= nc[2]
-            iz = 1
-        k = 9 * (ix + 1) + 3 * (iy + 1) + (iz + 1)
-        cj = (jx * nc[1] + jy) * nc[2] + jz
-        if k == IMAGE_NONE:
-            cells[a] = cj
-            codes[a] = k
-            a += 1
-        else:
-            tmpc[b] = cj
-            tmpk[b] = k
-            b += 1
-    for q in range(b):
-        cells[a + q] = tmpc[q]
-        codes[a + q] = tmpk[q]
-    return cells, codes, a
 
 
 @njit(**NJIT)
@@ -523,11 +451,11 @@ def _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br, bj, bk
         sy = t[k, 1]
         sz = t[k, 2]
         for j in range(np.uint64(rlo[q]), np.uint64(rhi[q])):
-            c = _U4 * j
+            c = U4 * j
             bx[m] = x[c] + sx
-            by[m] = x[c + _U1] + sy
-            bz[m] = x[c + _U2] + sz
-            br[m] = x[c + _U3]
+            by[m] = x[c + U1] + sy
+            bz[m] = x[c + U2] + sz
+            br[m] = x[c + U3]
             bj[m] = j
             bk[m] = k
             m += 1
@@ -576,19 +504,19 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
         ump = np.uint64(mplain)
         a1 = cstart[ci + 2] if a_joined else cstart[ci + 1]
         for i in range(np.uint64(cstart[ci]), np.uint64(cstart[ci + 1])):
-            b = _U4 * i
+            b = U4 * i
             xi = x[b]
-            yi = x[b + _U1]
-            zi = x[b + _U2]
-            ri = x[b + _U3]
+            yi = x[b + U1]
+            zi = x[b + U2]
+            ri = x[b + U3]
             start[i] = p
             # own cell j > i (and the (0, 0, 1) cell when unshifted), no shift
-            for j in range(i + _U1, np.uint64(a1)):
-                c = _U4 * j
+            for j in range(i + U1, np.uint64(a1)):
+                c = U4 * j
                 dx = x[c] - xi
-                dy = x[c + _U1] - yi
-                dz = x[c + _U2] - zi
-                cut = factor * (ri + x[c + _U3]) + skin
+                dy = x[c + U1] - yi
+                dz = x[c + U2] - zi
+                cut = factor * (ri + x[c + U3]) + skin
                 w = min(p, ucap)  # branch-free: slot ``cap`` is scratch
                 nbr[w] = j
                 p += np.uint64(dx * dx + dy * dy + dz * dz < cut * cut)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import FORCE_CHUNKS, NJIT, NJIT_PAR
+from .._config import FORCE_CHUNKS, NJIT, NJIT_NP, NJIT_PAR, U3, U4
 from .box import wrap_positions
 from .cells import (
     build_list,
@@ -63,12 +63,6 @@ def _pass_chunks(n):
     particles took ~10% of the pass)."""
     return max(1, min(_NCHUNK, n // _CHUNK_MIN))
 
-# Update passes: flat views and unsigned indices (no wrap-around code), one pass per step each.
-NJIT_NP = {**NJIT, "error_model": "numpy"}
-
-
-_U3 = np.uint64(3)
-_U4 = np.uint64(4)
 
 
 @njit(**NJIT_NP)
@@ -80,8 +74,8 @@ def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
     hk = 0.5 * dt * inv_m
     dk = dt * inv_m
     for i in range(np.uint64(lo), np.uint64(hi)):
-        p = _U4 * i
-        q = _U3 * i
+        p = U4 * i
+        q = U3 * i
         d2 = 0.0
         for d in range(3):
             fd = f[q + d]
@@ -157,8 +151,8 @@ def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
     ff = 0.0
     vv = 0.0
     fm = 0.0
-    k0 = _U3 * np.uint64(lo)
-    k1 = _U3 * np.uint64(hi)
+    k0 = U3 * np.uint64(lo)
+    k1 = U3 * np.uint64(hi)
     if nb == 2:
         for k in range(k0, k1):
             fd = f[k] + fb0[k] + fb1[k]
@@ -186,7 +180,7 @@ def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
             ff += fd * fd
             vv += vd * vd
     for i in range(np.uint64(lo), np.uint64(hi)):
-        q = _U3 * i
+        q = U3 * i
         fm = max(fm, f[q] * f[q] + f[q + 1] * f[q + 1] + f[q + 2] * f[q + 2])
     return p, ff, vv, fm
 

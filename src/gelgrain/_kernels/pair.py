@@ -16,12 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_PAR
-
-# Pair loops of the engine: numpy's error model (x / 0 gives inf or nan, caught by the callers'
-# finiteness checks) instead of Python's, which puts a zero test and a ZeroDivisionError branch
-# on every division and keeps LLVM from vectorising the loop.
-NJIT_NP = {**NJIT, "error_model": "numpy"}
+from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4
 
 
 @njit(**NJIT)
@@ -225,11 +220,6 @@ def uniform_repulsion(kmat, kamat, species):
 # the last buffer ``fbuf[C - 1]`` (the rows of different chunks are disjoint). All are added
 # to ``f`` in a fixed order, so results do not depend on the thread count.
 
-_U1 = np.uint64(1)
-_U2 = np.uint64(2)
-_U3 = np.uint64(3)
-_U4 = np.uint64(4)
-
 
 @njit(**NJIT_NP)
 def _pair_table(kmat, kamat, rcmat, shift):
@@ -258,14 +248,14 @@ def _add_pair(g, h, i, j, cc, dx, dy, dz, keep, fx, fy, fz):
     fx = fx * keep + gx
     fy = fy * keep + gy
     fz = fz * keep + gz
-    c = _U3 * j
+    c = U3 * j
     g[c] -= gx
-    g[c + _U1] -= gy
-    g[c + _U2] -= gz
-    q = _U3 * i
+    g[c + U1] -= gy
+    g[c + U2] -= gz
+    q = U3 * i
     h[q] = fx
-    h[q + _U1] = fy
-    h[q + _U2] = fz
+    h[q + U1] = fy
+    h[q + U2] = fz
     return fx, fy, fz
 
 
@@ -276,13 +266,13 @@ def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
     fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
     overlap min(r - s, 0) is zero out of contact."""
     keep = 1.0 if i == prev else 0.0
-    a = _U4 * i
-    b = _U4 * j
+    a = U4 * i
+    b = U4 * j
     dx = x[b] - x[a]
-    dy = x[b + _U1] - x[a + _U1]
-    dz = x[b + _U2] - x[a + _U2]
+    dy = x[b + U1] - x[a + U1]
+    dz = x[b + U2] - x[a + U2]
     r = np.sqrt(dx * dx + dy * dy + dz * dz)
-    ext = min(r - (x[a + _U3] + x[b + _U3]), 0.0)
+    ext = min(r - (x[a + U3] + x[b + U3]), 0.0)
     fx, fy, fz = _add_pair(g, h, i, j, k * ext / r, dx, dy, dz, keep, fx, fy, fz)
     return fx, fy, fz, ext * ext
 
@@ -294,20 +284,20 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
     k in contact, k_att in the well (r < r_c s), 0 beyond, selected arithmetically (a branch
     on contact is taken half the time: mispredicted)."""
     keep = 1.0 if i == prev else 0.0
-    a = _U4 * i
-    b = _U4 * j
+    a = U4 * i
+    b = U4 * j
     dx = x[b] - x[a]
-    dy = x[b + _U1] - x[a + _U1]
-    dz = x[b + _U2] - x[a + _U2]
+    dy = x[b + U1] - x[a + U1]
+    dz = x[b + U2] - x[a + U2]
     r = np.sqrt(dx * dx + dy * dy + dz * dz)
-    s = x[a + _U3] + x[b + _U3]
+    s = x[a + U3] + x[b + U3]
     ext = r - s
-    t = _U4 * (np.uint64(species[i]) * ns + np.uint64(species[j]))
+    t = U4 * (np.uint64(species[i]) * ns + np.uint64(species[j]))
     cin = 1.0 if ext < 0.0 else 0.0
-    cwell = 1.0 if r < tab[t + _U2] * s else 0.0
-    coef = cin * tab[t] + (1.0 - cin) * cwell * tab[t + _U1]
+    cwell = 1.0 if r < tab[t + U2] * s else 0.0
+    coef = cin * tab[t] + (1.0 - cin) * cwell * tab[t + U1]
     fx, fy, fz = _add_pair(g, h, i, j, coef * ext / r, dx, dy, dz, keep, fx, fy, fz)
-    return fx, fy, fz, coef * ext * ext - cwell * tab[t + _U3] * s * s
+    return fx, fy, fz, coef * ext * ext - cwell * tab[t + U3] * s * s
 
 
 @njit(**NJIT_NP)
@@ -322,59 +312,59 @@ def _rep_loop(xd, k, rows, nbr, plo, phi, fb, fr):
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    prev = np.uint64(rows[plo]) if phi > plo else _U1
+    prev = np.uint64(rows[plo]) if phi > plo else U1
     p = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
     while p < end2:
         i0 = np.uint64(rows[p])
         j0 = np.uint64(nbr[p])
-        i1 = np.uint64(rows[p + _U1])
-        j1 = np.uint64(nbr[p + _U1])
+        i1 = np.uint64(rows[p + U1])
+        j1 = np.uint64(nbr[p + U1])
         fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
         fx, fy, fz, e1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
         prev = i1
         e += e0 + e1
-        p += _U2
+        p += U2
     while p < np.uint64(phi):
         i0 = np.uint64(rows[p])
         fx, fy, fz, e0 = _rep_one(x, g, h, i0, np.uint64(nbr[p]), prev, fx, fy, fz, k)
         prev = i0
         e += e0
-        p += _U1
+        p += U1
     return 0.5 * k * e
 
 
 @njit(**NJIT_NP)
-def _mix_loop(xd, species, tab, rows, nbr, plo, phi, fb, fr):
-    """Pairs plo..phi of the general interaction, as :func:`_rep_loop`."""
+def _mix_loop(xd, species, ns, tab, rows, nbr, plo, phi, fb, fr):
+    """Pairs plo..phi of the general interaction (``ns`` species, table ``tab`` of
+    :func:`_pair_table`), as :func:`_rep_loop`."""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
     h = fr.reshape(fr.shape[0] * 3)
-    ns = np.uint64(np.sqrt(tab.shape[0] // 4) + 0.5)
     e = 0.0
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    prev = np.uint64(rows[plo]) if phi > plo else _U1
+    prev = np.uint64(rows[plo]) if phi > plo else U1
     p = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
     while p < end2:
         i0 = np.uint64(rows[p])
         j0 = np.uint64(nbr[p])
-        i1 = np.uint64(rows[p + _U1])
-        j1 = np.uint64(nbr[p + _U1])
+        i1 = np.uint64(rows[p + U1])
+        j1 = np.uint64(nbr[p + U1])
         fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
         fx, fy, fz, e1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns, tab)
         prev = i1
         e += e0 + e1
-        p += _U2
+        p += U2
     while p < np.uint64(phi):
         i0 = np.uint64(rows[p])
         fx, fy, fz, e0 = _mix_one(x, g, h, i0, np.uint64(nbr[p]), prev, fx, fy, fz, species,
                                   ns, tab)
         prev = i0
         e += e0
-        p += _U1
+        p += U1
     return 0.5 * e
 
 
@@ -496,6 +486,7 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
     ech = np.zeros(nchunk)
     fr = fbuf[nchunk - 1]
     tab = _pair_table(kmat, kamat, rcmat, shift)
+    ns = np.uint64(kmat.shape[0])
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = start[bounds[c]]
@@ -503,7 +494,7 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
         if k_uniform > 0.0:
             ech[c] = _rep_loop(xd, k_uniform, rows, nbr, plo, phi, fb, fr)
         else:
-            ech[c] = _mix_loop(xd, species, tab, rows, nbr, plo, phi, fb, fr)
+            ech[c] = _mix_loop(xd, species, ns, tab, rows, nbr, plo, phi, fb, fr)
     return _serial_sum(ech)
 
 
