@@ -660,14 +660,17 @@ def split_rows(start, nbr, code):
 def ghost_rows(n, start, mid, nbr, code, t):
     """Turn a split list's boundary-crossing pairs into pairs with ghost particles.
 
-    Every shifted entry p of row i (``mid[i] <= p < start[i + 1]``, image code ``code[p]``) gets
-    its own ghost ``g``: ``nbr[p]`` becomes ``n + g``, the ghost's source is ``gsrc[g]`` (the
-    old ``nbr[p]``) and its shift ``gshift[g] = t[code[p]]``, so that a ghost at
-    ``x[gsrc[g]] + gshift[g]`` stands for the image the pair sees. The force kernels then need
-    no shift look-ups. Ghosts are numbered by source (then by row), so a particle's ghosts are
-    consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` and FIRE's passes fold them per
-    chunk of sources, in a fixed order). Returns ``(nbr (M,) int32, gsrc (G,) int64, gshift
-    (G, 3))``; rows keep their order and ``start``.
+    The shifted entries p of row i (``mid[i] <= p < start[i + 1]``, image code ``code[p]``)
+    point at the periodic images of their particles ``nbr[p]``; each distinct image (source,
+    code) gets one ghost ``g``, shared by all the entries that see it: ``nbr[p]`` becomes
+    ``n + g``, the ghost's source is ``gsrc[g]`` and its shift ``gshift[g] = t[code[p]]``, so
+    that a ghost at ``x[gsrc[g]] + gshift[g]`` stands for the image. The force kernels then
+    need no shift look-ups. Ghosts are numbered by source (then by first use in row order),
+    so a particle's ghosts are consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` and
+    FIRE's passes fold them per chunk of sources, in a fixed order). One ghost per image,
+    not per pair, makes about 3x fewer ghost rows to move and fold every step. Returns
+    ``(nbr (M,) int32, gsrc (G,) int64, gshift (G, 3))``; rows keep their order and
+    ``start``.
     """
     cnt = np.zeros(n + 1, np.int64)
     for i in range(n):
@@ -675,22 +678,35 @@ def ghost_rows(n, start, mid, nbr, code, t):
             cnt[nbr[p] + 1] += 1
     for j in range(n):
         cnt[j + 1] += cnt[j]
-    ng = cnt[n]
-    out = nbr.copy()
-    gsrc = np.empty(ng, np.int64)
-    gshift = np.empty((ng, 3))
+    ns = cnt[n]
+    # the shifted entries bucketed by source, in row order
+    ent = np.empty(ns, np.int64)
+    fill = cnt[:n].copy()
     for i in range(n):
         for p in range(mid[i], start[i + 1]):
             j = nbr[p]
-            g = cnt[j]
-            cnt[j] += 1
-            gsrc[g] = j
+            ent[fill[j]] = p
+            fill[j] += 1
+    out = nbr.copy()
+    gsrc = np.empty(ns, np.int64)
+    gshift = np.empty((ns, 3))
+    owner = np.full(t.shape[0], -1, np.int64)  # source whose ghost of code k is gid[k]
+    gid = np.zeros(t.shape[0], np.int64)
+    g = 0
+    for j in range(n):
+        for e in range(cnt[j], cnt[j + 1]):
+            p = ent[e]
             k = code[p]
-            gshift[g, 0] = t[k, 0]
-            gshift[g, 1] = t[k, 1]
-            gshift[g, 2] = t[k, 2]
-            out[p] = n + g
-    return out, gsrc, gshift
+            if owner[k] != j:
+                owner[k] = j
+                gid[k] = g
+                gsrc[g] = j
+                gshift[g, 0] = t[k, 0]
+                gshift[g, 1] = t[k, 1]
+                gshift[g, 2] = t[k, 2]
+                g += 1
+            out[p] = n + gid[k]
+    return out, gsrc[:g].copy(), gshift[:g].copy()
 
 
 @njit(**NJIT)
