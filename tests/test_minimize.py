@@ -23,6 +23,23 @@ def test_fire_lowers_energy_and_converges(variant):
     assert potentials.energy(p, pot) == pytest.approx(e0)
 
 
+@pytest.mark.parametrize("n", [400, 3000])
+def test_fire_reported_forces_match_recomputed_in_a_dilute_run(n):
+    """A dilute, fast-moving start (many rebuilds, rows that gain and lose their pairs): the
+    energy and max |F_i| FIRE reports after a fixed number of steps are those recomputed
+    from scratch at the returned positions (the engine's force buffers and row totals carry
+    nothing stale across rebuilds)."""
+    p = make_random(n=n, phi=0.35, seed=11, frac_coated=0.0)
+    rng = np.random.default_rng(2)
+    p = Packing(p.box, p.positions, p.diameters * rng.uniform(1.0, 1.9, n) ** (1 / 3))
+    pot = Harmonic(k_att=0.0)
+    q, res = fire(p, pot, ftol=0.0, max_steps=150)
+    assert res.reason == "max_steps" and res.rebuilds > 3
+    e1, f = potentials.energy_and_forces(q, pot)
+    assert res.energy == pytest.approx(e1, rel=1e-10)
+    assert res.fmax == pytest.approx(np.max(np.linalg.norm(f, axis=1)), rel=1e-8)
+
+
 def test_energy_monotone_over_blocks():
     p = make_random(n=300, phi=0.66, seed=2, frac_coated=0.3)
     pot = Harmonic()
@@ -158,24 +175,31 @@ def test_fire_bitwise_identical_for_any_thread_count_and_input_order():
 
 @pytest.mark.parametrize("nb", [1, 2, 3])
 def test_fire_dot_pass_sums_force_buffers_and_ghosts(nb):
-    """FIRE's dot-product pass folds every ghost's force (its row of f and of every buffer)
-    into its source, adds every chunk buffer to the forces (nb = 2 is the default
-    GELGRAIN_FORCE_CHUNKS = 2 with its row buffer, nb > 2 the merging path), zeroes the buffers
-    and ghost rows, and returns F.v, |F|^2, |v|^2, max |F_i|^2 of the kicked velocities."""
+    """FIRE's dot-product pass folds every ghost's force (its row of f and of every chunk
+    buffer) into its source, adds every buffer to the forces (nb = 2 is the default
+    GELGRAIN_FORCE_CHUNKS = 2, chunk 1's buffer and the row buffer; nb > 2 the merging path),
+    zeroes the chunk buffers and ghost rows, keeps the row buffer (the force kernel
+    overwrites it), and returns F.v, |F|^2, |v|^2, max |F_i|^2 of the kicked velocities. A
+    chunk buffer is zero before its chunk's first row (those rows are not read)."""
     from gelgrain._kernels import fire as kf
 
     rng = np.random.default_rng(3)
     n, ng = 1000, 37
+    bounds = np.array([*[0, 310, 720][:nb], n])
     v = rng.normal(size=(n, 3))
     f = rng.normal(size=(n + ng, 3))
     fbuf = rng.normal(size=(nb, n + ng, 3))
     fbuf[-1, n:] = 0.0  # the row buffer's ghost rows (ghosts have no rows)
+    for c in range(1, nb):
+        fbuf[c - 1, : bounds[c]] = 0.0  # chunk c reaches no particle before its first row
+    rowbuf = fbuf[-1].copy()
     gsrc = np.sort(rng.integers(0, n, ng))
     ft = f[:n] + fbuf[:, :n].sum(axis=0)
-    np.add.at(ft, gsrc, f[n:] + fbuf[:, n:].sum(axis=0))
+    np.add.at(ft, gsrc, f[n:] + fbuf[:-1, n:].sum(axis=0))
     vt = v + 0.5 * 0.1 * ft
-    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc)
-    assert np.allclose(f[:n], ft) and np.allclose(v, vt) and np.all(fbuf == 0.0)
+    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, bounds)
+    assert np.allclose(f[:n], ft) and np.allclose(v, vt)
+    assert np.all(fbuf[:-1] == 0.0) and np.array_equal(fbuf[-1], rowbuf)
     assert np.all(f[n:] == 0.0)
     assert p == pytest.approx(np.sum(ft * vt)) and ff == pytest.approx(np.sum(ft**2))
     assert vv == pytest.approx(np.sum(vt**2))

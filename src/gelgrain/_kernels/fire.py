@@ -142,9 +142,12 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
 
 
 @njit(**NJIT_NP)
-def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
-    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f += fb0
-    (+ fb1 when ``nb`` is 2), the buffers zeroed once read (``nb`` 0: no buffers).
+def _dots_chunk(v, f, ga, gb, lo, hi, split, hk, kick):
+    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f <- (f + ga)
+    + gb, with ``ga`` (a chunk buffer, zeroed once read) read only from particle ``split`` on
+    (it is zero below: a chunk's pairs reach no particle before its first row), ``gb`` (the
+    row buffer) read and left as it is (the force kernel overwrites every row that has
+    pairs; the others stay zero).
 
     Simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
     p = 0.0
@@ -153,17 +156,13 @@ def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
     fm = 0.0
     k0 = U3 * np.uint64(lo)
     k1 = U3 * np.uint64(hi)
-    if nb == 2:
-        for k in range(k0, k1):
-            fd = f[k] + fb0[k] + fb1[k]
-            fb0[k] = 0.0
-            fb1[k] = 0.0
-            f[k] = fd
-    elif nb == 1:
-        for k in range(k0, k1):
-            fd = f[k] + fb0[k]
-            fb0[k] = 0.0
-            f[k] = fd
+    ks = U3 * np.uint64(min(max(split, lo), hi))
+    for k in range(k0, ks):
+        f[k] = f[k] + gb[k]
+    for k in range(ks, k1):
+        fd = f[k] + ga[k] + gb[k]
+        ga[k] = 0.0
+        f[k] = fd
     if kick:
         for k in range(k0, k1):
             fd = f[k]
@@ -186,30 +185,38 @@ def _dots_chunk(v, f, fb0, fb1, nb, lo, hi, hk, kick):
 
 
 @njit(**NJIT_NP)
-def _merge_buffers(fbuf, lo, hi):
-    """fbuf[0, lo:hi] += fbuf[1, lo:hi] + ... (fixed order; the others zeroed once read)."""
-    for c in range(1, fbuf.shape[0]):
-        for q in range(np.uint64(lo), np.uint64(hi)):
+def _merge_buffers(fbuf, bounds, lo, hi):
+    """fbuf[0, lo:hi] += fbuf[1, lo:hi] + ... + fbuf[C - 2, lo:hi] (fixed order; each zeroed
+    once read, and read only from its chunk's first row ``bounds[c]`` on, below which it is
+    zero); the row buffer fbuf[C - 1] is left to :func:`_dots_chunk`. Flat indices (3 per
+    particle)."""
+    for c in range(1, fbuf.shape[0] - 1):
+        q0 = max(lo, 3 * bounds[c + 1])
+        for q in range(np.uint64(q0), np.uint64(max(q0, hi))):
             fbuf[0, q] += fbuf[c, q]
             fbuf[c, q] = 0.0
 
 
 @njit(**NJIT_PAR)
-def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc):
+def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, bounds):
     """For the N real particles (rows of ``v``): fold the ghosts' forces into their sources
     (``gsrc``, :func:`gelgrain._kernels.pair.fold_ghosts`, per chunk of sources), then
-    f += fbuf[0] + fbuf[1] + ... (the force buffers' reduction, in a fixed order; the buffers
-    are zeroed once read); optionally v += dt/2 f/m; then return (F.v, |F|^2, |v|^2,
-    max_i |F_i|^2). The chunks are fixed (not one per thread): results do not depend on the
-    thread count."""
+    f += fbuf[0] + fbuf[1] + ... (the force buffers' reduction, in a fixed order; the chunk
+    buffers are zeroed once read, the row buffer fbuf[C - 1] is kept: the force kernel
+    overwrites its rows with pairs, and FIRE zeroes it at each rebuild); optionally
+    v += dt/2 f/m; then return (F.v, |F|^2, |v|^2, max_i |F_i|^2). ``bounds`` (C + 1,) are
+    the force chunks' first rows (:func:`gelgrain._kernels.pair.chunk_bounds`): chunk c's
+    buffer fbuf[c - 1] is zero before row bounds[c], which is not read. The pass's chunks
+    are fixed (not one per thread): results do not depend on the thread count."""
     n = v.shape[0]
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
     fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
     nb = fb.shape[0]
     e0 = np.empty(0)
-    fb0 = fb[0] if nb > 0 else e0
-    fb1 = fb[1] if nb == 2 else e0
+    gb = fb[nb - 1]
+    ga = fb[0] if nb > 1 else e0
+    split = bounds[1] if nb > 1 else n
     nch = _pass_chunks(n)
     part = np.zeros((nch, 4))
     for c in prange(nch):
@@ -218,9 +225,8 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc):
         glo, ghi = _ghost_span(gsrc, lo, hi)
         fold_range(f, fbuf, n, gsrc, glo, ghi)
         if nb > 2:
-            _merge_buffers(fb, 3 * lo, 3 * hi)
-        a0, a1, a2, a3 = _dots_chunk(vf, ff, fb0, fb1, nb if nb <= 2 else 1, lo, hi,
-                                     0.5 * dt * inv_m, kick)
+            _merge_buffers(fb, bounds, 3 * lo, 3 * hi)
+        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, gb, lo, hi, split, 0.5 * dt * inv_m, kick)
         part[c, 0] = a0
         part[c, 1] = a1
         part[c, 2] = a2
@@ -330,12 +336,13 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, status
     bounds = chunk_bounds(start, FORCE_CHUNKS)
-    # f and fbuf (rows: N particles, then G ghosts) are zero on entry to the force kernel:
-    # real rows of f are zeroed by _update once used, those of fbuf by _half_kick_dots (which
-    # sums them and folds the ghost rows into their sources); _update moves the ghosts. So
-    # they are all zero at a rebuild, and they are allocated with room for more ghosts: they
-    # stay while the ghosts fit (no new pages to fault in at every rebuild; rows past
-    # N + G are never touched)
+    # f and the chunk buffers fbuf[:C - 1] (rows: N particles, then G ghosts) are zero on
+    # entry to the force kernel: real rows of f are zeroed by _update once used, those of the
+    # chunk buffers by _half_kick_dots (which sums them and folds the ghost rows into their
+    # sources); _update moves the ghosts. The row buffer fbuf[C - 1] is overwritten by the
+    # kernel at every row with pairs and zeroed at each rebuild (rows without pairs stay 0).
+    # They are allocated with room for more ghosts and stay while the ghosts fit (no new
+    # pages to fault in at every rebuild; rows past N + G are never touched)
     ng = gsrc.shape[0]
     f = np.zeros((n + ng + ng // 4 + 64, 3))
     fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
@@ -372,7 +379,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
-    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc)
+    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc, bounds)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
@@ -422,11 +429,15 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             if f.shape[0] < n + ng:
                 f = np.zeros((n + ng + ng // 4 + 64, 3))
                 fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
+            else:
+                # the rows changed: rows left without pairs must not keep an old total
+                fbuf[FORCE_CHUNKS - 1, :n] = 0.0
             ref = xd[:n, :3].copy()
             rebuilds += 1
         e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
                               fbuf, f, ku)
-        p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc)
+        p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
+                                           bounds)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
             if ff > 0.0:
