@@ -150,7 +150,7 @@ def bench(p, threads, repeats):
                                                           rows, nbr, b, fbuf, f, -1.0),
             "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0, gsrc,
                                             gshift),
-            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc),
+            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc, b),
             "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
                                                       bf.SKIN, cap),
         }

@@ -625,7 +625,8 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
                 mid[i] -= shift
         dest += used[c]
     start[n] = dest
-    return start, mid, nbr[:dest].copy(), code[:dest].copy()
+    # views (no copy: the 10% slack of cap_hint is cheaper than new pages to fault in)
+    return start, mid, nbr[:dest], code[:dest]
 
 
 @njit(**NJIT)
@@ -669,8 +670,8 @@ def ghost_rows(n, start, mid, nbr, code, t):
     so a particle's ghosts are consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` and
     FIRE's passes fold them per chunk of sources, in a fixed order). One ghost per image,
     not per pair, makes about 3x fewer ghost rows to move and fold every step. Returns
-    ``(nbr (M,) int32, gsrc (G,) int64, gshift (G, 3))``; rows keep their order and
-    ``start``.
+    ``(nbr (M,) int32, gsrc (G,) int64, gshift (G, 3))``, ``nbr`` changed in place; rows
+    keep their order and ``start``.
     """
     cnt = np.zeros(n + 1, np.int64)
     for i in range(n):
@@ -687,7 +688,7 @@ def ghost_rows(n, start, mid, nbr, code, t):
             j = nbr[p]
             ent[fill[j]] = p
             fill[j] += 1
-    out = nbr.copy()
+    out = nbr  # in place
     gsrc = np.empty(ns, np.int64)
     gshift = np.empty((ns, 3))
     owner = np.full(t.shape[0], -1, np.int64)  # source whose ghost of code k is gid[k]

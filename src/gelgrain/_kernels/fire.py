@@ -16,12 +16,12 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import FORCE_CHUNKS, NJIT, NJIT_NP, NJIT_PAR, U3, U4
-from .box import wrap_positions
+from .box import _frac, wrap_positions
 from .cells import (
+    _stable_order,
     build_list,
     build_sorted_half,
     cell_grid,
-    cell_sort,
     ghost_rows,
     pair_bound2,
     pair_rows,
@@ -246,48 +246,102 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, bounds):
 
 
 @njit(**NJIT)
+def _wrap_and_bin(xd, n, images, h, nc, counts):
+    """Wrap rows 0..n of ``xd`` into the box in place (crossings added to ``images``) and
+    return each particle's cell (x-major, as :func:`gelgrain._kernels.cells.cell_sort`),
+    counting them into ``counts[c + 1]``: one pass over the particles, from the fractional
+    coordinates the wrap computes anyway."""
+    cell = np.empty(n, np.int64)
+    n0, n1, n2 = nc[0], nc[1], nc[2]
+    for i in range(n):
+        sx, sy, sz = _frac(xd[i, 0], xd[i, 1], xd[i, 2], h)
+        ix = np.floor(sx + 0.5)
+        iy = np.floor(sy + 0.5)
+        iz = np.floor(sz + 0.5)
+        xd[i, 0] -= h[0, 0] * ix + h[0, 1] * iy + h[0, 2] * iz
+        xd[i, 1] -= h[1, 1] * iy + h[1, 2] * iz
+        xd[i, 2] -= h[2, 2] * iz
+        images[i, 0] += np.int64(ix)
+        images[i, 1] += np.int64(iy)
+        images[i, 2] += np.int64(iz)
+        c0 = min(max(np.int64(np.floor((sx - ix + 0.5) * n0)), 0), n0 - 1)
+        c1 = min(max(np.int64(np.floor((sy - iy + 0.5) * n1)), 0), n1 - 1)
+        c2 = min(max(np.int64(np.floor((sz - iz + 0.5) * n2)), 0), n2 - 1)
+        c = (c0 * n1 + c1) * n2 + c2
+        cell[i] = c
+        counts[c + 1] += 1
+    return cell
+
+
+@njit(**NJIT)
 def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
     """Wrap, renumber the particles in cell order and build the ghost-row half list.
 
-    ``xd`` (N [+ G], 4) positions and radii (only the N real rows are read), ``images`` (N, 3),
-    ``species`` (N [+ G],), ``extra`` (N, 3) (velocities, external forces...) and ``perm``
-    (N,) (original index of each place) are returned permuted together, ``xd`` and
-    ``species`` with the G ghost rows appended (:func:`gelgrain._kernels.cells.ghost_rows`),
-    and with ``(start, rows, nbr, gsrc, gshift, status)`` (``rows``:
-    :func:`gelgrain._kernels.cells.pair_rows`). The list is
-    :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
+    ``xd`` (N [+ G], 4) positions and radii (only the N real rows are read; they are wrapped
+    in place), ``images`` (N, 3) (crossings added in place), ``species`` (N [+ G],),
+    ``extra`` (N, 3) (velocities, external forces...) and ``perm`` (N,) (original index of
+    each place) are returned permuted together, ``xd`` and ``species`` with the G ghost rows
+    appended (:func:`gelgrain._kernels.cells.ghost_rows`), and with ``(start, rows, nbr,
+    gsrc, gshift, status)`` (``rows``: :func:`gelgrain._kernels.cells.pair_rows`). The list
+    is :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
     direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
     exceeds half a box width.
+
+    Few new pages per rebuild: the wrap and the cell binning are one pass, the permutation
+    one loop, and the sorted positions and species get room for the ghosts up front (pages
+    never written cost nothing), so the ghost rows need no second copy.
     """
-    xr = xd[:n].copy()
-    sp = species[:n].copy()
-    wrap_positions(xr, images, h)
-    rmax = factor * 2.0 * np.max(xr[:, 3]) + skin
+    rmax = factor * 2.0 * np.max(xd[:n, 3]) + skin
     if rmax >= 0.5 * np.min(perpendicular_widths(h)):
+        wrap_positions(xd[:n], images, h)
         e0 = np.empty(0, np.int64)
         i0 = np.empty(0, np.int32)
-        return (xr, images, sp, extra, perm, e0, i0, i0, e0, np.empty((0, 3)), 2)
+        return (xd[:n], images, species[:n], extra, perm, e0, i0, i0, e0, np.empty((0, 3)),
+                2)
+    gcap = n // 2 + 1024
+    xs = np.empty((n + gcap, 4))
+    ss = np.empty(n + gcap, species.dtype)
     if nc[0] >= 3 and nc[1] >= 3 and nc[2] >= 3:
-        order, cstart = cell_sort(xr, h, nc)
-        xr = xr[order]
-        images = images[order]
-        sp = sp[order]
-        extra = extra[order]
-        perm = perm[order]
-        start, mid, nbr, code = build_sorted_half(xr, h, nc, cstart, factor, skin, cap_hint)
+        counts = np.zeros(nc[0] * nc[1] * nc[2] + 1, np.int64)
+        cell = _wrap_and_bin(xd, n, images, h, nc, counts)
+        order = _stable_order(cell, counts)
+        im2 = np.empty_like(images)
+        ex2 = np.empty_like(extra)
+        pm2 = np.empty_like(perm)
+        for q in range(n):
+            i = order[q]
+            for a in range(4):
+                xs[q, a] = xd[i, a]
+            for a in range(3):
+                im2[q, a] = images[i, a]
+                ex2[q, a] = extra[i, a]
+            ss[q] = species[i]
+            pm2[q] = perm[i]
+        images = im2
+        extra = ex2
+        perm = pm2
+        start, mid, nbr, code = build_sorted_half(xs[:n], h, nc, counts, factor, skin,
+                                                  cap_hint)
         status = 0
     else:
-        start, nb0, cd0, status = build_list(xr, 2.0 * xr[:, 3], h, factor, skin, True)
+        wrap_positions(xd[:n], images, h)
+        xs[:n] = xd[:n]
+        ss[:n] = species[:n]
+        start, nb0, cd0, status = build_list(xs[:n], 2.0 * xs[:n, 3], h, factor, skin, True)
         mid, nbr, code = split_rows(start, nb0, cd0)
     nbr, gsrc, gshift = ghost_rows(n, start, mid, nbr, code, shift_table(h))
     ng = gsrc.shape[0]
-    xg = np.empty((n + ng, 4))
-    xg[:n] = xr
+    if ng <= gcap:
+        xg = xs[: n + ng]
+        sg = ss[: n + ng]
+    else:
+        xg = np.empty((n + ng, 4))
+        xg[:n] = xs[:n]
+        sg = np.empty(n + ng, species.dtype)
+        sg[:n] = ss[:n]
     update_ghosts(xg, n, gsrc, gshift)
-    sg = np.empty(n + ng, sp.dtype)
-    sg[:n] = sp
     for g in range(ng):
-        sg[n + g] = sp[gsrc[g]]
+        sg[n + g] = sg[gsrc[g]]
     return xg, images, sg, extra, perm, start, pair_rows(start), nbr, gsrc, gshift, status
 
 
@@ -432,7 +486,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             else:
                 # the rows changed: rows left without pairs must not keep an old total
                 fbuf[FORCE_CHUNKS - 1, :n] = 0.0
-            ref = xd[:n, :3].copy()
+            ref[:, :] = xd[:n, :3]
             rebuilds += 1
         e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
                               fbuf, f, ku)
