@@ -36,7 +36,9 @@ def min_image(dx, dy, dz, h):
 
 
 @njit(**NJIT)
-def _wrap_one(pos, images, h, i):
+def wrap_one(pos, images, h, i):
+    """Wrap row i of ``pos`` into the box in place, add the crossing to ``images[i]``; returns
+    the wrapped fractional coordinates (each in [-1/2, 1/2) up to rounding)."""
     sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
     nx = np.floor(sx + 0.5)
     ny = np.floor(sy + 0.5)
@@ -47,20 +49,21 @@ def _wrap_one(pos, images, h, i):
     images[i, 0] += np.int64(nx)
     images[i, 1] += np.int64(ny)
     images[i, 2] += np.int64(nz)
+    return sx - nx, sy - ny, sz - nz
 
 
 @njit(**NJIT_PAR)
 def wrap_positions(pos, images, h):
     """Wrap ``pos`` (N, 3+) into the box in place and add the crossings to ``images`` (N, 3)."""
     for i in prange(pos.shape[0]):
-        _wrap_one(pos, images, h, i)
+        wrap_one(pos, images, h, i)
 
 
 @njit(**NJIT)
 def wrap_positions_serial(pos, images, h):
     """Serial :func:`wrap_positions` (no thread start-up cost; used when building a Packing)."""
     for i in range(pos.shape[0]):
-        _wrap_one(pos, images, h, i)
+        wrap_one(pos, images, h, i)
 
 
 @njit(**NJIT)

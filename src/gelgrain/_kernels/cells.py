@@ -331,6 +331,16 @@ def cell_grid(h, rmax):
 
 
 @njit(**NJIT)
+def cell_index(s0, s1, s2, n0, n1, n2):
+    """Cell (x-major, z fastest) of fractional coordinates (s0, s1, s2) in [-1/2, 1/2) on an
+    n0 x n1 x n2 grid (clamped: rounding at the faces stays inside)."""
+    c0 = min(max(np.int64(np.floor((s0 + 0.5) * n0)), 0), n0 - 1)
+    c1 = min(max(np.int64(np.floor((s1 + 0.5) * n1)), 0), n1 - 1)
+    c2 = min(max(np.int64(np.floor((s2 + 0.5) * n2)), 0), n2 - 1)
+    return (c0 * n1 + c1) * n2 + c2
+
+
+@njit(**NJIT)
 def cell_sort(pos, h, nc):
     """Counting sort of the particles by cell (x-major), without per-particle allocation.
 
@@ -349,10 +359,7 @@ def cell_sort(pos, h, nc):
         s0 = hinv[0, 0] * x + hinv[0, 1] * y + hinv[0, 2] * z
         s1 = hinv[1, 0] * x + hinv[1, 1] * y + hinv[1, 2] * z
         s2 = hinv[2, 0] * x + hinv[2, 1] * y + hinv[2, 2] * z
-        c0 = min(max(np.int64(np.floor((s0 + 0.5) * n0)), 0), n0 - 1)
-        c1 = min(max(np.int64(np.floor((s1 + 0.5) * n1)), 0), n1 - 1)
-        c2 = min(max(np.int64(np.floor((s2 + 0.5) * n2)), 0), n2 - 1)
-        c = (c0 * n1 + c1) * n2 + c2
+        c = cell_index(s0, s1, s2, n0, n1, n2)
         cell[i] = c
         counts[c + 1] += 1
     order = _stable_order(cell, counts)

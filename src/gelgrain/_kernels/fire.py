@@ -16,12 +16,13 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import FORCE_CHUNKS, NJIT, NJIT_NP, NJIT_PAR, U3, U4
-from .box import _frac, wrap_positions
+from .box import wrap_one, wrap_positions
 from .cells import (
     _stable_order,
     build_list,
     build_sorted_half,
     cell_grid,
+    cell_index,
     ghost_rows,
     pair_bound2,
     pair_rows,
@@ -254,20 +255,8 @@ def _wrap_and_bin(xd, n, images, h, nc, counts):
     cell = np.empty(n, np.int64)
     n0, n1, n2 = nc[0], nc[1], nc[2]
     for i in range(n):
-        sx, sy, sz = _frac(xd[i, 0], xd[i, 1], xd[i, 2], h)
-        ix = np.floor(sx + 0.5)
-        iy = np.floor(sy + 0.5)
-        iz = np.floor(sz + 0.5)
-        xd[i, 0] -= h[0, 0] * ix + h[0, 1] * iy + h[0, 2] * iz
-        xd[i, 1] -= h[1, 1] * iy + h[1, 2] * iz
-        xd[i, 2] -= h[2, 2] * iz
-        images[i, 0] += np.int64(ix)
-        images[i, 1] += np.int64(iy)
-        images[i, 2] += np.int64(iz)
-        c0 = min(max(np.int64(np.floor((sx - ix + 0.5) * n0)), 0), n0 - 1)
-        c1 = min(max(np.int64(np.floor((sy - iy + 0.5) * n1)), 0), n1 - 1)
-        c2 = min(max(np.int64(np.floor((sz - iz + 0.5) * n2)), 0), n2 - 1)
-        c = (c0 * n1 + c1) * n2 + c2
+        sx, sy, sz = wrap_one(xd, images, h, i)
+        c = cell_index(sx, sy, sz, n0, n1, n2)
         cell[i] = c
         counts[c + 1] += 1
     return cell
