@@ -12,7 +12,9 @@ start: gelgrain and LAMMPS gran/hooke list r < s + skin (per-pair cutoff), lepto
 JAX MD r < max(d) + skin (global cutoff, about 2.2x as many pairs). ``speed-up`` is LAMMPS
 gran/hooke on 1 thread over the row's time per step (> 1: faster than LAMMPS).
 
-Peers run in subprocesses (``benchmarks/peers/``) with the environment they need
+Every code, gelgrain too, runs in subprocesses (``benchmarks/peers/``, a fresh process per
+row: timed in one long-lived process, gelgrain's 2-thread rows were up to 40% slower after other
+parallel work there), with the environment it needs
 (``LD_LIBRARY_PATH=<venv>/lib`` for the mpich library of ``lammps[mpi]``; CPU affinity and XLA
 flags for JAX's thread count). A peer that is not installed gets a "not installed" row. Before
 timing, every peer's forces (and energy, where it has one) on a small configuration are compared
@@ -201,18 +203,6 @@ def check_forces(peers: set[str], work: Path, timeout: float) -> list[str]:
 
 
 # ------------------------------------------------------------------------------ timings
-def time_gelgrain(p, steps: int, repeats: int, threads: int, variant: str) -> dict:
-    with num_threads(threads):
-        fire(p, POT, ftol=0.0, max_steps=20, variant=variant, skin=SKIN)  # compile / load cache
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            _, res = fire(p, POT, ftol=0.0, max_steps=steps, variant=variant, skin=SKIN)
-            times.append(time.perf_counter() - t0)
-    return {"times_s": times, "steps": res.steps, "rebuilds": res.rebuilds,
-            "ms_per_step": 1e3 * float(np.median(times)) / max(res.steps, 1)}
-
-
 def fmt(x, spec=".3g"):
     return "-" if x is None else format(x, spec)
 
@@ -246,7 +236,10 @@ def bench_size(n, args, work, rows, log):
         if "gelgrain" in args.peers:
             for v in args.variants:
                 name = "gelgrain FIRE" if v == "fire" else "gelgrain FIRE 2.0"
-                add(name, tt, time_gelgrain(p, steps, reps, t, v), pp)
+                add(name, tt, run_peer(
+                    [sys.executable, str(PEERS / "gelgrain_peer.py"), str(cfg), "--threads", tt,
+                     "--variant", v, "--steps", str(steps), "--repeats", str(reps), "--skin",
+                     str(SKIN), "--json", str(work / "r.json")], dict(os.environ), tmo), pp)
         if "lammps" in args.peers:
             if not have("lammps"):
                 add("LAMMPS gran/hooke", tt, {"error": "not installed"}, pp)
