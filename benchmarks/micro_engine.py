@@ -7,7 +7,8 @@ with the ghost update and fold; a list rebuild: wrap, renumber, build), minimum 
 ``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
 (ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported to
 a temporary folder, run in a subprocess with its own ``benchmarks/micro_engine.py``) are
-interleaved with the current ones, so both see the same machine load.
+interleaved with the current ones, each in a fresh process too, so both see the same machine
+load and neither inherits another run's thread placement.
 
 Usage::
 
@@ -33,6 +34,8 @@ from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def baseline_tree(rev: str) -> Path:
     """``src`` and ``benchmarks`` of git revision ``rev`` exported to a temporary folder."""
@@ -40,9 +43,8 @@ def baseline_tree(rev: str) -> Path:
     import tarfile
     import tempfile
 
-    root = Path(__file__).resolve().parents[1]
     d = Path(tempfile.mkdtemp(prefix="gg_base_"))
-    tar = subprocess.run(["git", "archive", rev, "src", "benchmarks"], cwd=root, check=True,
+    tar = subprocess.run(["git", "archive", rev, "src", "benchmarks"], cwd=ROOT, check=True,
                          capture_output=True).stdout
     import io
 
@@ -198,9 +200,16 @@ def main(argv=None):
                     base = []
                     for _ in range(a.repeats):
                         if tree is not None:
+                            # both in fresh processes: in a process that ran other parallel
+                            # work, 2-thread runs were up to 40% slower (thread placement)
                             base.append(baseline_fire_ms(tree, n, th, a.fire_steps, a.cache))
+                            ts.append(1e-3 * a.fire_steps * baseline_fire_ms(
+                                ROOT, n, th, a.fire_steps, a.cache))
+                        else:
+                            r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps)
+                            ts.append(r[0])
+                    if tree is not None:  # rebuilds and energy of the current code
                         r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps)
-                        ts.append(r[0])
                 ms = 1e3 * min(ts) / a.fire_steps
                 if base:
                     print(f"   FIRE {a.baseline}: {a.fire_steps} steps {min(base):.3f} ms/step "
