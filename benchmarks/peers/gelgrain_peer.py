@@ -2,7 +2,7 @@
 
 Each (N, threads, variant) runs in a fresh process, as the peers do: timed in the process that
 ran everything else, the 2-thread runs on the 2-core test VM were up to 40% slower after other
-parallel work in the same process (the OpenMP threads' placement), which a user's single run
+parallel work in the same process, at times (the OpenMP threads' placement), which a single run
 does not see.
 
     python gelgrain_peer.py CONFIG.npz --threads 2 --variant fire --steps 1000 --repeats 3 \
