@@ -49,10 +49,8 @@ import numpy as np
 
 import gelgrain
 from gelgrain import potentials
-from gelgrain._config import num_threads
 from gelgrain.minimize import fire
 from gelgrain.neighbors import NeighborList
-from gelgrain.protocols import paper_protocol
 
 HERE = Path(__file__).resolve().parent
 PEERS = HERE / "peers"
@@ -295,16 +293,15 @@ def bench_protocols(args, log) -> list[dict]:
         for t in args.threads:
             if t > len(os.sched_getaffinity(0)):
                 continue
-            with num_threads(t):
-                paper_protocol(200, seed=1)  # compile / load the numba cache
-                t0 = time.perf_counter()
-                pk = paper_protocol(n, seed=1)
-                dt = time.perf_counter() - t0
-            m = pk.metadata
-            out.append({"what": f"paper_protocol({n}, seed=1)", "threads": str(t),
-                        "steps": m.get("steps"), "stages": m.get("stages"), "time_s": dt,
-                        "phi": m.get("phi"), "energy": m.get("energy")})
-            log(f"  paper_protocol N = {n}, {t} thr: {m.get('steps')} steps, {dt:.2f} s")
+            with tempfile.TemporaryDirectory(prefix="gg_prot_") as tmp:
+                m = run_peer([sys.executable, str(PEERS / "gelgrain_peer.py"), "--protocol",
+                              str(n), "--threads", str(t), "--json", f"{tmp}/r.json"],
+                             dict(os.environ), args.timeout)  # a fresh process, as FIRE's rows
+            row = {"what": f"paper_protocol({n}, seed=1)", "threads": str(t), **m}
+            out.append(row)
+            dt = m.get("time_s", float("nan"))
+            log(f"  paper_protocol N = {n}, {t} thr: {m.get('steps')} steps, {dt:.2f} s "
+                + m.get("error", ""))
     if args.pack_sizes:
         with tempfile.TemporaryDirectory(prefix="gg_pack_") as tmp:
             cmd = [sys.executable, "-m", "gelgrain.cli", "pack", "--seed", "1", "--quiet"]
@@ -374,8 +371,8 @@ def parse(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="timed runs, median taken (3)")
     ap.add_argument("--large", action="store_true", help="add N = 262144")
     ap.add_argument("--protocol-sizes", type=csv_ints, default=None,
-                    help="N for paper_protocol in-process (default: 4096, 32768 if in --sizes; "
-                         "'' or 0 for none)")
+                    help="N for paper_protocol, each in a fresh process (default: 4096, "
+                         "32768 if in --sizes; '' or 0 for none)")
     ap.add_argument("--pack-sizes", type=csv_ints, default=[10_000, 100_000],
                     help="N for the whole `gelgrain pack` process (10000,100000; '' or 0 for "
                          "none)")

@@ -7,6 +7,7 @@ does not see.
 
     python gelgrain_peer.py CONFIG.npz --threads 2 --variant fire --steps 1000 --repeats 3 \
         --json out.json
+    python gelgrain_peer.py --protocol 32768 --threads 2 --json out.json   # paper_protocol(N)
 
 CONFIG.npz holds ``positions`` (N, 3) in [0, L), ``diameters`` (N,) and ``L`` (cubic box side),
 as for the other peers; the potential is ``bench_fire.POT`` (harmonic repulsion, k = 1).
@@ -31,7 +32,9 @@ from gelgrain._config import num_threads
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("config")
+    ap.add_argument("config", nargs="?", help="configuration (not with --protocol)")
+    ap.add_argument("--protocol", type=int, default=0,
+                    help="time gelgrain.protocols.paper_protocol(N, seed=1) instead")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--variant", choices=["fire", "fire2"], default="fire")
     ap.add_argument("--steps", type=int, default=1000)
@@ -39,6 +42,33 @@ def main(argv=None) -> int:
     ap.add_argument("--skin", type=float, default=0.3)
     ap.add_argument("--json", help="write timings here")
     a = ap.parse_args(argv)
+    if a.protocol:
+        out = time_protocol(a.protocol, a.threads)
+    else:
+        out = time_fire(a)
+    text = json.dumps(out)
+    if a.json:
+        with open(a.json, "w") as fh:
+            fh.write(text)
+    print(text)
+    return 0
+
+
+def time_protocol(n: int, threads: int) -> dict:
+    """Seconds, FIRE steps, stages, phi and energy of paper_protocol(n, seed=1)."""
+    from gelgrain.protocols import paper_protocol
+
+    with num_threads(threads):
+        paper_protocol(200, seed=1)  # numba cache load
+        t0 = time.perf_counter()
+        m = paper_protocol(n, seed=1).metadata
+        dt = time.perf_counter() - t0
+    return {"time_s": dt, "steps": m.get("steps"), "stages": m.get("stages"),
+            "phi": m.get("phi"), "energy": m.get("energy")}
+
+
+def time_fire(a) -> dict:
+    """Timings of ``a.repeats`` FIRE runs of ``a.steps`` steps on the configuration."""
     z = np.load(a.config)
     p = Packing(Box.cube(float(z["L"])), z["positions"], z["diameters"])
     with num_threads(a.threads):
@@ -48,14 +78,8 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             _, res = fire(p, bf.POT, ftol=0.0, max_steps=a.steps, variant=a.variant, skin=a.skin)
             times.append(time.perf_counter() - t0)
-    out = {"times_s": times, "steps": res.steps, "rebuilds": res.rebuilds,
-           "ms_per_step": 1e3 * float(np.median(times)) / max(res.steps, 1)}
-    text = json.dumps(out)
-    if a.json:
-        with open(a.json, "w") as fh:
-            fh.write(text)
-    print(text)
-    return 0
+    return {"times_s": times, "steps": res.steps, "rebuilds": res.rebuilds,
+            "ms_per_step": 1e3 * float(np.median(times)) / max(res.steps, 1)}
 
 
 if __name__ == "__main__":
