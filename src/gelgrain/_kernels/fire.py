@@ -65,7 +65,6 @@ def _pass_chunks(n):
     return max(1, min(_NCHUNK, n // _CHUNK_MIN))
 
 
-
 @njit(**NJIT_NP)
 def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
     """Rows lo..hi of :func:`_update` on flat arrays (``x`` 4 per particle, the others 3)."""
@@ -188,9 +187,9 @@ def _dots_chunk(v, f, ga, gb, lo, hi, split, hk, kick):
 @njit(**NJIT_NP)
 def _merge_buffers(fbuf, bounds, lo, hi):
     """fbuf[0, lo:hi] += fbuf[1, lo:hi] + ... + fbuf[C - 2, lo:hi] (fixed order; each zeroed
-    once read, and read only from its chunk's first row ``bounds[c]`` on, below which it is
-    zero); the row buffer fbuf[C - 1] is left to :func:`_dots_chunk`. Flat indices (3 per
-    particle)."""
+    once read, and fbuf[c], chunk c + 1's buffer, read only from that chunk's first row
+    ``bounds[c + 1]`` on, below which it is zero); the row buffer fbuf[C - 1] is left to
+    :func:`_dots_chunk`. Flat indices (3 per particle)."""
     for c in range(1, fbuf.shape[0] - 1):
         q0 = max(lo, 3 * bounds[c + 1])
         for q in range(np.uint64(q0), np.uint64(max(q0, hi))):

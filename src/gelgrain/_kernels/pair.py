@@ -260,18 +260,25 @@ def _add_pair(g, h, i, j, cc, dx, dy, dz, keep, fx, fy, fz):
 
 
 @njit(**NJIT_NP)
-def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
-    """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
-    continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
-    fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
-    overlap min(r - s, 0) is zero out of contact."""
+def _pair_vector(x, i, j, prev):
+    """Pair (i, j) on the flat positions ``x`` (4 per particle): (keep, 4 i, 4 j, dx, dy, dz,
+    r), keep 0.0 when row i differs from ``prev`` (the running row sum restarts), else 1.0."""
     keep = 1.0 if i == prev else 0.0
     a = U4 * i
     b = U4 * j
     dx = x[b] - x[a]
     dy = x[b + U1] - x[a + U1]
     dz = x[b + U2] - x[a + U2]
-    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+    return keep, a, b, dx, dy, dz, np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(**NJIT_NP)
+def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
+    """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
+    continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
+    fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
+    overlap min(r - s, 0) is zero out of contact."""
+    keep, a, b, dx, dy, dz, r = _pair_vector(x, i, j, prev)
     ext = min(r - (x[a + U3] + x[b + U3]), 0.0)
     fx, fy, fz = _add_pair(g, h, i, j, k * ext / r, dx, dy, dz, keep, fx, fy, fz)
     return fx, fy, fz, ext * ext
@@ -283,13 +290,7 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
     :func:`_pair_table`, ``ns`` species), as :func:`_rep_one`. Branch-free: the stiffness is
     k in contact, k_att in the well (r < r_c s), 0 beyond, selected arithmetically (a branch
     on contact is taken half the time: mispredicted)."""
-    keep = 1.0 if i == prev else 0.0
-    a = U4 * i
-    b = U4 * j
-    dx = x[b] - x[a]
-    dy = x[b + U1] - x[a + U1]
-    dz = x[b + U2] - x[a + U2]
-    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+    keep, a, b, dx, dy, dz, r = _pair_vector(x, i, j, prev)
     s = x[a + U3] + x[b + U3]
     ext = r - s
     t = U4 * (np.uint64(species[i]) * ns + np.uint64(species[j]))
@@ -301,10 +302,14 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
 
 
 @njit(**NJIT_NP)
-def _rep_loop(xd, k, rows, nbr, plo, phi, fb, fr):
-    """Pairs plo..phi of plain repulsion (stiffness ``k``): second particles' forces added
-    into ``fb`` (N + G, 3), row totals stored into ``fr``; returns the energy. Unrolled by two
-    pairs (about 4% faster)."""
+def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
+    """Pairs plo..phi: second particles' forces added into ``fb`` (N + G, 3), row totals
+    stored into ``fr``; returns the energy. ``general`` (a literal True / False at every call,
+    so numba compiles one branch-free loop per value and prunes the other branch) selects
+    :func:`_mix_one` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the plain
+    repulsion :func:`_rep_one` of stiffness ``k``. Unrolled by two pairs (about 4% faster).
+    (A runtime branch in the loop measured 6x slower; a pair function passed as an argument
+    defeats numba's cache, as the dispatcher's type is keyed by object identity.)"""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
     h = fr.reshape(fr.shape[0] * 3)
@@ -320,52 +325,28 @@ def _rep_loop(xd, k, rows, nbr, plo, phi, fb, fr):
         j0 = np.uint64(nbr[p])
         i1 = np.uint64(rows[p + U1])
         j1 = np.uint64(nbr[p + U1])
-        fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
-        fx, fy, fz, e1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
+        if general:
+            fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
+            fx, fy, fz, e1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns, tab)
+        else:
+            fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
+            fx, fy, fz, e1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
         prev = i1
         e += e0 + e1
         p += U2
     while p < np.uint64(phi):
         i0 = np.uint64(rows[p])
-        fx, fy, fz, e0 = _rep_one(x, g, h, i0, np.uint64(nbr[p]), prev, fx, fy, fz, k)
+        j0 = np.uint64(nbr[p])
+        if general:
+            fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
+        else:
+            fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
         prev = i0
         e += e0
         p += U1
+    if general:
+        return 0.5 * e
     return 0.5 * k * e
-
-
-@njit(**NJIT_NP)
-def _mix_loop(xd, species, ns, tab, rows, nbr, plo, phi, fb, fr):
-    """Pairs plo..phi of the general interaction (``ns`` species, table ``tab`` of
-    :func:`_pair_table`), as :func:`_rep_loop`."""
-    x = xd.reshape(xd.shape[0] * 4)
-    g = fb.reshape(fb.shape[0] * 3)
-    h = fr.reshape(fr.shape[0] * 3)
-    e = 0.0
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    prev = np.uint64(rows[plo]) if phi > plo else U1
-    p = np.uint64(plo)
-    end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
-    while p < end2:
-        i0 = np.uint64(rows[p])
-        j0 = np.uint64(nbr[p])
-        i1 = np.uint64(rows[p + U1])
-        j1 = np.uint64(nbr[p + U1])
-        fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
-        fx, fy, fz, e1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns, tab)
-        prev = i1
-        e += e0 + e1
-        p += U2
-    while p < np.uint64(phi):
-        i0 = np.uint64(rows[p])
-        fx, fy, fz, e0 = _mix_one(x, g, h, i0, np.uint64(nbr[p]), prev, fx, fy, fz, species,
-                                  ns, tab)
-        prev = i0
-        e += e0
-        p += U1
-    return 0.5 * e
 
 
 # below this many ghosts the ghost passes run serially (a parallel region costs more)
@@ -492,9 +473,11 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
         plo = start[bounds[c]]
         phi = start[bounds[c + 1]]
         if k_uniform > 0.0:
-            ech[c] = _rep_loop(xd, k_uniform, rows, nbr, plo, phi, fb, fr)
+            ech[c] = _pair_loop(False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                                fb, fr)
         else:
-            ech[c] = _mix_loop(xd, species, ns, tab, rows, nbr, plo, phi, fb, fr)
+            ech[c] = _pair_loop(True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
+                                fr)
     return _serial_sum(ech)
 
 
