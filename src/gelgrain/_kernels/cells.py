@@ -472,8 +472,7 @@ def _gather_candidates(x, t, nr, nplain, rlo, rhi, rcode, bx, by, bz, br, bj, bk
 
 
 @njit(**NJIT_NP)
-def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, code, p0, cap,
-                store):
+def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, code, p0, cap):
     """Scan cells c_lo..c_hi: write the rows of their particles from slot ``p0`` on.
 
     The candidates of a cell (the ranges of :func:`_stencil_ranges`, the same for all its
@@ -482,8 +481,8 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
     pairs. Every candidate is written to slot ``min(p, cap)`` and ``p`` advances when it is a
     pair (no data-dependent branch), so slot ``cap`` must exist and is scratch; the count goes
     on past ``cap``, so the return value is the slot after the last pair whether or not all
-    fitted. (``store`` is kept for the signature: a counting pass passes ``cap = p0``, a
-    single scratch slot.) Indices are unsigned (no wrap-around code in the loops).
+    fitted (a counting pass passes ``cap = p0``, a single scratch slot). Indices are
+    unsigned (no wrap-around code in the loops).
     ``start[i]`` and ``mid[i]`` are set for every particle of the cells.
     """
     x = xd.reshape(xd.shape[0] * 4)
@@ -552,13 +551,13 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
 
 
 @njit(**NJIT_PAR)
-def _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code, store,
+def _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code,
                   used):
     """Run :func:`_shell_rows` on every cell chunk ``cb[c]..cb[c+1]`` into its slot range."""
     nch = cb.shape[0] - 1
     for c in prange(nch):
         used[c] = _shell_rows(xd, t, nc, cstart, factor, skin, cb[c], cb[c + 1], start, mid,
-                              nbr, code, off[c], off[c] + caps[c], store) - off[c]
+                              nbr, code, off[c], off[c] + caps[c]) - off[c]
 
 
 @njit(**NJIT)
@@ -596,7 +595,7 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
         nbr = np.empty(tot, np.int32)
         code = np.full(tot, IMAGE_NONE, np.int8)
         _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code,
-                      True, used)
+                      used)
         ok = True
         for c in range(nch):
             if used[c] > caps[c]:
@@ -609,7 +608,7 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
             off[c] = c
             caps[c] = 0
         _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, scratch_n,
-                      scratch_c, False, used)
+                      scratch_c, used)
         tot = 0
         for c in range(nch):
             caps[c] = used[c]
@@ -618,7 +617,7 @@ def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
         nbr = np.empty(tot, np.int32)
         code = np.full(tot, IMAGE_NONE, np.int8)
         _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nbr, code,
-                      True, used)
+                      used)
     # compact the chunk ranges (destinations never pass their sources)
     dest = 0
     for c in range(nch):
