@@ -139,6 +139,9 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
     d = xd[p.n:, :3] - xd[gsrc, :3]
     assert np.allclose(d, gshift) and not np.allclose(gshift, 0.0, atol=1e-9)
     assert np.allclose(p.box.wrap(d), 0.0, atol=1e-9)
+    # one ghost per periodic image (source, shift), numbered by source
+    assert np.unique(np.column_stack([gsrc, np.round(gshift, 9)]), axis=0).shape[0] == ng
+    assert np.all(np.diff(gsrc) >= 0)
     ku = kp.uniform_repulsion(kmat, kamat, spec)
     for nch in (1, 3):
         b = kp.chunk_bounds(start, nch)
