@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_PAR
+from .._config import NJIT, NJIT_NP, NJIT_PAR
 
 
-@njit(**NJIT)
+@njit(**NJIT_NP)
 def _frac(dx, dy, dz, h):
     """Fractional coordinates of (dx, dy, dz) for an upper-triangular ``h``."""
     sz = dz / h[2, 2]
@@ -35,7 +35,7 @@ def min_image(dx, dy, dz, h):
     return dx, dy, dz
 
 
-@njit(**NJIT)
+@njit(**NJIT_NP)
 def wrap_one(pos, images, h, i):
     """Wrap row i of ``pos`` into the box in place, add the crossing to ``images[i]``; returns
     the wrapped fractional coordinates (each in [-1/2, 1/2) up to rounding)."""

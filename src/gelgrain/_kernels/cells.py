@@ -376,15 +376,18 @@ def _wrap_cell(j, n):
     return j, 0
 
 
-@njit(**NJIT)
-def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
+@njit(**NJIT_NP)
+def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode, tl, th, tk):
     """The forward half shell of cell ``ci`` as particle ranges: cells adjacent in z are
     adjacent in the cell order, so the 13 forward cells make 5 ranges away from the z faces
     ((0, 0, 1) joined to the own cell by the caller, (0, 1, -1..1), (1, -1..1, -1..1)).
 
     Fills ``rlo``, ``rhi`` (particle index ranges) and ``rcode`` (image codes), unshifted
     first; returns ``(n_ranges, n_plain, a_joined)``, ``a_joined`` true when the (0, 0, 1) cell
-    is unshifted and left to the caller (range ``cstart[ci + 1]..cstart[ci + 2]``).
+    is unshifted and left to the caller (range ``cstart[ci + 1]..cstart[ci + 2]``). ``tl``,
+    ``th``, ``tk`` (16,) are scratch (the caller's, so that no array is allocated per cell).
+    Numpy's error model: no ZeroDivisionError branch (n2, n1 > 0), which keeps the call free
+    of reference counting (with Python's, every call from the cell loop paid it).
     """
     n0 = nc[0]
     n1 = nc[1]
@@ -392,10 +395,7 @@ def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode):
     cz = ci % n2
     cy = (ci // n2) % n1
     cx = ci // (n1 * n2)
-    # pieces: (first cell, last cell, code), at most 2 per group of 3 z-cells
-    tl = np.empty(16, np.int64)
-    th = np.empty(16, np.int64)
-    tk = np.empty(16, np.int64)
+    # pieces (tl, th, tk): (first cell, last cell, code), at most 2 per group of 3 z-cells
     m = 0
     a_joined = cz + 1 < n2
     for g in range(5):
@@ -489,12 +489,15 @@ def _shell_rows(xd, t, nc, cstart, factor, skin, c_lo, c_hi, start, mid, nbr, co
     rlo = np.empty(16, np.int64)
     rhi = np.empty(16, np.int64)
     rcode = np.empty(16, np.int64)
+    tl = np.empty(16, np.int64)
+    th = np.empty(16, np.int64)
+    tk = np.empty(16, np.int64)
     nb = 256
     bx, by, bz, br, bj, bk, flag = _candidate_buffers(nb)
     ucap = np.uint64(cap)
     p = np.uint64(p0)
     for ci in range(c_lo, c_hi):
-        nr, nplain, a_joined = _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode)
+        nr, nplain, a_joined = _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode, tl, th, tk)
         need = 0
         for q in range(nr):
             need += rhi[q] - rlo[q]
