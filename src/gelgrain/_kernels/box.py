@@ -38,7 +38,9 @@ def min_image(dx, dy, dz, h):
 @njit(**NJIT_NP)
 def wrap_one(pos, images, h, i):
     """Wrap row i of ``pos`` into the box in place, add the crossing to ``images[i]``; returns
-    the wrapped fractional coordinates (each in [-1/2, 1/2) up to rounding)."""
+    the wrapped fractional coordinates (each in [-1/2, 1/2) up to rounding). Numpy's error
+    model: compiled with Python's, every call from a loop over particles kept numba's
+    reference counting (36 ns per call, see docs/architecture.md)."""
     sx, sy, sz = _frac(pos[i, 0], pos[i, 1], pos[i, 2], h)
     nx = np.floor(sx + 0.5)
     ny = np.floor(sy + 0.5)

@@ -386,8 +386,8 @@ def _stencil_ranges(ci, nc, cstart, rlo, rhi, rcode, tl, th, tk):
     first; returns ``(n_ranges, n_plain, a_joined)``, ``a_joined`` true when the (0, 0, 1) cell
     is unshifted and left to the caller (range ``cstart[ci + 1]..cstart[ci + 2]``). ``tl``,
     ``th``, ``tk`` (16,) are scratch (the caller's, so that no array is allocated per cell).
-    Numpy's error model: no ZeroDivisionError branch (n2, n1 > 0), which keeps the call free
-    of reference counting (with Python's, every call from the cell loop paid it).
+    Numpy's error model, as the other per-cell and per-particle helpers (n1, n2 > 0: no
+    ZeroDivisionError branch is needed).
     """
     n0 = nc[0]
     n1 = nc[1]
