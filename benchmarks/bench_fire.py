@@ -12,6 +12,12 @@ start: gelgrain and LAMMPS gran/hooke list r < s + skin (per-pair cutoff), lepto
 JAX MD r < max(d) + skin (global cutoff, about 2.2x as many pairs). ``speed-up`` is LAMMPS
 gran/hooke on 1 thread over the row's time per step (> 1: faster than LAMMPS).
 
+gelgrain's force loop runs over a second, shorter list by default (``fire(inner_skin=0.05)``:
+the pairs of the skin-0.3 list closer than cutoff + 0.05, filtered again from it when the
+particles moved that much; 31% fewer pairs here). Its ``ns/pair`` still divides by the skin-0.3
+pairs, the same count as LAMMPS's, so it is the time per step in per-pair units; the row
+"gelgrain FIRE, one list" (``inner_skin=0``) is the force loop over all of them.
+
 Every code, gelgrain too, runs in subprocesses (``benchmarks/peers/``, a fresh process per
 row: timed in one long-lived process, gelgrain's 2-thread rows were up to 40% slower after other
 parallel work there), with the environment it needs
@@ -49,7 +55,7 @@ import numpy as np
 
 import gelgrain
 from gelgrain import potentials
-from gelgrain.minimize import fire
+from gelgrain.minimize import INNER_SKIN, fire
 from gelgrain.neighbors import NeighborList
 
 HERE = Path(__file__).resolve().parent
@@ -233,11 +239,15 @@ def bench_size(n, args, work, rows, log):
         tt = str(t)
         if "gelgrain" in args.peers:
             for v in args.variants:
-                name = "gelgrain FIRE" if v == "fire" else "gelgrain FIRE 2.0"
-                add(name, tt, run_peer(
-                    [sys.executable, str(PEERS / "gelgrain_peer.py"), str(cfg), "--threads", tt,
-                     "--variant", v, "--steps", str(steps), "--repeats", str(reps), "--skin",
-                     str(SKIN), "--json", str(work / "r.json")], dict(os.environ), tmo), pp)
+                for inner in args.inner:
+                    name = "gelgrain FIRE" if v == "fire" else "gelgrain FIRE 2.0"
+                    if inner != INNER_SKIN:
+                        name += ", one list" if inner <= 0 else f", inner skin {inner:g}"
+                    add(name, tt, run_peer(
+                        [sys.executable, str(PEERS / "gelgrain_peer.py"), str(cfg), "--threads",
+                         tt, "--variant", v, "--steps", str(steps), "--repeats", str(reps),
+                         "--skin", str(SKIN), "--inner", str(inner), "--json",
+                         str(work / "r.json")], dict(os.environ), tmo), pp)
         if "lammps" in args.peers:
             if not have("lammps"):
                 add("LAMMPS gran/hooke", tt, {"error": "not installed"}, pp)
@@ -278,11 +288,13 @@ def perf_table(rows) -> str:
             out.append(f"| {r['N']} | {r['code']} | {r['threads']} | {r.get('error')} | | | | |")
             continue
         ns = 1e6 * ms / r["pairs"] if r.get("pairs") else None
-        reb = r.get("rebuilds")
-        reb = None if reb is None else 1000.0 * reb / max(r.get("steps", 1), 1)
+        per = 1000.0 / max(r.get("steps", 1), 1)
+        reb = fmt(None if r.get("rebuilds") is None else per * r["rebuilds"], ".0f")
+        if r.get("filters"):
+            reb += f" (+ {per * r['filters']:.0f} filterings)"
         sp = ref[r["N"]] / ms if r["N"] in ref else None
         out.append(f"| {r['N']} | {r['code']} | {r['threads']} | {ms:.4g} | {fmt(ns, '.3g')} | "
-                   f"{r['pairs']} | {fmt(reb, '.0f')} | {fmt(sp, '.2f')} |")
+                   f"{r['pairs']} | {reb} | {fmt(sp, '.2f')} |")
     return "\n".join(out)
 
 
@@ -367,6 +379,9 @@ def parse(argv=None):
                     help="comma-separated subset of gelgrain,lammps,jaxmd")
     ap.add_argument("--variants", default="fire,fire2",
                     help="gelgrain FIRE variants to time (fire,fire2)")
+    ap.add_argument("--inner", default=f"{INNER_SKIN},0",
+                    help=f"gelgrain inner-list skins to time (default {INNER_SKIN},0: the "
+                         "default two-level list and one list)")
     ap.add_argument("--steps", type=int, default=1000, help="FIRE steps per timed run (1000)")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs, median taken (3)")
     ap.add_argument("--large", action="store_true", help="add N = 262144")
@@ -401,6 +416,12 @@ def parse(argv=None):
     a.variants = [v.strip() for v in a.variants.split(",") if v.strip()]
     if set(a.variants) - {"fire", "fire2"}:
         ap.error(f"--variants: got {a.variants}; expected fire and/or fire2")
+    try:
+        a.inner = [float(x) for x in a.inner.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"--inner: got {a.inner!r}; expected comma-separated skins (0: one list)")
+    if not a.inner or min(a.inner) < 0:
+        ap.error(f"--inner: got {a.inner}; expected skins >= 0")
     if a.steps < 1 or a.repeats < 1:
         ap.error("--steps and --repeats must be >= 1")
     return a

@@ -33,6 +33,7 @@ from gelgrain._config import FORCE_CHUNKS, num_threads
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
+from gelgrain.minimize import INNER_SKIN
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,8 +54,10 @@ def baseline_tree(rev: str) -> Path:
     return d
 
 
-def baseline_fire_ms(tree: Path, n: int, threads: int, steps: int, cache: str) -> float:
-    """ms per FIRE step of the revision in ``tree`` (one run, in a subprocess)."""
+def baseline_fire_ms(tree: Path, n: int, threads: int, steps: int, cache: str,
+                     extra: tuple[str, ...] = ()) -> float:
+    """ms per FIRE step of the revision in ``tree`` (one run, in a subprocess; ``extra``:
+    more arguments of its micro_engine.py)."""
     import os
     import re
     import subprocess
@@ -62,13 +65,15 @@ def baseline_fire_ms(tree: Path, n: int, threads: int, steps: int, cache: str) -
     env = {**os.environ, "PYTHONPATH": str(tree / "src")}
     out = subprocess.run([sys.executable, str(tree / "benchmarks" / "micro_engine.py"),
                           "--sizes", str(n), "--threads", str(threads), "--no-kernels",
-                          "--fire-steps", str(steps), "--repeats", "1", "--cache", cache],
+                          "--fire-steps", str(steps), "--repeats", "1", "--cache", cache,
+                          *extra],
                          env=env, check=True, capture_output=True, text=True).stdout
     return float(re.findall(r"([0-9.]+) ms/step", out)[-1])
 
 
-def run_fire(fm, p, steps, variant=0):
-    """(seconds, steps, reason, energy, fmax, rebuilds) of one FIRE run with kernel ``fm``."""
+def run_fire(fm, p, steps, variant=0, inner=INNER_SKIN):
+    """(seconds, steps, reason, energy, fmax, rebuilds, filters, status) of one FIRE run with
+    kernel ``fm`` (inner-list skin ``inner``)."""
     from gelgrain.minimize import FireParams, FireState
 
     q = p.copy()
@@ -77,7 +82,7 @@ def run_fire(fm, p, steps, variant=0):
     par = (FireParams() if variant == 0 else FireParams(alpha=0.25, n_min=20)).to_array()
     t0 = time.perf_counter()
     out = fm(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat, False,
-             q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, 0.0, -np.inf, steps, par,
+             q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, inner, 0.0, -np.inf, steps, par,
              variant, st.velocities, st.scalars)
     return (time.perf_counter() - t0, *out), q
 
@@ -179,6 +184,8 @@ def main(argv=None):
     ap.add_argument("--baseline", default="",
                     help="git revision whose FIRE runs are timed beside the current ones")
     ap.add_argument("--cache", default="/tmp/gg_h4")
+    ap.add_argument("--inner", type=float, default=INNER_SKIN,
+                    help=f"inner-list skin of the FIRE runs (default {INNER_SKIN}; 0: one list)")
     a = ap.parse_args(argv)
     tree = baseline_tree(a.baseline) if a.baseline else None
     for n in a.sizes:
@@ -195,7 +202,7 @@ def main(argv=None):
                 print(f"N={p.n} thr={th} pairs={m}: {txt}", flush=True)
             if a.fire_steps:
                 with num_threads(th):
-                    run_fire(kfire.fire_minimize, p, 20)
+                    run_fire(kfire.fire_minimize, p, 20, inner=a.inner)
                     ts = []
                     base = []
                     for _ in range(a.repeats):
@@ -204,19 +211,19 @@ def main(argv=None):
                             # work, 2-thread runs were up to 40% slower (thread placement)
                             base.append(baseline_fire_ms(tree, n, th, a.fire_steps, a.cache))
                             ts.append(1e-3 * a.fire_steps * baseline_fire_ms(
-                                ROOT, n, th, a.fire_steps, a.cache))
+                                ROOT, n, th, a.fire_steps, a.cache, ("--inner", str(a.inner))))
                         else:
-                            r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps)
+                            r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps, inner=a.inner)
                             ts.append(r[0])
                     if tree is not None:  # rebuilds and energy of the current code
-                        r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps)
+                        r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps, inner=a.inner)
                 ms = 1e3 * min(ts) / a.fire_steps
                 if base:
                     print(f"   FIRE {a.baseline}: {a.fire_steps} steps {min(base):.3f} ms/step "
                           f"({1e6 * min(base) / m:.2f} ns/pair)", flush=True)
                 print(f"   FIRE new: {a.fire_steps} steps {ms:.3f} ms/step "
-                      f"({1e6 * ms / m:.2f} ns/pair), rebuilds {r[5]}, energy {r[3]:.12e}, "
-                      f"fmax {r[4]:.6e}", flush=True)
+                      f"({1e6 * ms / m:.2f} ns/pair), rebuilds {r[5]}, filters {r[6]}, "
+                      f"energy {r[3]:.12e}, fmax {r[4]:.6e}", flush=True)
 
 
 if __name__ == "__main__":

@@ -23,9 +23,11 @@ def test_fire_lowers_energy_and_converges(variant):
     assert potentials.energy(p, pot) == pytest.approx(e0)
 
 
+@pytest.mark.parametrize("inner_skin", [0.0, 0.05])
 @pytest.mark.parametrize("n", [400, 3000])
-def test_fire_reported_forces_match_recomputed_in_a_dilute_run(n):
-    """A dilute, fast-moving start (many rebuilds, rows that gain and lose their pairs): the
+def test_fire_reported_forces_match_recomputed_in_a_dilute_run(n, inner_skin):
+    """A dilute, fast-moving start (many rebuilds, rows that gain and lose their pairs; with
+    the inner list, intervals too short to filter, so FIRE falls back on the outer list): the
     energy and max |F_i| FIRE reports after a fixed number of steps are those recomputed
     from scratch at the returned positions (the engine's force buffers and row totals carry
     nothing stale across rebuilds)."""
@@ -33,11 +35,35 @@ def test_fire_reported_forces_match_recomputed_in_a_dilute_run(n):
     rng = np.random.default_rng(2)
     p = Packing(p.box, p.positions, p.diameters * rng.uniform(1.0, 1.9, n) ** (1 / 3))
     pot = Harmonic(k_att=0.0)
-    q, res = fire(p, pot, ftol=0.0, max_steps=150)
+    q, res = fire(p, pot, ftol=0.0, max_steps=150, inner_skin=inner_skin)
     assert res.reason == "max_steps" and res.rebuilds > 3
+    assert (res.filters > 0) == (inner_skin > 0)
     e1, f = potentials.energy_and_forces(q, pot)
     assert res.energy == pytest.approx(e1, rel=1e-10)
     assert res.fmax == pytest.approx(np.max(np.linalg.norm(f, axis=1)), rel=1e-8)
+
+
+@pytest.mark.parametrize("frac_coated", [0.0, 0.5])
+def test_inner_list_gives_the_one_list_trajectory(frac_coated):
+    """The two-level list (force loop over the pairs within cutoff + inner_skin, filtered
+    from the skin-0.3 list) leaves no interacting pair out: across many filterings and
+    several rebuilds from the cells the trajectory is the one-list trajectory to rounding
+    (the force sums only come in another order), with the repulsion-only and the general
+    (attractive well, cutoff factor r_c) loops; inner_skin >= skin is one list."""
+    p = make_random(n=2000, phi=0.66, seed=5, frac_coated=frac_coated)
+    pot = Harmonic()
+    p, _ = fire(p, pot, ftol=0.0, max_steps=300, inner_skin=0.0)
+    q1, r1 = fire(p, pot, ftol=0.0, max_steps=100, inner_skin=0.0)
+    q2, r2 = fire(p, pot, ftol=0.0, max_steps=100, inner_skin=0.05)
+    assert r1.filters == 0 and r2.filters > 5 and r2.rebuilds >= 2
+    assert r2.energy == pytest.approx(r1.energy, rel=1e-12)
+    assert r2.fmax == pytest.approx(r1.fmax, rel=1e-9)
+    assert np.abs(p.box.wrap(q2.positions - q1.positions)).max() < 1e-11
+    e, f = potentials.energy_and_forces(q2, pot)
+    assert r2.energy == pytest.approx(e, rel=1e-12)
+    assert r2.fmax == pytest.approx(np.max(np.linalg.norm(f, axis=1)), rel=1e-9)
+    q3, r3 = fire(p, pot, ftol=0.0, max_steps=100, inner_skin=0.3)
+    assert r3.filters == 0 and np.array_equal(q3.positions, q1.positions)
 
 
 def test_energy_monotone_over_blocks():
@@ -70,6 +96,8 @@ def test_fire_params_validation():
         fire(p, variant="bfgs")
     with pytest.raises(ValueError, match="ftol"):
         fire(p, ftol=-1.0)
+    with pytest.raises(ValueError, match="inner_skin"):
+        fire(p, inner_skin=-0.1)
 
 
 def test_overdamped_two_grains_analytic():

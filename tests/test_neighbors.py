@@ -131,3 +131,47 @@ def test_pair_displacement_bound_is_sum_of_two_largest(n):
     assert pair_displacement_bound2(pos, ref) == pytest.approx(want, rel=1e-12)
     if n >= 5:
         assert want == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize("factor", [1.0, 1.05])
+def test_filtered_inner_list_matches_naive(factor):
+    """FIRE's inner list (:func:`filter_pairs` of the ghost-row list): after the particles
+    moved (at most 0.05 each, so the skin-0.3 list still holds every pair within cutoff +
+    0.1), the filtered pairs are exactly those of the naive O(N^2) search within cutoff +
+    0.1, in the outer list's order, with consistent row offsets."""
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels import pair as kp
+
+    p = make_random(n=800, phi=0.55, seed=4, aspect=(1.0, 1.2, 0.9))
+    n, h, skin, inner = p.n, p.box.to_matrix(), 0.3, 0.1
+    nc = kc.cell_grid(h, factor * p.diameters.max() + skin)
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    xd, _, _, _, perm, start, rows, nbr, gsrc, gshift, st = kf.resort_and_build(
+        xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
+        np.arange(n), h, nc, factor, skin, 0)
+    assert st == 0 and len(gsrc) > 0
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=(n, 3))
+    xd[:n, :3] += u * (0.05 * rng.random((n, 1)) / np.linalg.norm(u, axis=1)[:, None])
+    kp.update_ghosts(xd, n, gsrc, gshift)
+    rows2, nbr2, start2 = np.empty_like(rows), np.empty_like(nbr), np.empty(n + 1, np.int64)
+    m2 = kc.filter_pairs(xd, start, rows, nbr, factor, inner, rows2, nbr2, start2)
+    # a numpy filter of the outer list, in its order
+    d = np.linalg.norm(xd[nbr, :3] - xd[rows, :3], axis=1)
+    keep = d < factor * (xd[rows, 3] + xd[nbr, 3]) + inner
+    assert m2 == keep.sum() < 0.8 * len(nbr)
+    assert np.array_equal(rows2[:m2], rows[keep]) and np.array_equal(nbr2[:m2], nbr[keep])
+    assert start2[0] == 0 and start2[-1] == m2
+    assert np.array_equal(np.repeat(np.arange(n), np.diff(start2)), rows2[:m2])
+    # the naive search at the moved positions (original numbering)
+    src = nbr2[:m2].astype(np.int64)
+    src[src >= n] = gsrc[src[src >= n] - n]
+    a, b = perm[rows2[:m2]], perm[src]
+    got = {(min(x, y), max(x, y)) for x, y in zip(a.tolist(), b.tolist(), strict=True)}
+    assert len(got) == m2
+    pos = np.empty((n, 3))
+    pos[perm] = xd[:n, :3]
+    i, j, v = all_pairs(pos, h)
+    near = np.linalg.norm(v, axis=1) < factor * 0.5 * (p.diameters[i] + p.diameters[j]) + inner
+    assert got == set(zip(i[near].tolist(), j[near].tolist(), strict=True))

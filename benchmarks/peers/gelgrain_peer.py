@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bench_fire as bf
 from gelgrain import Box, Packing, fire
 from gelgrain._config import num_threads
+from gelgrain.minimize import INNER_SKIN
 
 
 def main(argv=None) -> int:
@@ -40,6 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--skin", type=float, default=0.3)
+    ap.add_argument("--inner", type=float, default=INNER_SKIN,
+                    help=f"inner-list skin (default {INNER_SKIN}; 0: one list)")
     ap.add_argument("--json", help="write timings here")
     a = ap.parse_args(argv)
     if a.protocol:
@@ -72,13 +75,15 @@ def time_fire(a) -> dict:
     z = np.load(a.config)
     p = Packing(Box.cube(float(z["L"])), z["positions"], z["diameters"])
     with num_threads(a.threads):
-        fire(p, bf.POT, ftol=0.0, max_steps=20, variant=a.variant, skin=a.skin)  # cache load
+        kw = {"variant": a.variant, "skin": a.skin, "inner_skin": a.inner}
+        fire(p, bf.POT, ftol=0.0, max_steps=20, **kw)  # cache load
         times = []
         for _ in range(a.repeats):
             t0 = time.perf_counter()
-            _, res = fire(p, bf.POT, ftol=0.0, max_steps=a.steps, variant=a.variant, skin=a.skin)
+            _, res = fire(p, bf.POT, ftol=0.0, max_steps=a.steps, **kw)
             times.append(time.perf_counter() - t0)
     return {"times_s": times, "steps": res.steps, "rebuilds": res.rebuilds,
+            "filters": res.filters,
             "ms_per_step": 1e3 * float(np.median(times)) / max(res.steps, 1)}
 
 

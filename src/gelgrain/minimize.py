@@ -21,6 +21,9 @@ REASONS = {_kfire.REASON_FORCE: "force", _kfire.REASON_ENERGY: "energy",
            _kfire.REASON_MAX_STEPS: "max_steps"}
 VARIANTS = {"fire": 0, "fire2": 1}
 
+#: default skin of FIRE's inner neighbour list [length] (see :func:`fire`)
+INNER_SKIN = 0.05
+
 
 @dataclass(frozen=True)
 class FireParams:
@@ -105,7 +108,8 @@ class MinimizeResult:
         steps (int): FIRE iterations.
         energy (float): final total energy [energy].
         fmax (float): final max |F_i| [energy/length].
-        rebuilds (int): neighbour-list builds.
+        rebuilds (int): neighbour-list builds from the cells.
+        filters (int): filterings of the inner list from the cell-built one (0 with one list).
         state (FireState): the FIRE state at the end (pass it to :func:`fire` to continue).
     """
 
@@ -115,6 +119,7 @@ class MinimizeResult:
     energy: float
     fmax: float
     rebuilds: int
+    filters: int = 0
     state: FireState | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
@@ -126,6 +131,7 @@ class MinimizeResult:
 def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
          etol: float = -np.inf, max_steps: int = 1_000_000, variant: str = "fire",
          params: FireParams | None = None, skin: float = 0.3,
+         inner_skin: float = INNER_SKIN,
          state: FireState | None = None) -> tuple[Packing, MinimizeResult]:
     """Minimise the energy of a packing with FIRE at fixed box and diameters.
 
@@ -139,7 +145,16 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
             ``benchmarks/``) or ``"fire2"`` (FIRE 2.0).
         params (FireParams): FIRE constants; FIRE 2.0 defaults use alpha = 0.25 and n_min = 20
             unless given.
-        skin (float): Verlet skin [length]; the list is rebuilt when a particle moved > skin/2.
+        skin (float): Verlet skin [length]: pairs closer than their cutoff + skin are listed,
+            and the list is rebuilt from the cells when the two largest displacements since
+            its build add up to more than ``skin``.
+        inner_skin (float): skin of a second, shorter list [length] that the force loop runs
+            over: the listed pairs closer than their cutoff + inner_skin, filtered again from
+            the first list whenever the particles moved by as much (two largest displacements
+            added up); a cheap pass over the list instead of a cell search. Both lists are
+            exact (no pair within its cutoff is left out); the results differ from a single
+            list at rounding level only (force sums in another order). Default 0.05: 31% fewer
+            pairs at phi = 0.66, 10-20% faster steps (``benchmarks/``). 0, or >= skin: one list.
         state (FireState): continue a minimisation from this state (``result.state`` of an
             earlier call on the same particles); None starts afresh. Splitting a minimisation
             into continued calls of fixed length gives the same result every time (the split
@@ -155,6 +170,7 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         raise ValueError(f"etol: got {etol!r}; expected a number (or -inf to disable)")
     max_steps = check_int(max_steps, "max_steps", low=0)
     skin = check_real(skin, "skin", low=0.0)
+    inner_skin = check_real(inner_skin, "inner_skin", low=0.0)
     if variant not in VARIANTS:
         raise ValueError(f"variant: got {variant!r}; expected one of {sorted(VARIANTS)}")
     if params is None:
@@ -166,12 +182,12 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
     else:
         st = FireState(convert_array(state.velocities, "state.velocities", (p.n, 3)).copy(),
                        convert_array(state.scalars, "state.scalars", (_kfire.N_STATE,)).copy())
-    steps, reason, e, fmax, rebuilds, status = _kfire.fire_minimize(
+    steps, reason, e, fmax, rebuilds, filters, status = _kfire.fire_minimize(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
-        p.box.to_matrix(), factor, skin, ftol, float(etol), max_steps, params.to_array(),
-        VARIANTS[variant], st.velocities, st.scalars)
+        p.box.to_matrix(), factor, skin, inner_skin, ftol, float(etol), max_steps,
+        params.to_array(), VARIANTS[variant], st.velocities, st.scalars)
     raise_for_status(status, "fire")
     res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
-                         float(e), float(fmax), int(rebuilds), st)
+                         float(e), float(fmax), int(rebuilds), int(filters), st)
     p.metadata["energy"] = res.energy
     return p, res

@@ -736,3 +736,45 @@ def pair_rows(start):
         acc += rows[p]
         rows[p] = acc
     return rows
+
+
+
+
+@njit(**NJIT_NP)
+def filter_pairs(xd, start, rows, nbr, factor, delta, rows2, nbr2, start2):
+    """The pairs of a ghost-row list (``start`` (N + 1,), ``rows``, ``nbr`` (M,), positions
+    and radii ``xd`` (N + G, 4)) closer than factor (r_i + r_j) + ``delta`` now, in their
+    order, into ``rows2`` and ``nbr2`` (room for M); ``start2`` (N + 1,) gets their row
+    offsets. Returns their number. One branch-free pass: every pair is written and the count
+    advances by the test; each pair stores the count so far as its row's end (the row's last
+    pair leaves the right one, no read-modify-write chain), and rows without pairs are filled
+    in after.
+
+    The two-level list of FIRE (:func:`gelgrain._kernels.fire.fire_minimize`): a list built
+    with skin s from the cells, filtered with the smaller skin delta whenever the particles
+    moved (u_1 + u_2) > delta, stays exact while the outer list's displacement bound, at each
+    filtering, is at most s - delta (a pair left out of both lists is then still farther than
+    its cutoff)."""
+    x = xd.reshape(xd.shape[0] * 4)
+    n = start.shape[0] - 1
+    for i in range(n + 1):
+        start2[i] = -1
+    start2[0] = 0
+    q = 0
+    for p in range(np.uint64(start[n])):
+        i = np.uint64(rows[p])
+        j = np.uint64(nbr[p])
+        a = U4 * i
+        b = U4 * j
+        dx = x[b] - x[a]
+        dy = x[b + U1] - x[a + U1]
+        dz = x[b + U2] - x[a + U2]
+        c = factor * (x[a + U3] + x[b + U3]) + delta
+        rows2[q] = rows[p]
+        nbr2[q] = nbr[p]
+        q += 1 if dx * dx + dy * dy + dz * dz < c * c else 0
+        start2[i + U1] = q
+    for i in range(n):
+        if start2[i + 1] < 0:
+            start2[i + 1] = start2[i]
+    return q

@@ -23,8 +23,10 @@ from .cells import (
     build_sorted_half,
     cell_grid,
     cell_index,
+    filter_pairs,
     ghost_rows,
     pair_bound2,
+    pair_displacement_bound2,
     pair_rows,
     perpendicular_widths,
     shift_table,
@@ -53,6 +55,9 @@ S_DT, S_ALPHA, S_NPOS, S_MIXA, S_MIXB, S_ZERO, S_STEPS = range(7)
 N_STATE = 7
 
 _NCHUNK = 64
+# an inner list that lasted fewer steps than this is not filtered again until the next build
+# (a filtering costs about 0.7 force evaluations and saves about 0.3 per step)
+_FAST_STEPS = 4
 _CHUNK_MIN = 1024  # particles per chunk of the passes, at least (small N: few chunks)
 
 
@@ -335,8 +340,19 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                  ftol, etol, max_steps, params, variant, vel, state):
-    """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, status).
+                  inner, ftol, etol, max_steps, params, variant, vel, state):
+    """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
+    status): ``rebuilds`` list builds from the cells, ``filters`` inner-list filterings.
+
+    Pairs are listed when closer than factor (r_i + r_j) + ``skin`` [length] (rebuilt from the
+    cells when the two largest displacements since the build add up to more than ``skin``).
+    With 0 < ``inner`` < ``skin`` [length] the force kernel runs over a second, shorter list:
+    the pairs of the first closer than factor (r_i + r_j) + ``inner``, filtered from it again
+    whenever the particles moved (u_1 + u_2) > inner since the last filtering, or less when
+    the first list has less than ``inner`` of its skin left (rebuilt from the cells when
+    under inner / 2 is left). Both lists are exact: no pair within its cutoff is ever left
+    out. At phi = 0.66 and skin 0.3 the inner list (inner = 0.05) has 31% fewer pairs.
+    ``inner`` <= 0 or >= ``skin``: one list.
 
     ``vel`` (N, 3) and ``state`` (N_STATE,) hold the FIRE state (velocities; dt, alpha,
     N_P>0, pending mixing, steps done) and are updated in place, so a minimisation can be
@@ -351,8 +367,8 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     xd[:, 3] = 0.5 * diam
     perm = np.arange(n)
     out = _fire_core(xd, images.copy(), species.copy(), perm, kmat, kamat, rcmat, shift, h,
-                     factor, skin, ftol, etol, max_steps, params, variant, vel.copy(), state,
-                     pos, images, vel)
+                     factor, skin, inner, ftol, etol, max_steps, params, variant, vel.copy(),
+                     state, pos, images, vel)
     return out
 
 
@@ -367,7 +383,7 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 
 
 @njit(**NJIT)
-def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin,
+def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
@@ -376,7 +392,32 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
         resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
-        return 0, 0, np.nan, np.nan, 0, status
+        return 0, 0, np.nan, np.nan, 0, 0, status
+    # two-level list (see fire_minimize): the force kernel runs over (start, rows, nbr), the
+    # outer list from the cells (start_o, rows_o, nbr_o, built at positions ref_o) or, while
+    # ``on``, the inner list filtered from it (start_i, rows_i, nbr_i, at positions ref)
+    two = inner > 0.0 and inner < skin
+    on = two
+    start_o = start
+    rows_o = rows
+    nbr_o = nbr
+    ref_o = np.empty((0, 3))
+    filters = 0
+    if two:
+        start_i = np.empty_like(start_o)
+        rows_i = np.empty_like(rows_o)
+        nbr_i = np.empty_like(nbr_o)
+        filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, rows_i, nbr_i, start_i)
+        start = start_i
+        rows = rows_i
+        nbr = nbr_i
+        filters = 1
+        ref_o = xd[:n, :3].copy()
+    else:
+        start_i = start_o
+        rows_i = rows_o
+        nbr_i = nbr_o
+    last_list = 0  # step of the last build or filtering
     bounds = chunk_bounds(start, FORCE_CHUNKS)
     # f and the chunk buffers fbuf[:C - 1] (rows: N particles, then G ghosts) are zero on
     # entry to the force kernel: real rows of f are zeroed by _update once used, those of the
@@ -417,7 +458,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         zero = state[S_ZERO] != 0.0
         done = np.int64(state[S_STEPS])
     rebuilds = 1
-    lim2 = skin * skin  # against (u_1 + u_2)^2 of _update
+    lim = inner if two else skin
+    lim2 = lim * lim  # against (u_1 + u_2)^2 of _update
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
@@ -425,7 +467,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-            return step, 0, e, np.sqrt(fmax2), rebuilds, 1
+            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1
         if e < etol:
             reason = REASON_ENERGY
             break
@@ -460,22 +502,67 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         else:
             disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc, gshift)
         if disp2 > lim2:
-            cap = nbr.shape[0] + nbr.shape[0] // 10 + 1024
-            xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
-                resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, cap))
-            if status != 0:
-                _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-                return step, 0, e, np.sqrt(fmax2), rebuilds, status
+            full = True
+            refilter = False
+            if on:
+                # an inner list filtered now stays exact while its own bound stays below both
+                # inner and what the outer list has left, skin - (u_1 + u_2) since its build
+                left = skin - np.sqrt(pair_displacement_bound2(xd[:n, :3], ref_o))
+                if step - last_list < _FAST_STEPS:
+                    # fast motion, a filtering would not pay: the outer list alone (if it is
+                    # still valid) until the next build
+                    on = False
+                    full = left <= 0.0
+                    if not full:
+                        start = start_o
+                        rows = rows_o
+                        nbr = nbr_o
+                        lim = skin
+                        ref[:, :] = ref_o
+                else:
+                    full = left < 0.5 * inner
+                    refilter = not full
+                    lim = min(inner, left)
+            if full:
+                cap = nbr_o.shape[0] + nbr_o.shape[0] // 10 + 1024
+                xd, images, species, v, perm, start_o, rows_o, nbr_o, gsrc, gshift, status = (
+                    resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin,
+                                     cap))
+                if status != 0:
+                    _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
+                    return step, 0, e, np.sqrt(fmax2), rebuilds, filters, status
+                ng = gsrc.shape[0]
+                if f.shape[0] < n + ng:
+                    f = np.zeros((n + ng + ng // 4 + 64, 3))
+                    fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
+                rebuilds += 1
+                start = start_o
+                rows = rows_o
+                nbr = nbr_o
+                lim = skin
+                # the inner list again, unless the last outer list lasted only a few steps
+                on = two and (on or step - last_list >= 2 * _FAST_STEPS)
+                if on:
+                    if rows_i.shape[0] < rows_o.shape[0]:
+                        rows_i = np.empty_like(rows_o)
+                        nbr_i = np.empty_like(nbr_o)
+                    ref_o[:, :] = xd[:n, :3]
+                    lim = inner
+                    refilter = True
+                ref[:, :] = xd[:n, :3]
+                last_list = step
+            if refilter:
+                filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, rows_i, nbr_i, start_i)
+                start = start_i
+                rows = rows_i
+                nbr = nbr_i
+                filters += 1
+                ref[:, :] = xd[:n, :3]
+                last_list = step
+            lim2 = lim * lim
             bounds = chunk_bounds(start, FORCE_CHUNKS)
-            ng = gsrc.shape[0]
-            if f.shape[0] < n + ng:
-                f = np.zeros((n + ng + ng // 4 + 64, 3))
-                fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
-            else:
-                # the rows changed: rows left without pairs must not keep an old total
-                fbuf[FORCE_CHUNKS - 1, :n] = 0.0
-            ref[:, :] = xd[:n, :3]
-            rebuilds += 1
+            # the rows changed: rows left without pairs must not keep an old total
+            fbuf[FORCE_CHUNKS - 1, :n] = 0.0
         e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
                               fbuf, f, ku)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
@@ -511,4 +598,4 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     state[S_MIXB] = mix_b
     state[S_ZERO] = 1.0 if zero else 0.0
     state[S_STEPS] = done + step
-    return step, reason, e, np.sqrt(fmax2), rebuilds, 0
+    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0
