@@ -133,12 +133,14 @@ def test_pair_displacement_bound_is_sum_of_two_largest(n):
         assert want == pytest.approx(4.0)
 
 
+@pytest.mark.parametrize("nchunk", [1, 3])
 @pytest.mark.parametrize("factor", [1.0, 1.05])
-def test_filtered_inner_list_matches_naive(factor):
+def test_filtered_inner_list_matches_naive(factor, nchunk):
     """FIRE's inner list (:func:`filter_pairs` of the ghost-row list): after the particles
     moved (at most 0.05 each, so the skin-0.3 list still holds every pair within cutoff +
     0.1), the filtered pairs are exactly those of the naive O(N^2) search within cutoff +
-    0.1, in the outer list's order, with consistent row offsets."""
+    0.1; each force chunk keeps its pairs in the outer list's order, from its own first
+    entry on."""
     from gelgrain._kernels import cells as kc
     from gelgrain._kernels import fire as kf
     from gelgrain._kernels import pair as kp
@@ -155,19 +157,27 @@ def test_filtered_inner_list_matches_naive(factor):
     u = rng.normal(size=(n, 3))
     xd[:n, :3] += u * (0.05 * rng.random((n, 1)) / np.linalg.norm(u, axis=1)[:, None])
     kp.update_ghosts(xd, n, gsrc, gshift)
-    rows2, nbr2, start2 = np.empty_like(rows), np.empty_like(nbr), np.empty(n + 1, np.int64)
-    m2 = kc.filter_pairs(xd, start, rows, nbr, factor, inner, rows2, nbr2, start2)
-    # a numpy filter of the outer list, in its order
+    bounds = kp.chunk_bounds(start, nchunk)
+    rows2, nbr2 = np.full_like(rows, -1), np.full_like(nbr, -1)
+    ranges = np.empty((nchunk, 2), np.int64)
+    m2 = kc.filter_pairs(xd, start, rows, nbr, factor, inner, bounds, rows2, nbr2, ranges)
+    # a numpy filter of each chunk of the outer list, in its order
     d = np.linalg.norm(xd[nbr, :3] - xd[rows, :3], axis=1)
     keep = d < factor * (xd[rows, 3] + xd[nbr, 3]) + inner
     assert m2 == keep.sum() < 0.8 * len(nbr)
-    assert np.array_equal(rows2[:m2], rows[keep]) and np.array_equal(nbr2[:m2], nbr[keep])
-    assert start2[0] == 0 and start2[-1] == m2
-    assert np.array_equal(np.repeat(np.arange(n), np.diff(start2)), rows2[:m2])
+    sel = []
+    for c in range(nchunk):
+        lo, hi = start[bounds[c]], start[bounds[c + 1]]
+        k = np.arange(lo, hi)[keep[lo:hi]]
+        assert ranges[c, 0] == lo and ranges[c, 1] == lo + len(k)
+        assert np.array_equal(rows2[lo:lo + len(k)], rows[k])
+        assert np.array_equal(nbr2[lo:lo + len(k)], nbr[k])
+        sel.append(np.arange(lo, lo + len(k)))
+    sel = np.concatenate(sel)
     # the naive search at the moved positions (original numbering)
-    src = nbr2[:m2].astype(np.int64)
+    src = nbr2[sel].astype(np.int64)
     src[src >= n] = gsrc[src[src >= n] - n]
-    a, b = perm[rows2[:m2]], perm[src]
+    a, b = perm[rows2[sel]], perm[src]
     got = {(min(x, y), max(x, y)) for x, y in zip(a.tolist(), b.tolist(), strict=True)}
     assert len(got) == m2
     pos = np.empty((n, 3))

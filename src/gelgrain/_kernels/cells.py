@@ -740,28 +740,13 @@ def pair_rows(start):
 
 
 
-@njit(**NJIT_NP)
-def filter_pairs(xd, start, rows, nbr, factor, delta, rows2, nbr2, start2):
-    """The pairs of a ghost-row list (``start`` (N + 1,), ``rows``, ``nbr`` (M,), positions
-    and radii ``xd`` (N + G, 4)) closer than factor (r_i + r_j) + ``delta`` now, in their
-    order, into ``rows2`` and ``nbr2`` (room for M); ``start2`` (N + 1,) gets their row
-    offsets. Returns their number. One branch-free pass: every pair is written and the count
-    advances by the test; each pair stores the count so far as its row's end (the row's last
-    pair leaves the right one, no read-modify-write chain), and rows without pairs are filled
-    in after.
 
-    The two-level list of FIRE (:func:`gelgrain._kernels.fire.fire_minimize`): a list built
-    with skin s from the cells, filtered with the smaller skin delta whenever the particles
-    moved (u_1 + u_2) > delta, stays exact while the outer list's displacement bound, at each
-    filtering, is at most s - delta (a pair left out of both lists is then still farther than
-    its cutoff)."""
-    x = xd.reshape(xd.shape[0] * 4)
-    n = start.shape[0] - 1
-    for i in range(n + 1):
-        start2[i] = -1
-    start2[0] = 0
-    q = 0
-    for p in range(np.uint64(start[n])):
+@njit(**NJIT_NP)
+def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2):
+    """Pairs plo..phi of :func:`filter_pairs`, compacted into rows2, nbr2 from plo on;
+    returns their number."""
+    q = np.uint64(plo)
+    for p in range(np.uint64(plo), np.uint64(phi)):
         i = np.uint64(rows[p])
         j = np.uint64(nbr[p])
         a = U4 * i
@@ -772,9 +757,35 @@ def filter_pairs(xd, start, rows, nbr, factor, delta, rows2, nbr2, start2):
         c = factor * (x[a + U3] + x[b + U3]) + delta
         rows2[q] = rows[p]
         nbr2[q] = nbr[p]
-        q += 1 if dx * dx + dy * dy + dz * dz < c * c else 0
-        start2[i + U1] = q
-    for i in range(n):
-        if start2[i + 1] < 0:
-            start2[i + 1] = start2[i]
-    return q
+        q += U1 if dx * dx + dy * dy + dz * dz < c * c else np.uint64(0)
+    return np.int64(q) - plo
+
+
+@njit(**NJIT_PAR)
+def filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges):
+    """The pairs of a ghost-row list (``start`` (N + 1,), ``rows``, ``nbr`` (M,), positions
+    and radii ``xd`` (N + G, 4)) closer than factor (r_i + r_j) + ``delta`` now, in their
+    order, per force chunk: chunk c (rows ``bounds[c]`` .. ``bounds[c + 1]``,
+    :func:`gelgrain._kernels.pair.chunk_bounds`) keeps its pairs where they were, compacted
+    to the front, into ``rows2`` and ``nbr2`` (room for M), and ``ranges[c]`` (C, 2) gets
+    their first and end entry (the force kernel's pair ranges,
+    :func:`gelgrain._kernels.pair.forces_ranges_acc`; the gaps between chunks are not read).
+    Returns the number of pairs kept. Branch-free (every pair is written, the count advances
+    by the test), in parallel over the chunks, with no copy to close the gaps.
+
+    The two-level list of FIRE (:func:`gelgrain._kernels.fire.fire_minimize`): a list built
+    with skin s from the cells, filtered with the smaller skin delta whenever the particles
+    moved (u_1 + u_2) > delta, stays exact while the outer list's displacement bound, at each
+    filtering, is at most s - delta (a pair left out of both lists is then still farther than
+    its cutoff)."""
+    x = xd.reshape(xd.shape[0] * 4)
+    nch = bounds.shape[0] - 1
+    for c in prange(nch):
+        plo = start[bounds[c]]
+        k = _filter_range(x, rows, nbr, factor, delta, plo, start[bounds[c + 1]], rows2, nbr2)
+        ranges[c, 0] = plo
+        ranges[c, 1] = plo + k
+    tot = 0
+    for c in range(nch):
+        tot += ranges[c, 1] - ranges[c, 0]
+    return tot

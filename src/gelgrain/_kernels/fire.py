@@ -36,8 +36,9 @@ from .cells import (
 from .pair import (
     chunk_bounds,
     fold_range,
-    forces_sorted_acc,
+    forces_ranges_acc,
     ghost_positions,
+    pair_ranges,
     uniform_repulsion,
     update_ghosts,
 )
@@ -119,7 +120,7 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     :func:`gelgrain._kernels.cells.pair_bound2`; rebuild when it exceeds skin^2).
 
     The forces ``f`` are zeroed once used, ready for
-    :func:`gelgrain._kernels.pair.forces_sorted_acc` (no separate zeroing pass), and each
+    :func:`gelgrain._kernels.pair.forces_ranges_acc` (no separate zeroing pass), and each
     chunk of particles moves its ghosts (``gsrc``, ``gshift``: the ghost rows of ``xd``,
     :func:`gelgrain._kernels.pair.update_ghosts`) while the particles are in cache.
 
@@ -393,32 +394,31 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, 0, status
-    # two-level list (see fire_minimize): the force kernel runs over (start, rows, nbr), the
-    # outer list from the cells (start_o, rows_o, nbr_o, built at positions ref_o) or, while
-    # ``on``, the inner list filtered from it (start_i, rows_i, nbr_i, at positions ref)
+    # two-level list (see fire_minimize): the force kernel runs over the pair ranges
+    # ``ranges`` of (rows, nbr): the outer list from the cells (start_o, rows_o, nbr_o, built
+    # at positions ref_o) or, while ``on``, the inner list filtered from it (rows_i, nbr_i, at
+    # positions ref; each force chunk's pairs where they were in the outer list). The force
+    # chunks ``bounds`` are the outer list's
     two = inner > 0.0 and inner < skin
     on = two
     start_o = start
     rows_o = rows
     nbr_o = nbr
+    rows_i = rows_o
+    nbr_i = nbr_o
+    bounds = chunk_bounds(start_o, FORCE_CHUNKS)
+    ranges = pair_ranges(start_o, bounds)
     ref_o = np.empty((0, 3))
     filters = 0
     if two:
-        start_i = np.empty_like(start_o)
         rows_i = np.empty_like(rows_o)
         nbr_i = np.empty_like(nbr_o)
-        filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, rows_i, nbr_i, start_i)
-        start = start_i
+        filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, bounds, rows_i, nbr_i, ranges)
         rows = rows_i
         nbr = nbr_i
         filters = 1
         ref_o = xd[:n, :3].copy()
-    else:
-        start_i = start_o
-        rows_i = rows_o
-        nbr_i = nbr_o
     last_list = 0  # step of the last build or filtering
-    bounds = chunk_bounds(start, FORCE_CHUNKS)
     # f and the chunk buffers fbuf[:C - 1] (rows: N particles, then G ghosts) are zero on
     # entry to the force kernel: real rows of f are zeroed by _update once used, those of the
     # chunk buffers by _half_kick_dots (which sums them and folds the ghost rows into their
@@ -431,8 +431,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
-    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
-                          fbuf, f, ku)
+    e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
+                          ku)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
     dtmin = params[P_DTMIN]
@@ -514,9 +514,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                     on = False
                     full = left <= 0.0
                     if not full:
-                        start = start_o
                         rows = rows_o
                         nbr = nbr_o
+                        ranges = pair_ranges(start_o, bounds)
                         lim = skin
                         ref[:, :] = ref_o
                 else:
@@ -536,9 +536,10 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
                     fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
                 rebuilds += 1
-                start = start_o
                 rows = rows_o
                 nbr = nbr_o
+                bounds = chunk_bounds(start_o, FORCE_CHUNKS)
+                ranges = pair_ranges(start_o, bounds)
                 lim = skin
                 # the inner list again, unless the last outer list lasted only a few steps
                 on = two and (on or step - last_list >= 2 * _FAST_STEPS)
@@ -552,19 +553,18 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ref[:, :] = xd[:n, :3]
                 last_list = step
             if refilter:
-                filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, rows_i, nbr_i, start_i)
-                start = start_i
+                filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, bounds, rows_i, nbr_i,
+                             ranges)
                 rows = rows_i
                 nbr = nbr_i
                 filters += 1
                 ref[:, :] = xd[:n, :3]
                 last_list = step
             lim2 = lim * lim
-            bounds = chunk_bounds(start, FORCE_CHUNKS)
             # the rows changed: rows left without pairs must not keep an old total
             fbuf[FORCE_CHUNKS - 1, :n] = 0.0
-        e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
-                              fbuf, f, ku)
+        e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
+                              f, ku)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
                                            bounds)
         if variant == 0:

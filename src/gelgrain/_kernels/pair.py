@@ -449,6 +449,43 @@ def _add_buffers(fbuf, f, n):
 
 
 @njit(**NJIT_PAR)
+def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
+                      k_uniform):
+    """:func:`forces_sorted_acc` over explicit pair ranges: chunk c runs over the entries
+    ``ranges[c, 0]`` .. ``ranges[c, 1]`` of ``rows`` / ``nbr`` ((C, 2); the filtered inner
+    list of FIRE keeps each chunk's pairs where they were, with gaps between the chunks,
+    :func:`gelgrain._kernels.cells.filter_pairs`)."""
+    nchunk = ranges.shape[0]
+    ech = np.zeros(nchunk)
+    fr = fbuf[nchunk - 1]
+    tab = _pair_table(kmat, kamat, rcmat, shift)
+    ns = np.uint64(kmat.shape[0])
+    for c in prange(nchunk):
+        fb = f if c == 0 else fbuf[c - 1]
+        plo = ranges[c, 0]
+        phi = ranges[c, 1]
+        if k_uniform > 0.0:
+            ech[c] = _pair_loop(False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                                fb, fr)
+        else:
+            ech[c] = _pair_loop(True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
+                                fr)
+    return _serial_sum(ech)
+
+
+@njit(**NJIT)
+def pair_ranges(start, bounds):
+    """(C, 2) first and end pair of each force chunk of a CSR list: ``start[bounds[c]]``,
+    ``start[bounds[c + 1]]``."""
+    nchunk = bounds.shape[0] - 1
+    r = np.empty((nchunk, 2), np.int64)
+    for c in range(nchunk):
+        r[c, 0] = start[bounds[c]]
+        r[c, 1] = start[bounds[c + 1]]
+    return r
+
+
+@njit(**NJIT)
 def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf,
                       f, k_uniform):
     """Pair forces of a ghost-row half list (each pair once, Newton 3) and the energy.
@@ -463,22 +500,8 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
     which FIRE fuses into its own passes). ``k_uniform`` > 0 selects the repulsion-only loop
     (one stiffness, no species look-ups).
     """
-    nchunk = bounds.shape[0] - 1
-    ech = np.zeros(nchunk)
-    fr = fbuf[nchunk - 1]
-    tab = _pair_table(kmat, kamat, rcmat, shift)
-    ns = np.uint64(kmat.shape[0])
-    for c in prange(nchunk):
-        fb = f if c == 0 else fbuf[c - 1]
-        plo = start[bounds[c]]
-        phi = start[bounds[c + 1]]
-        if k_uniform > 0.0:
-            ech[c] = _pair_loop(False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
-                                fb, fr)
-        else:
-            ech[c] = _pair_loop(True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                                fr)
-    return _serial_sum(ech)
+    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
+                             pair_ranges(start, bounds), fbuf, f, k_uniform)
 
 
 @njit(**NJIT)
