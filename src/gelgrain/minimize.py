@@ -154,7 +154,7 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
             added up); a cheap pass over the list instead of a cell search. Both lists are
             exact (no pair within its cutoff is left out); the results differ from a single
             list at rounding level only (force sums in another order). Default 0.05: 31% fewer
-            pairs at phi = 0.66, 10-20% faster steps (``benchmarks/``). 0, or >= skin: one list.
+            pairs at phi = 0.66, 8-17% faster steps (``benchmarks/``). 0, or >= skin: one list.
         state (FireState): continue a minimisation from this state (``result.state`` of an
             earlier call on the same particles); None starts afresh. Splitting a minimisation
             into continued calls of fixed length gives the same result every time (the split
