@@ -124,8 +124,9 @@ def best(fn, repeats, inner):
     return min(ts)
 
 
-def bench(p, threads, repeats):
-    """{piece: seconds} of one FIRE step's pieces, and the number of list pairs."""
+def bench(p, threads, repeats, a_inner=INNER_SKIN):
+    """{piece: seconds} of one FIRE step's pieces, and the number of (outer) list pairs;
+    ``force_inner`` and ``filter`` are the inner list of skin ``a_inner``."""
 
     h = p.box.to_matrix()
     n = p.n
@@ -148,6 +149,11 @@ def bench(p, threads, repeats):
     z = np.zeros((1, 1))
     xr = xd[:n].copy()
     cap = int(1.1 * m)
+    # the inner list of FIRE's default two-level list (inner skin --inner, or 0.05 if 0)
+    inner = a_inner if a_inner > 0 else INNER_SKIN
+    rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
+    ranges = np.empty((FORCE_CHUNKS, 2), np.int64)
+    kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i, nbr_i, ranges)
     with num_threads(threads):
         fns = {
             "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, rows, nbr,
@@ -155,6 +161,11 @@ def bench(p, threads, repeats):
             # the general loop (species table, attractive well) on the same pairs
             "force_general": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start,
                                                           rows, nbr, b, fbuf, f, -1.0),
+            # the inner list's pairs, and its filtering from the outer list
+            "force_inner": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows_i,
+                                                        nbr_i, ranges, fbuf, f, 1.0),
+            "filter": lambda: kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i,
+                                              nbr_i, ranges),
             "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0, gsrc,
                                             gshift),
             "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc, b),
@@ -196,7 +207,7 @@ def main(argv=None):
             if a.no_kernels:
                 print(f"N={p.n} thr={th} pairs={m}", flush=True)
             else:
-                out, m = bench(p, th, a.repeats)
+                out, m = bench(p, th, a.repeats, a.inner)
                 txt = ", ".join(f"{k} {1e3 * v:.4f} ms ({1e9 * v / m:.2f} ns/pair)"
                                 for k, v in out.items())
                 print(f"N={p.n} thr={th} pairs={m}: {txt}", flush=True)

@@ -37,7 +37,8 @@ def test_fire_reported_forces_match_recomputed_in_a_dilute_run(n, inner_skin):
     pot = Harmonic(k_att=0.0)
     q, res = fire(p, pot, ftol=0.0, max_steps=150, inner_skin=inner_skin)
     assert res.reason == "max_steps" and res.rebuilds > 3
-    assert (res.filters > 0) == (inner_skin > 0)
+    # with the inner list: filtered at the start, then mostly handed over to the outer list
+    assert (res.filters > 0) == (inner_skin > 0) and res.filters < res.rebuilds
     e1, f = potentials.energy_and_forces(q, pot)
     assert res.energy == pytest.approx(e1, rel=1e-10)
     assert res.fmax == pytest.approx(np.max(np.linalg.norm(f, axis=1)), rel=1e-8)

@@ -151,7 +151,9 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         inner_skin (float): skin of a second, shorter list [length] that the force loop runs
             over: the listed pairs closer than their cutoff + inner_skin, filtered again from
             the first list whenever the particles moved by as much (two largest displacements
-            added up); a cheap pass over the list instead of a cell search. Both lists are
+            added up), or by what the first list has left of its skin if that is less; a
+            cheap pass over the list instead of a cell search. Under fast motion (filterings
+            fewer than 4 steps apart) the first list is used alone. Both lists are
             exact (no pair within its cutoff is left out); the results differ from a single
             list at rounding level only (force sums in another order). Default 0.05: 31% fewer
             pairs at phi = 0.66, 8-17% faster steps (``benchmarks/``). 0, or >= skin: one list.

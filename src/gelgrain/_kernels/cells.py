@@ -738,9 +738,6 @@ def pair_rows(start):
     return rows
 
 
-
-
-
 @njit(**NJIT_NP)
 def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2):
     """Pairs plo..phi of :func:`filter_pairs`, compacted into rows2, nbr2 from plo on;
@@ -773,11 +770,11 @@ def filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, range
     Returns the number of pairs kept. Branch-free (every pair is written, the count advances
     by the test), in parallel over the chunks, with no copy to close the gaps.
 
-    The two-level list of FIRE (:func:`gelgrain._kernels.fire.fire_minimize`): a list built
-    with skin s from the cells, filtered with the smaller skin delta whenever the particles
-    moved (u_1 + u_2) > delta, stays exact while the outer list's displacement bound, at each
-    filtering, is at most s - delta (a pair left out of both lists is then still farther than
-    its cutoff)."""
+    The two-level list of FIRE (:func:`gelgrain._kernels.fire.fire_minimize`): with U_o the
+    bound (u_1 + u_2) of the displacements since the outer list was built with skin s, at the
+    filtering, the inner list stays exact while the bound since the filtering stays below
+    min(delta, s - U_o): a pair filtered out was farther than cutoff + delta, a pair not in
+    the outer list farther than cutoff + s - U_o."""
     x = xd.reshape(xd.shape[0] * 4)
     nch = bounds.shape[0] - 1
     for c in prange(nch):

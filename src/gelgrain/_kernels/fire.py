@@ -351,9 +351,12 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     the pairs of the first closer than factor (r_i + r_j) + ``inner``, filtered from it again
     whenever the particles moved (u_1 + u_2) > inner since the last filtering, or less when
     the first list has less than ``inner`` of its skin left (rebuilt from the cells when
-    under inner / 2 is left). Both lists are exact: no pair within its cutoff is ever left
-    out. At phi = 0.66 and skin 0.3 the inner list (inner = 0.05) has 31% fewer pairs.
-    ``inner`` <= 0 or >= ``skin``: one list.
+    under inner / 2 is left). An inner list that lasted fewer than ``_FAST_STEPS`` steps (fast
+    motion: a filtering would not pay) hands over to the first list alone until the next
+    build, and a build filters again only if the list it replaces lasted at least
+    2 ``_FAST_STEPS`` steps. Both lists are exact: no pair within its cutoff is ever left out. At
+    phi = 0.66 and skin 0.3 the inner list (inner = 0.05) has 31% fewer pairs. ``inner`` <= 0
+    or >= ``skin``: one list.
 
     ``vel`` (N, 3) and ``state`` (N_STATE,) hold the FIRE state (velocities; dt, alpha,
     N_P>0, pending mixing, steps done) and are updated in place, so a minimisation can be
