@@ -154,6 +154,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
     ranges = np.empty((FORCE_CHUNKS, 2), np.int64)
     kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i, nbr_i, ranges)
+    xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
         fns = {
             "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, rows, nbr,
@@ -166,9 +167,11 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
                                                         nbr_i, ranges, fbuf, f, 1.0),
             "filter": lambda: kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i,
                                               nbr_i, ranges),
-            "update": lambda: kfire._update(xd, v, f, ref, 0.01, 1.0, 0.9, 0.1, False, 0, gsrc,
-                                            gshift),
-            "dots": lambda: kfire._half_kick_dots(v, f, fbuf, 0.01, 1.0, True, gsrc, b),
+            # on copies: the passes move the particles, which would change the pairs the
+            # pieces timed after them see (the filter, the inner-list forces)
+            "update": lambda: kfire._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,
+                                            gsrc, gshift),
+            "dots": lambda: kfire._half_kick_dots(vu, fu, fbu, 0.01, 1.0, True, gsrc, b),
             "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
                                                       bf.SKIN, cap),
         }

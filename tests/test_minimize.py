@@ -124,6 +124,46 @@ def test_overdamped_external_force_drift():
     assert np.allclose(q.unwrapped_positions[0], [0, 0, -0.3 / 2.0 * 10.0])
 
 
+@pytest.mark.parametrize("inner", [0.0, 0.05])
+def test_overdamped_matches_naive_euler(inner):
+    """Many grains, repulsion and the coated-coated well, a constant external force: the
+    kernel's Euler steps (particles renumbered, lists rebuilt and filtered, ghost rows) follow
+    a naive all-pairs NumPy Euler integration, and the energy returned is the reference
+    energy of the final positions; with the inner list the trajectory is the same."""
+    from gelgrain._kernels import dynamics as kdyn
+
+    from . import reference
+
+    p = make_random(n=250, phi=0.62, seed=11, frac_coated=0.5)
+    pot = Harmonic()
+    h = p.box.to_matrix()
+    ext = np.random.default_rng(3).normal(0.0, 0.05, (p.n, 3))
+    dt, n, gamma = 0.05, 150, 1.5
+    x = p.positions.copy()
+    for _ in range(n):
+        _, f, _ = reference.energy_forces(x, p.diameters, p.typeid, h)
+        x = x + dt / gamma * (f + ext)
+    e_ref = reference.energy_forces(x, p.diameters, p.typeid, h)[0]
+    q, e = overdamped(p, pot, dt=dt, n_steps=n, gamma=gamma, external_force=ext,
+                      inner_skin=inner)
+    assert np.abs(q.unwrapped_positions - x).max() < 1e-9
+    assert e == pytest.approx(e_ref, rel=1e-10)
+    kmat, kamat, rcmat = pot.matrices(p.types)
+    _, rebuilds, filters, status = kdyn.overdamped_run(
+        p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
+        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext)
+    assert status == 0 and rebuilds >= 2
+    assert (filters > rebuilds) if inner > 0 else (filters == 0)
+
+
+def test_overdamped_validation():
+    p = make_random(n=20, seed=0)
+    with pytest.raises(ValueError, match="inner_skin"):
+        overdamped(p, inner_skin=-1.0)
+    with pytest.raises(ValueError, match="external_force"):
+        overdamped(p, external_force=np.zeros((3, 3)))
+
+
 @pytest.mark.parametrize("variant", ["fire", "fire2"])
 def test_continued_fire_calls_reproduce_themselves(variant):
     """FireState carries velocities, dt, alpha and the pending mixing across calls: two runs

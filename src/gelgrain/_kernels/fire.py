@@ -1,11 +1,15 @@
 """FIRE energy minimisation with the whole loop, neighbour-list rebuilds included, in numba.
 
-Two variants share one kernel:
+Three variants share one kernel (its lists, passes and force code):
 
 * ``variant = 0``: FIRE of Bitzek et al., PRL 97, 170201 (2006), velocity-Verlet MD steps
   (the form used by JAX MD ``fire_descent`` and LAMMPS ``fire/old``).
 * ``variant = 1``: FIRE 2.0 of Guenole et al., Comput. Mater. Sci. 175, 109584 (2020):
   semi-implicit Euler, half step back on P <= 0, initial delay, minimum time step.
+* ``variant = 2`` (``VARIANT_OVERDAMPED``): not a minimiser but overdamped dynamics,
+  explicit Euler steps x += dt / gamma (F + F_ext) at a fixed dt, with gamma in the mass slot
+  of ``params`` and the constant external forces F_ext in the velocity array (permuted with
+  the particles, never changed); :func:`gelgrain._kernels.dynamics.overdamped_run`.
 
 Stop reasons (returned as an int): 1 max |F_i| < ftol, 2 total energy < etol, 3 step cap.
 """
@@ -46,6 +50,8 @@ from .pair import (
 REASON_FORCE = 1
 REASON_ENERGY = 2
 REASON_MAX_STEPS = 3
+
+VARIANT_OVERDAMPED = 2
 
 # indices into the params array
 P_DT0, P_DTMAX, P_DTMIN, P_NMIN, P_FINC, P_FDEC, P_ALPHA0, P_FALPHA, P_MASS = range(9)
@@ -89,6 +95,8 @@ def _update_chunk(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback, mode):
                 vi = a * v[q + d] + b * fd
                 xx = x[p + d] + dt * vi + h2 * fd
                 v[q + d] = vi + hk * fd
+            elif mode == 2:
+                xx = x[p + d] + dk * (fd + v[q + d])
             else:
                 xx = x[p + d]
                 vi = v[q + d]
@@ -128,6 +136,8 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     the previous step; a = b = 0 zeroes v); x += dt v + dt^2/2 f/m; v += dt/2 f/m.
     mode 1 (semi-implicit Euler, FIRE 2.0): if ``halfback``: x -= dt/2 v, v <- 0; then
     v += dt f/m; v <- a v + b f; x += dt v.
+    mode 2 (overdamped Euler): x += dt/m (f + v), ``v`` the external forces (not changed),
+    ``inv_m`` = 1 / gamma.
     """
     n = v.shape[0]
     x = xd.reshape(xd.shape[0] * 4)
@@ -364,6 +374,10 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     renumbered in cell order at every list rebuild (memory locality; the order of the force
     sums follows, so results depend on it at rounding level only) and put back in their order
     at the end.
+
+    ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
+    steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
+    forces (``ftol`` = 0 and ``etol`` = -inf: no other stop), ``state`` only written.
     """
     n = pos.shape[0]
     xd = np.empty((n, 4))
@@ -391,7 +405,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
-    if state[S_DT] <= 0.0:
+    if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
         v[:, :] = 0.0
     xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
         resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
@@ -480,7 +494,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         if step >= max_steps:
             reason = REASON_MAX_STEPS
             break
-        if variant == 1:
+        if variant == VARIANT_OVERDAMPED:
+            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 2, gsrc, gshift)
+        elif variant == 1:
             # FIRE 2.0 (Guenole 2020, as in LAMMPS min_style fire): decide on P = F.v
             halfback = False
             if p > 0.0:
