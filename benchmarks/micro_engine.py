@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_fire as bf
-from gelgrain._config import FORCE_CHUNKS, num_threads
+from gelgrain._config import force_chunks, num_threads
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
@@ -83,7 +83,7 @@ def run_fire(fm, p, steps, variant=0, inner=INNER_SKIN):
     t0 = time.perf_counter()
     out = fm(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat, False,
              q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, inner, 0.0, -np.inf, steps, par,
-             variant, st.velocities, st.scalars)
+             variant, st.velocities, st.scalars, force_chunks(q.n))
     return (time.perf_counter() - t0, *out), q
 
 
@@ -141,9 +141,11 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     assert st == 0
     m = nbr.shape[0]
     ng = gsrc.shape[0]
-    b = kp.chunk_bounds(start, FORCE_CHUNKS)
+    nch = force_chunks(n)
+    b = kp.chunk_bounds(start, nch)
+    reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, n)
     f = np.zeros((n + ng, 3))
-    fbuf = np.zeros((FORCE_CHUNKS, n + ng, 3))
+    fbuf = np.zeros((nch, n + ng, 3))
     ref = xd[:n, :3].copy()
     one = np.ones((1, 1))
     z = np.zeros((1, 1))
@@ -152,7 +154,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     # the inner list of FIRE's default two-level list (inner skin --inner, or 0.05 if 0)
     inner = a_inner if a_inner > 0 else INNER_SKIN
     rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
-    ranges = np.empty((FORCE_CHUNKS, 2), np.int64)
+    ranges = np.empty((nch, 2), np.int64)
     kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i, nbr_i, ranges)
     xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
@@ -171,7 +173,8 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
             # pieces timed after them see (the filter, the inner-list forces)
             "update": lambda: kfire._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,
                                             gsrc, gshift),
-            "dots": lambda: kfire._half_kick_dots(vu, fu, fbu, 0.01, 1.0, True, gsrc, b),
+            "dots": lambda: kfire._half_kick_dots(vu, fu, fbu, 0.01, 1.0, True, gsrc,
+                                                  reach),
             "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
                                                       bf.SKIN, cap),
         }

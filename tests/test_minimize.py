@@ -151,7 +151,7 @@ def test_overdamped_matches_naive_euler(inner):
     kmat, kamat, rcmat = pot.matrices(p.types)
     _, rebuilds, filters, status = kdyn.overdamped_run(
         p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
-        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext)
+        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2)
     assert status == 0 and rebuilds >= 2
     assert (filters > rebuilds) if inner > 0 else (filters == 0)
 
@@ -242,37 +242,106 @@ def test_fire_bitwise_identical_for_any_thread_count_and_input_order():
     assert np.allclose(qq.positions, q.positions[perm], atol=1e-8)
 
 
-@pytest.mark.parametrize("nb", [1, 2, 3])
+@pytest.mark.parametrize("nb", [1, 2, 3, 6])
 def test_fire_dot_pass_sums_force_buffers_and_ghosts(nb):
     """FIRE's dot-product pass folds every ghost's force (its row of f and of every chunk
-    buffer) into its source, adds every buffer to the forces (nb = 2 is the default
-    GELGRAIN_FORCE_CHUNKS = 2, chunk 1's buffer and the row buffer; nb > 2 the merging path),
-    zeroes the chunk buffers and ghost rows, keeps the row buffer (the force kernel
-    overwrites it), and returns F.v, |F|^2, |v|^2, max |F_i|^2 of the kicked velocities. A
-    chunk buffer is zero before its chunk's first row (those rows are not read)."""
+    buffer) into its source, adds every buffer to the forces (nb = 2: chunk 1's buffer and
+    the row buffer; nb > 2 the merging path), zeroes the chunk buffers and ghost rows, keeps
+    the row buffer (the force kernel overwrites it), and returns F.v, |F|^2, |v|^2,
+    max |F_i|^2 of the kicked velocities. A chunk buffer is read only in its chunk's reach
+    (real rows and ghosts its pairs can touch): NaN everywhere else must not leak in."""
     from gelgrain._kernels import fire as kf
 
     rng = np.random.default_rng(3)
     n, ng = 1000, 37
-    bounds = np.array([*[0, 310, 720][:nb], n])
+    cuts = np.linspace(0, n, nb + 1).astype(int)
     v = rng.normal(size=(n, 3))
     f = rng.normal(size=(n + ng, 3))
-    fbuf = rng.normal(size=(nb, n + ng, 3))
-    fbuf[-1, n:] = 0.0  # the row buffer's ghost rows (ghosts have no rows)
+    fbuf = np.full((nb, n + ng, 3), np.nan)
+    fbuf[-1, :n] = rng.normal(size=(n, 3))  # the row buffer (ghosts have no rows)
+    reach = np.zeros((nb, 4), np.int64)
     for c in range(1, nb):
-        fbuf[c - 1, : bounds[c]] = 0.0  # chunk c reaches no particle before its first row
+        # chunk c reaches from its first row a little past its last one, and some ghosts
+        r0, r1 = cuts[c], min(n, cuts[c + 1] + 150)
+        g0, g1 = sorted(rng.integers(0, ng + 1, 2))
+        reach[c] = r0, r1, g0, g1
+        fbuf[c - 1, r0:r1] = rng.normal(size=(r1 - r0, 3))
+        fbuf[c - 1, n + g0:n + g1] = rng.normal(size=(g1 - g0, 3))
     rowbuf = fbuf[-1].copy()
     gsrc = np.sort(rng.integers(0, n, ng))
-    ft = f[:n] + fbuf[:, :n].sum(axis=0)
-    np.add.at(ft, gsrc, f[n:] + fbuf[:-1, n:].sum(axis=0))
+    live = np.nan_to_num(fbuf, nan=0.0)
+    ft = f[:n] + live[:, :n].sum(axis=0)
+    np.add.at(ft, gsrc, f[n:] + live[:-1, n:].sum(axis=0))
     vt = v + 0.5 * 0.1 * ft
-    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, bounds)
+    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, reach)
     assert np.allclose(f[:n], ft) and np.allclose(v, vt)
-    assert np.all(fbuf[:-1] == 0.0) and np.array_equal(fbuf[-1], rowbuf)
+    for c in range(1, nb):  # read rows zeroed, the others untouched
+        r0, r1, g0, g1 = reach[c]
+        assert np.all(fbuf[c - 1, r0:r1] == 0.0) and np.all(fbuf[c - 1, n + g0:n + g1] == 0.0)
+        assert np.isnan(fbuf[c - 1, :r0]).all() and np.isnan(fbuf[c - 1, r1:n]).all()
+    assert np.array_equal(fbuf[-1], rowbuf, equal_nan=True)
     assert np.all(f[n:] == 0.0)
     assert p == pytest.approx(np.sum(ft * vt)) and ff == pytest.approx(np.sum(ft**2))
     assert vv == pytest.approx(np.sum(vt**2))
     assert fm == pytest.approx(np.max(np.sum(ft**2, axis=1)))
+
+
+def test_chunk_reach_bounds_the_rows_each_chunk_writes():
+    """chunk_reach: every second particle of a chunk's pairs lies in its real-row range or
+    its ghost range, and the ranges are tight (their ends are reached)."""
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels import pair as kp
+
+    p = make_random(n=3000, phi=0.64, seed=8)
+    n = p.n
+    h = p.box.to_matrix()
+    nc = kc.cell_grid(h, 1.2 + 0.3)
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    xd, _, _, _, _, start, _, nbr, gsrc, _, st = kf.resort_and_build(
+        xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
+        np.arange(n), h, nc, 1.0, 0.3, 0)
+    assert st == 0 and gsrc.shape[0] > 0
+    for nch in (1, 3, 7):
+        b = kp.chunk_bounds(start, nch)
+        rg = kp.pair_ranges(start, b)
+        reach = kp.chunk_reach(nbr, rg, b, n)
+        for c in range(nch):
+            j = nbr[rg[c, 0]:rg[c, 1]].astype(np.int64)
+            real, ghost = j[j < n], j[j >= n] - n
+            assert reach[c, 0] == min(b[c], real.min()) and reach[c, 1] == real.max() + 1
+            assert reach[c, 0] >= b[c]  # the half list reaches no particle before its row
+            if ghost.size:
+                assert (reach[c, 2], reach[c, 3]) == (ghost.min(), ghost.max() + 1)
+            else:
+                assert reach[c, 2] == reach[c, 3]
+
+
+@pytest.mark.parametrize("nchunk", [1, 3, 7])
+def test_fire_trajectory_does_not_depend_on_the_force_chunks(monkeypatch, nchunk):
+    """Any number of force chunks (each its own buffer, read only in its reach) gives the
+    two-chunk trajectory to rounding, with the attractive well and many rebuilds, and the same
+    result bitwise on 1 and 2 threads."""
+    import numba
+
+    from gelgrain import minimize
+    from gelgrain._config import num_threads
+
+    pot = Harmonic()
+    p, _ = fire(make_random(n=3000, phi=0.66, seed=21, frac_coated=0.5), pot, ftol=0.0,
+                max_steps=300)
+    monkeypatch.setattr(minimize, "force_chunks", lambda n: 2)
+    q2, r2 = fire(p, pot, ftol=0.0, max_steps=150)
+    monkeypatch.setattr(minimize, "force_chunks", lambda n: nchunk)
+    runs = []
+    for th in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+        with num_threads(th):
+            runs.append(fire(p, pot, ftol=0.0, max_steps=150))
+    (q, r), (qq, rr) = runs[0], runs[-1]
+    assert r.rebuilds >= 2 and r.filters > 5
+    assert np.array_equal(q.positions, qq.positions) and r.energy == rr.energy
+    assert np.abs(p.box.wrap(q.positions - q2.positions)).max() < 1e-10
+    assert r.energy == pytest.approx(r2.energy, rel=1e-11)
 
 
 def test_fire_update_pass_moves_ghosts_and_zeroes_forces():

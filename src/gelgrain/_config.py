@@ -23,7 +23,31 @@ CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
 # (`make clean-cache`) or run with GELGRAIN_NUMBA_CACHE=0. Bitwise reproducibility holds on one
 # machine and installation: fastmath lets the compiler reassociate sums differently on another
 # CPU (e.g. AVX2 vs AVX-512), which changes FIRE trajectories at rounding level.
+# (This fixed value is the mechanics engine's; FIRE and the overdamped dynamics take theirs from
+# force_chunks below, at run time.)
 FORCE_CHUNKS = max(1, int(os.environ.get("GELGRAIN_FORCE_CHUNKS", "2")))
+
+# FIRE / overdamped: at most this many force chunks, and at least this many particles per chunk
+# beyond the second (a chunk's buffer spans its rows and the cell layers its pairs reach, about
+# 500 particles at phi = 0.66 for N = 4096: smaller chunks would mostly merge their overlap)
+MAX_FORCE_CHUNKS = 64
+PARTICLES_PER_CHUNK = 1024
+
+
+def force_chunks(n: int) -> int:
+    """Number of force chunks of FIRE and the overdamped dynamics for ``n`` particles.
+
+    ``GELGRAIN_FORCE_CHUNKS`` if set, else as many as the machine has CPUs (``os.cpu_count()``,
+    at most 64), but no more than one per 1024 particles beyond the first two. It depends on the
+    machine and on N, never on the thread count, so results are bitwise identical for any
+    number of threads on one machine (and differ at rounding level between machines with
+    different CPU counts, as they do between CPU models). On this project's 2-core machine it
+    is 2 for every N >= 2."""
+    env = os.environ.get("GELGRAIN_FORCE_CHUNKS")
+    if env is not None:
+        return max(1, int(env))
+    cpus = min(os.cpu_count() or 1, MAX_FORCE_CHUNKS)
+    return max(1, min(2, cpus, n), min(cpus, n // PARTICLES_PER_CHUNK))
 
 NJIT = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
 NJIT_PAR = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True, "parallel": True}

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import FORCE_CHUNKS, NJIT, NJIT_NP, NJIT_PAR, U3, U4
+from .._config import NJIT, NJIT_NP, NJIT_PAR, U3, U4
 from .box import wrap_one, wrap_positions
 from .cells import (
     _stable_order,
@@ -39,7 +39,7 @@ from .cells import (
 )
 from .pair import (
     chunk_bounds,
-    fold_range,
+    chunk_reach,
     forces_ranges_acc,
     ghost_positions,
     pair_ranges,
@@ -158,12 +158,11 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
 
 
 @njit(**NJIT_NP)
-def _dots_chunk(v, f, ga, gb, lo, hi, split, hk, kick):
+def _dots_chunk(v, f, ga, gb, lo, hi, alo, ahi, hk, kick):
     """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f <- (f + ga)
-    + gb, with ``ga`` (a chunk buffer, zeroed once read) read only from particle ``split`` on
-    (it is zero below: a chunk's pairs reach no particle before its first row), ``gb`` (the
-    row buffer) read and left as it is (the force kernel overwrites every row that has
-    pairs; the others stay zero).
+    + gb, with ``ga`` (chunk 1's buffer, zeroed once read) read only in its reach
+    ``alo..ahi`` (elsewhere it is never written), ``gb`` (the row buffer) read and left as it
+    is (the force kernel overwrites every row that has pairs; the others stay zero).
 
     Simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
     p = 0.0
@@ -172,13 +171,16 @@ def _dots_chunk(v, f, ga, gb, lo, hi, split, hk, kick):
     fm = 0.0
     k0 = U3 * np.uint64(lo)
     k1 = U3 * np.uint64(hi)
-    ks = U3 * np.uint64(min(max(split, lo), hi))
+    ks = U3 * np.uint64(min(max(alo, lo), hi))
+    ke = U3 * np.uint64(min(max(ahi, alo, lo), hi))
     for k in range(k0, ks):
         f[k] = f[k] + gb[k]
-    for k in range(ks, k1):
+    for k in range(ks, ke):
         fd = f[k] + ga[k] + gb[k]
         ga[k] = 0.0
         f[k] = fd
+    for k in range(ke, k1):
+        f[k] = f[k] + gb[k]
     if kick:
         for k in range(k0, k1):
             fd = f[k]
@@ -201,29 +203,63 @@ def _dots_chunk(v, f, ga, gb, lo, hi, split, hk, kick):
 
 
 @njit(**NJIT_NP)
-def _merge_buffers(fbuf, bounds, lo, hi):
-    """fbuf[0, lo:hi] += fbuf[1, lo:hi] + ... + fbuf[C - 2, lo:hi] (fixed order; each zeroed
-    once read, and fbuf[c], chunk c + 1's buffer, read only from that chunk's first row
-    ``bounds[c + 1]`` on, below which it is zero); the row buffer fbuf[C - 1] is left to
-    :func:`_dots_chunk`. Flat indices (3 per particle)."""
-    for c in range(1, fbuf.shape[0] - 1):
-        q0 = max(lo, 3 * bounds[c + 1])
-        for q in range(np.uint64(q0), np.uint64(max(q0, hi))):
-            fbuf[0, q] += fbuf[c, q]
-            fbuf[c, q] = 0.0
+def _merge_buffers(f, fbuf, reach, lo, hi):
+    """f[lo:hi] += fbuf[1, lo:hi], then fbuf[2], ..., fbuf[C - 2] (fixed order; each zeroed
+    once read), buffer b (chunk b + 1's) read only in its reach ``reach[b + 1, 0:2]``
+    (:func:`gelgrain._kernels.pair.chunk_reach`: elsewhere it is never written). Buffer 0 is
+    :func:`_dots_chunk`'s, and so is the row buffer fbuf[C - 1]. Flat arrays (3 per
+    particle), particle rows lo..hi."""
+    for b in range(1, fbuf.shape[0] - 1):
+        q0 = U3 * np.uint64(max(lo, reach[b + 1, 0]))
+        q1 = U3 * np.uint64(max(min(hi, reach[b + 1, 1]), lo, reach[b + 1, 0]))
+        for q in range(q0, q1):
+            f[q] += fbuf[b, q]
+            fbuf[b, q] = 0.0
+
+
+@njit(**NJIT)
+def _fold_chunk(f, fbuf, n, gsrc, lo, hi, reach):
+    """Fold ghosts lo..hi into their sources: f[gsrc[g]] += f[n + g], then the chunk buffers
+    b = 0, 1, ..., C - 2 over the ghosts in their reach ``reach[b + 1, 2:4]`` (fixed order;
+    the rows read are zeroed). The row buffer fbuf[C - 1] has no ghost rows."""
+    for g in range(lo, hi):
+        q = n + g
+        j = gsrc[g]
+        for d in range(3):
+            f[j, d] += f[q, d]
+            f[q, d] = 0.0
+    for b in range(fbuf.shape[0] - 1):
+        for g in range(max(lo, reach[b + 1, 2]), min(hi, reach[b + 1, 3])):
+            q = n + g
+            j = gsrc[g]
+            for d in range(3):
+                f[j, d] += fbuf[b, q, d]
+                fbuf[b, q, d] = 0.0
+
+
+@njit(**NJIT)
+def zero_reach(fbuf, reach, n):
+    """Zero what FIRE's force chunks will write of their buffers (``reach`` of
+    :func:`gelgrain._kernels.pair.chunk_reach`; the buffers are allocated empty and their
+    other rows are never read) and the row buffer's N real rows."""
+    nb = fbuf.shape[0]
+    for b in range(nb - 1):
+        fbuf[b, reach[b + 1, 0]:reach[b + 1, 1]] = 0.0
+        fbuf[b, n + reach[b + 1, 2]:n + reach[b + 1, 3]] = 0.0
+    fbuf[nb - 1, :n] = 0.0
 
 
 @njit(**NJIT_PAR)
-def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, bounds):
+def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     """For the N real particles (rows of ``v``): fold the ghosts' forces into their sources
-    (``gsrc``, :func:`gelgrain._kernels.pair.fold_ghosts`, per chunk of sources), then
-    f += fbuf[0] + fbuf[1] + ... (the force buffers' reduction, in a fixed order; the chunk
-    buffers are zeroed once read, the row buffer fbuf[C - 1] is kept: the force kernel
-    overwrites its rows with pairs, and FIRE zeroes it at each rebuild); optionally
-    v += dt/2 f/m; then return (F.v, |F|^2, |v|^2, max_i |F_i|^2). ``bounds`` (C + 1,) are
-    the force chunks' first rows (:func:`gelgrain._kernels.pair.chunk_bounds`): chunk c's
-    buffer fbuf[c - 1] is zero before row bounds[c], which is not read. The pass's chunks
-    are fixed (not one per thread): results do not depend on the thread count."""
+    (``gsrc``, per chunk of sources, :func:`_fold_chunk`), then f += fbuf[1] + ... + fbuf[C -
+    2] + fbuf[0] + fbuf[C - 1] (the force buffers' reduction, in a fixed order; the chunk
+    buffers are zeroed once read and read only in their ``reach`` (C, 4) of
+    :func:`gelgrain._kernels.pair.chunk_reach`, so the pass costs O(N) whatever the number of
+    chunks C; the row buffer fbuf[C - 1] is kept: the force kernel overwrites its rows with
+    pairs, and FIRE zeroes it at each list change); optionally v += dt/2 f/m; then return
+    (F.v, |F|^2, |v|^2, max_i |F_i|^2). The pass's chunks are fixed (not one per thread):
+    results do not depend on the thread count."""
     n = v.shape[0]
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
@@ -232,17 +268,18 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, bounds):
     e0 = np.empty(0)
     gb = fb[nb - 1]
     ga = fb[0] if nb > 1 else e0
-    split = bounds[1] if nb > 1 else n
+    alo = reach[1, 0] if nb > 1 else n
+    ahi = reach[1, 1] if nb > 1 else n
     nch = _pass_chunks(n)
     part = np.zeros((nch, 4))
     for c in prange(nch):
         lo = c * n // nch
         hi = (c + 1) * n // nch
         glo, ghi = _ghost_span(gsrc, lo, hi)
-        fold_range(f, fbuf, n, gsrc, glo, ghi)
+        _fold_chunk(f, fbuf, n, gsrc, glo, ghi, reach)
         if nb > 2:
-            _merge_buffers(fb, bounds, 3 * lo, 3 * hi)
-        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, gb, lo, hi, split, 0.5 * dt * inv_m, kick)
+            _merge_buffers(ff, fb, reach, lo, hi)
+        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, gb, lo, hi, alo, ahi, 0.5 * dt * inv_m, kick)
         part[c, 0] = a0
         part[c, 1] = a1
         part[c, 2] = a2
@@ -351,7 +388,7 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                  inner, ftol, etol, max_steps, params, variant, vel, state):
+                  inner, ftol, etol, max_steps, params, variant, vel, state, nchunk):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
     status): ``rebuilds`` list builds from the cells, ``filters`` inner-list filterings.
 
@@ -375,6 +412,9 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     sums follows, so results depend on it at rounding level only) and put back in their order
     at the end.
 
+    ``nchunk``: number of force chunks (:func:`gelgrain._config.force_chunks`), each with its
+    own force buffer, reduced in a fixed order: results do not depend on the thread count.
+
     ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
     steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
     forces (``ftol`` = 0 and ``etol`` = -inf: no other stop), ``state`` only written.
@@ -386,7 +426,7 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     perm = np.arange(n)
     out = _fire_core(xd, images.copy(), species.copy(), perm, kmat, kamat, rcmat, shift, h,
                      factor, skin, inner, ftol, etol, max_steps, params, variant, vel.copy(),
-                     state, pos, images, vel)
+                     state, pos, images, vel, nchunk)
     return out
 
 
@@ -402,7 +442,8 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 
 @njit(**NJIT)
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
-               ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out):
+               ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out,
+               nchunk):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
@@ -423,8 +464,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     nbr_o = nbr
     rows_i = rows_o
     nbr_i = nbr_o
-    bounds = chunk_bounds(start_o, FORCE_CHUNKS)
+    bounds = chunk_bounds(start_o, nchunk)
     ranges = pair_ranges(start_o, bounds)
+    reach = chunk_reach(nbr_o, ranges, bounds, n)
     ref_o = np.empty((0, 3))
     filters = 0
     if two:
@@ -437,15 +479,20 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         ref_o = xd[:n, :3].copy()
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[:C - 1] (rows: N particles, then G ghosts) are zero on
-    # entry to the force kernel: real rows of f are zeroed by _update once used, those of the
-    # chunk buffers by _half_kick_dots (which sums them and folds the ghost rows into their
-    # sources); _update moves the ghosts. The row buffer fbuf[C - 1] is overwritten by the
-    # kernel at every row with pairs and zeroed at each rebuild (rows without pairs stay 0).
-    # They are allocated with room for more ghosts and stay while the ghosts fit (no new
-    # pages to fault in at every rebuild; rows past N + G are never touched)
+    # entry to the force kernel, the buffers in their chunks' reach (``reach``, from the
+    # outer list; the inner list reaches no further): real rows of f are zeroed by _update
+    # once used, the rest by _half_kick_dots (which sums them and folds the ghost rows into
+    # their sources); zero_reach zeroes a new reach at each build. The buffers are allocated
+    # empty: rows out of reach are never written nor read, so their pages are never touched
+    # (C buffers of N + G rows would otherwise cost C times the memory and time of one).
+    # _update moves the ghosts. The row buffer fbuf[C - 1] is overwritten by the kernel at
+    # every row with pairs and zeroed at each list change (rows without pairs stay 0). They
+    # are allocated with room for more ghosts and stay while the ghosts fit (no new pages to
+    # fault in at every rebuild; rows past N + G are never touched)
     ng = gsrc.shape[0]
     f = np.zeros((n + ng + ng // 4 + 64, 3))
-    fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
+    fbuf = np.empty((nchunk, f.shape[0], 3))
+    zero_reach(fbuf, reach, n)
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
     e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
@@ -480,7 +527,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
-    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc, bounds)
+    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc, reach)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
@@ -553,12 +600,14 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ng = gsrc.shape[0]
                 if f.shape[0] < n + ng:
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
-                    fbuf = np.zeros((FORCE_CHUNKS, f.shape[0], 3))
+                    fbuf = np.empty((nchunk, f.shape[0], 3))
                 rebuilds += 1
                 rows = rows_o
                 nbr = nbr_o
-                bounds = chunk_bounds(start_o, FORCE_CHUNKS)
+                bounds = chunk_bounds(start_o, nchunk)
                 ranges = pair_ranges(start_o, bounds)
+                reach = chunk_reach(nbr_o, ranges, bounds, n)
+                zero_reach(fbuf, reach, n)
                 lim = skin
                 # the inner list again, unless the last outer list lasted only a few steps
                 on = two and (on or step - last_list >= 2 * _FAST_STEPS)
@@ -581,11 +630,11 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 last_list = step
             lim2 = lim * lim
             # the rows changed: rows left without pairs must not keep an old total
-            fbuf[FORCE_CHUNKS - 1, :n] = 0.0
+            fbuf[nchunk - 1, :n] = 0.0
         e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
                               f, ku)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
-                                           bounds)
+                                           reach)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
             if ff > 0.0:

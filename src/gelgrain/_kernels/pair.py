@@ -473,6 +473,38 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     return _serial_sum(ech)
 
 
+@njit(**NJIT_PAR)
+def chunk_reach(nbr, ranges, bounds, n):
+    """(C, 4) rows that each force chunk's second particles reach: for chunk c (pairs
+    ``ranges[c, 0]..ranges[c, 1]`` of ``nbr``, first particles ``bounds[c]..bounds[c + 1]``),
+    real rows ``reach[c, 0]..reach[c, 1]`` (from its first row, or its smallest second
+    particle if lower, to its largest + 1) and ghosts ``reach[c, 2]..reach[c, 3]`` (ghost
+    numbers, rows n + g; an empty range if none). Chunk c > 0 adds its second particles'
+    forces into its own buffer only there (:func:`forces_ranges_acc`): FIRE keeps only those
+    rows zeroed and reads only those, so the chunks' buffers cost O(N) per step in all, not
+    O(C N), and their other pages are never touched."""
+    nchunk = ranges.shape[0]
+    reach = np.empty((nchunk, 4), np.int64)
+    for c in prange(nchunk):
+        rlo = bounds[c]
+        rhi = bounds[c]
+        glo = np.int64(1) << 62
+        ghi = np.int64(0)
+        for p in range(ranges[c, 0], ranges[c, 1]):
+            j = np.int64(nbr[p])
+            if j < n:
+                rlo = min(rlo, j)
+                rhi = max(rhi, j + 1)
+            else:
+                glo = min(glo, j - n)
+                ghi = max(ghi, j - n + 1)
+        reach[c, 0] = rlo
+        reach[c, 1] = rhi
+        reach[c, 2] = min(glo, ghi)
+        reach[c, 3] = ghi
+    return reach
+
+
 @njit(**NJIT)
 def pair_ranges(start, bounds):
     """(C, 2) first and end pair of each force chunk of a CSR list: ``start[bounds[c]]``,
