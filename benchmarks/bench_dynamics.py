@@ -38,13 +38,14 @@ def one(n: int, threads: int, steps: int, inner: float, cache: str) -> dict:
     """One timed run in this process (the child of :func:`main`)."""
     import numba
 
-    sys.path.insert(0, str(HERE))
     import gelgrain
-    import micro_engine as me
     from gelgrain.dynamics import overdamped
 
     numba.set_num_threads(threads)
-    p = me.load(n, Path(cache))
+    # made by the parent (micro_engine.load); read here without the current benchmarks'
+    # imports, which an earlier revision's package may lack
+    z = np.load(Path(cache) / f"relaxed_{n}.npz")
+    p = gelgrain.Packing(gelgrain.Box.cube(float(z["L"])), z["pos"], z["d"])
     lz = float(p.box.to_matrix()[2, 2])
     ext = np.zeros((p.n, 3))
     ext[:, 0] = F0 * np.sin(2 * np.pi * p.positions[:, 2] / lz)
@@ -98,6 +99,7 @@ def main(argv=None) -> int:
     print("| N | code | threads | ms/step | ns/pair | energy at the end |")
     print("|---|---|---|---|---|---|")
     for n in a.sizes:
+        me.load(n, Path(a.cache))  # the relaxed start, made once
         for th in a.threads:
             best: dict[str, dict] = {}
             for _ in range(a.repeats):
