@@ -242,7 +242,8 @@ def bench_size(n, args, work, rows, log):
                 for inner in args.inner:
                     name = "gelgrain FIRE" if v == "fire" else "gelgrain FIRE 2.0"
                     if inner != INNER_SKIN:
-                        name += ", one list" if inner <= 0 else f", inner skin {inner:g}"
+                        one = inner <= 0 or inner >= SKIN  # fire() runs one list then
+                        name += ", one list" if one else f", inner skin {inner:g}"
                     add(name, tt, run_peer(
                         [sys.executable, str(PEERS / "gelgrain_peer.py"), str(cfg), "--threads",
                          tt, "--variant", v, "--steps", str(steps), "--repeats", str(reps),
