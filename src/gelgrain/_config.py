@@ -18,7 +18,8 @@ CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
 
 # Number of force-accumulation chunks of the half-list force kernel (each has its own force
 # buffer). A fixed number, not the thread count, so results are bitwise identical whatever the
-# number of threads; on a many-core machine set GELGRAIN_FORCE_CHUNKS to the core count.
+# number of threads (for the mechanics engine, set GELGRAIN_FORCE_CHUNKS to the core count on a
+# many-core machine).
 # The value is compiled into the cached kernels: after changing it, clear numba's cache
 # (`make clean-cache`) or run with GELGRAIN_NUMBA_CACHE=0. Bitwise reproducibility holds on one
 # machine and installation: fastmath lets the compiler reassociate sums differently on another
@@ -27,27 +28,29 @@ CACHE = os.environ.get("GELGRAIN_NUMBA_CACHE", "1") != "0"
 # force_chunks below, at run time.)
 FORCE_CHUNKS = max(1, int(os.environ.get("GELGRAIN_FORCE_CHUNKS", "2")))
 
-# FIRE / overdamped: at most this many force chunks, and at least this many particles per chunk
-# beyond the second (a chunk's buffer spans its rows and the cell layers its pairs reach, about
-# 500 particles at phi = 0.66 for N = 4096: smaller chunks would mostly merge their overlap)
+# FIRE / overdamped: at most this many force chunks (see force_chunks)
 MAX_FORCE_CHUNKS = 64
-PARTICLES_PER_CHUNK = 1024
 
 
 def force_chunks(n: int) -> int:
     """Number of force chunks of FIRE and the overdamped dynamics for ``n`` particles.
 
     ``GELGRAIN_FORCE_CHUNKS`` if set, else as many as the machine has CPUs (``os.cpu_count()``,
-    at most 64), but no more than one per 1024 particles beyond the first two. It depends on the
-    machine and on N, never on the thread count, so results are bitwise identical for any
-    number of threads on one machine (and differ at rounding level between machines with
-    different CPU counts, as they do between CPU models). On this project's 2-core machine it
-    is 2 for every N >= 2."""
+    at most 64), but no more than 0.5 n^(1/3), about the number of cell layers across the box
+    at phi ~ 0.65 (the chunks are slabs of cell layers; a chunk's force buffer spans its own
+    rows plus the layer its pairs reach into, so thinner chunks would mostly reduce their
+    overlap: 16 chunks at N = 32768 made FIRE's reduction pass 1.6x, 64 chunks 2x, the cost of
+    2). It depends on the machine and on N, never on the thread count, so results are bitwise
+    identical for any number of threads on one machine (and differ at rounding level between
+    machines with different CPU counts, as they do between CPU models). On this project's
+    2-core machine it is 2 for every N >= 2."""
     env = os.environ.get("GELGRAIN_FORCE_CHUNKS")
     if env is not None:
         return max(1, int(env))
     cpus = min(os.cpu_count() or 1, MAX_FORCE_CHUNKS)
-    return max(1, min(2, cpus, n), min(cpus, n // PARTICLES_PER_CHUNK))
+    layers = int(0.5 * max(n, 1) ** (1.0 / 3.0))
+    return max(1, min(2, cpus, n), min(cpus, layers))
+
 
 NJIT = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True}
 NJIT_PAR = {"cache": CACHE, "fastmath": FASTMATH, "nogil": True, "parallel": True}
