@@ -317,6 +317,22 @@ def test_chunk_reach_bounds_the_rows_each_chunk_writes():
                 assert reach[c, 2] == reach[c, 3]
 
 
+def test_force_chunks_rule(monkeypatch):
+    """force_chunks: the CPU count, capped at 64 and at 0.5 N^(1/3) (about the cell layers),
+    at least min(2, CPUs), never the thread count; GELGRAIN_FORCE_CHUNKS overrides it."""
+    from gelgrain import _config
+
+    monkeypatch.delenv("GELGRAIN_FORCE_CHUNKS", raising=False)
+    monkeypatch.setattr(_config.os, "cpu_count", lambda: 2)
+    assert [_config.force_chunks(n) for n in (1, 2, 500, 32768, 10**6)] == [1, 2, 2, 2, 2]
+    monkeypatch.setattr(_config.os, "cpu_count", lambda: 128)
+    assert [_config.force_chunks(n) for n in (2, 4096, 32768, 10**6, 10**8)] == [2, 8, 16, 50, 64]
+    with _config.num_threads(1):
+        assert _config.force_chunks(32768) == 16
+    monkeypatch.setenv("GELGRAIN_FORCE_CHUNKS", "5")
+    assert _config.force_chunks(10) == 5
+
+
 @pytest.mark.parametrize("nchunk", [1, 3, 7])
 def test_fire_trajectory_does_not_depend_on_the_force_chunks(monkeypatch, nchunk):
     """Any number of force chunks (each its own buffer, read only in its reach) gives the

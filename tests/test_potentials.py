@@ -111,8 +111,8 @@ def test_bad_parameters():
 def test_engine_kernel_matches_full_list(frac_coated, n):
     """The engine's force kernel (cell-sorted half-shell list, ghost rows for the pairs across
     the boundary, chunk 0 in f) gives the forces and energy of the reference full-list kernel,
-    for 1 and 3 chunks and both pair loops, in a tilted box; n = 60 has fewer than 3 cells
-    per direction (the build_list path)."""
+    for 1 and 3 chunks and both pair loops, in a tilted box, reduced as FIRE does (the dot
+    pass); n = 60 has fewer than 3 cells per direction (the build_list path)."""
     from gelgrain._kernels import cells as kc
     from gelgrain._kernels import fire as kf
     from gelgrain._kernels import pair as kp
@@ -146,9 +146,15 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
     for nch in (1, 3):
         b = kp.chunk_bounds(start, nch)
         for k_uniform in ((ku, -1.0) if ku > 0 else (-1.0,)):
-            f = np.full((p.n + ng, 3), np.nan)
-            e = kp.forces_sorted(xd, spec, kmat, kamat, rcmat, True, start, rows, nbr, b,
-                                 np.full((nch, p.n + ng, 3), np.nan), f, k_uniform, p.n, gsrc)
+            # FIRE's path: buffers zeroed only in their chunks' reach (NaN elsewhere must not
+            # leak in), the force kernel, then the dot pass folds the ghosts and the buffers
+            f = np.zeros((p.n + ng, 3))
+            fbuf = np.full((nch, p.n + ng, 3), np.nan)
+            reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, p.n)
+            kf.zero_reach(fbuf, reach, p.n)
+            e = kp.forces_sorted_acc(xd, spec, kmat, kamat, rcmat, True, start, rows, nbr, b,
+                                     fbuf, f, k_uniform)
+            kf._half_kick_dots(np.zeros((p.n, 3)), f, fbuf, 0.0, 1.0, False, gsrc, reach)
             assert e == pytest.approx(e0, rel=1e-12)
             assert np.allclose(f[: p.n], f0[perm], atol=1e-12)
             assert np.all(f[p.n:] == 0.0)

@@ -48,7 +48,10 @@ def force_chunks(n: int) -> int:
     if env is not None:
         return max(1, int(env))
     cpus = min(os.cpu_count() or 1, MAX_FORCE_CHUNKS)
-    layers = int(0.5 * max(n, 1) ** (1.0 / 3.0))
+    root = round(max(n, 1) ** (1.0 / 3.0))  # integer cube root (4096 ** (1/3) is 15.99...)
+    if root**3 > n:
+        root -= 1
+    layers = root // 2
     return max(1, min(2, cpus, n), min(cpus, layers))
 
 

@@ -676,8 +676,9 @@ def ghost_rows(n, start, mid, nbr, code, t):
     ``n + g``, the ghost's source is ``gsrc[g]`` and its shift ``gshift[g] = t[code[p]]``, so
     that a ghost at ``x[gsrc[g]] + gshift[g]`` stands for the image. The force kernels then
     need no shift look-ups. Ghosts are numbered by source (then by first use in row order),
-    so a particle's ghosts are consecutive (:func:`gelgrain._kernels.pair.fold_ghosts` and
-    FIRE's passes fold them per chunk of sources, in a fixed order). One ghost per image,
+    so a particle's ghosts are consecutive (FIRE's dot pass,
+    :func:`gelgrain._kernels.fire._half_kick_dots`, folds them per chunk of sources, in a
+    fixed order). One ghost per image,
     not per pair, makes about 3x fewer ghost rows to move and fold every step. Returns
     ``(nbr (M,) int32, gsrc (G,) int64, gshift (G, 3))``, ``nbr`` changed in place; rows
     keep their order and ``start``.

@@ -203,7 +203,7 @@ def uniform_repulsion(kmat, kamat, species):
 # Engine kernels over the cell-sorted half-shell list with ghost rows (see
 # :func:`gelgrain._kernels.cells.ghost_rows`): a pair across the periodic boundary points at a
 # ghost row n + g, an image of a real particle that :func:`update_ghosts` keeps in step and
-# whose force :func:`fold_ghosts` adds back.
+# whose force FIRE's dot pass folds back (:func:`gelgrain._kernels.fire._half_kick_dots`).
 #
 # The pair loop is one flat loop over the pairs of a chunk, with the row (first particle) of
 # each pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row:
@@ -349,7 +349,7 @@ def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
     return 0.5 * k * e
 
 
-# below this many ghosts the ghost passes run serially (a parallel region costs more)
+# below this many ghosts the ghost update runs serially (a parallel region costs more)
 _GHOST_PARALLEL = 32768
 
 
@@ -379,73 +379,6 @@ def update_ghosts(xd, n, gsrc, gshift):
         _ghost_positions_par(xd, n, gsrc, gshift)
     else:
         ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
-
-
-@njit(**NJIT)
-def fold_range(f, fbuf, n, gsrc, lo, hi):
-    """Ghosts lo..hi of :func:`fold_ghosts`. The last buffer of ``fbuf`` is the row buffer
-    (:func:`forces_sorted_acc`), whose ghost rows are never written: it is skipped."""
-    nb = fbuf.shape[0] - 1
-    for g in range(lo, hi):
-        q = n + g
-        j = gsrc[g]
-        ax = f[q, 0]
-        ay = f[q, 1]
-        az = f[q, 2]
-        f[q, 0] = 0.0
-        f[q, 1] = 0.0
-        f[q, 2] = 0.0
-        for b in range(nb):
-            ax += fbuf[b, q, 0]
-            ay += fbuf[b, q, 1]
-            az += fbuf[b, q, 2]
-            fbuf[b, q, 0] = 0.0
-            fbuf[b, q, 1] = 0.0
-            fbuf[b, q, 2] = 0.0
-        f[j, 0] += ax
-        f[j, 1] += ay
-        f[j, 2] += az
-
-
-@njit(**NJIT_PAR)
-def _fold_par(f, fbuf, n, gsrc):
-    ng = gsrc.shape[0]
-    for c in prange(64):
-        lo = (ng * c) // 64
-        hi = (ng * (c + 1)) // 64
-        # a chunk starts at the first ghost of a particle and runs to the end of its last one
-        while lo > 0 and lo < ng and gsrc[lo] == gsrc[lo - 1]:
-            lo += 1
-        while hi > 0 and hi < ng and gsrc[hi] == gsrc[hi - 1]:
-            hi += 1
-        fold_range(f, fbuf, n, gsrc, lo, hi)
-
-
-@njit(**NJIT)
-def fold_ghosts(f, fbuf, n, gsrc):
-    """Add each ghost row's force (``f``, then the chunk buffers in order, but the row buffer)
-    to its particle's row of ``f`` and zero the ghost rows. A particle's ghosts are
-    consecutive (numbered by source, :func:`gelgrain._kernels.cells.ghost_rows`) and are
-    added in ghost order (in parallel over particles for many ghosts): the result does not
-    depend on the thread count."""
-    if gsrc.shape[0] >= _GHOST_PARALLEL:
-        _fold_par(f, fbuf, n, gsrc)
-    else:
-        fold_range(f, fbuf, n, gsrc, 0, gsrc.shape[0])
-
-
-@njit(**NJIT_PAR)
-def _add_buffers(fbuf, f, n):
-    """f[:n] += fbuf[0, :n] + fbuf[1, :n] + ... (fixed order)."""
-    nb = fbuf.shape[0]
-    if nb == 0:
-        return
-    for i in prange(n):
-        for d in range(3):
-            acc = f[i, d]
-            for c in range(nb):
-                acc += fbuf[c, i, d]
-            f[i, d] = acc
 
 
 @njit(**NJIT_PAR)
@@ -527,24 +460,11 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
     list (row offsets, first and second particle of each pair); ``bounds`` (C + 1,) splits the
     rows into C chunks (:func:`chunk_bounds`). Chunk 0 adds the second particles' forces into
     ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]``, and every chunk stores its rows' own
-    forces into ``fbuf[C - 1]`` (``fbuf`` is (C, N + G, 3)). All must be zero on entry, and
-    the caller reduces them (:func:`fold_ghosts`, then the buffers in order c = 0, 1, ...,
-    which FIRE fuses into its own passes). ``k_uniform`` > 0 selects the repulsion-only loop
-    (one stiffness, no species look-ups).
+    forces into ``fbuf[C - 1]`` (``fbuf`` is (C, N + G, 3)). All must be zero on entry (the
+    chunk buffers in their reach), and the caller reduces them (FIRE in its dot pass, folding
+    the ghosts into their sources and reading each chunk buffer only in its reach,
+    :func:`chunk_reach`). ``k_uniform`` > 0 selects the repulsion-only loop (one stiffness,
+    no species look-ups).
     """
     return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
                              pair_ranges(start, bounds), fbuf, f, k_uniform)
-
-
-@njit(**NJIT)
-def forces_sorted(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf, f,
-                  k_uniform, n, gsrc):
-    """Forces ``f[:n]`` (real particles) and the energy: :func:`forces_sorted_acc` with the
-    zeroing before and the reduction (ghosts folded, buffers added) after."""
-    f[:, :] = 0.0
-    fbuf[:, :, :] = 0.0
-    e = forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds,
-                          fbuf, f, k_uniform)
-    fold_ghosts(f, fbuf, n, gsrc)
-    _add_buffers(fbuf, f, n)
-    return e
