@@ -364,6 +364,32 @@ def test_dask_one_worker_client_same_table(tmp_path):
                   scheduler="no-such-file.json", progress=False)
 
 
+def _slow_task(a, seed, *, fail=False):
+    time.sleep(0.3)
+    if fail:
+        raise RuntimeError("slow boom")
+    return {"sq": a * a}
+
+
+@pytest.mark.timeout(120)
+def test_dask_loop_waits_on_futures_not_yet_finished(tmp_path, monkeypatch):
+    """as_completed can yield a future whose result was lost since (its worker died before the
+    client fetched it; Dask recomputes it): the loop must wait for it, not report a failure."""
+    import distributed
+    from distributed import Client
+
+    monkeypatch.setattr(distributed, "as_completed", lambda futs: iter(list(futs)))
+    with Client(processes=False, n_workers=1, threads_per_worker=1,
+                dashboard_address=None) as client:
+        res = sweep.run(_slow_task, Grid({"a": [1, 2, 3]}), store=tmp_path / "s",
+                        client=client, progress=False)
+        assert res.ok, str(res)
+        assert [r["sq"] for r in res.rows] == [1, 4, 9]
+        res = sweep.run(functools.partial(_slow_task, fail=True), Grid({"a": [4]}),
+                        store=tmp_path / "f", client=client, progress=False, retries=0)
+    assert len(res.failures) == 1 and "slow boom" in res.failures[0].traceback
+
+
 # ------------------------------------------------------------------------------ checkpoints
 def _simulate(ckpt, n_steps, crash_at=None):
     """A toy long run: random kicks of a packing with a Generator and a velocity array."""

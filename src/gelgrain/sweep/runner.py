@@ -376,15 +376,18 @@ def _run_dask(fn, pending, client, scheduler, n_workers, threads_per_worker, ret
             futures[fut.key] = (fut, task)
         for fut in as_completed([f for f, _ in futures.values()]):
             task = futures[fut.key][1]
-            if fut.status == "finished":
-                done(fut.result())
+            # Do not trust fut.status here: a future that as_completed yields as finished
+            # goes back to 'lost' (and is recomputed) when the worker holding its result dies
+            # before the client fetches it. result() waits for the recomputation.
+            try:
+                record = fut.result()
+            except TaskError as exc:
+                failed(task, exc.error, exc.tb, retries + 1)
+            except Exception as exc:  # e.g. KilledWorker: the task took its workers down
+                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                failed(task, f"{type(exc).__name__}: {exc}", tb, None)
             else:
-                exc = fut.exception()
-                if isinstance(exc, TaskError):
-                    failed(task, exc.error, exc.tb, retries + 1)
-                else:  # e.g. KilledWorker: the task took its workers down too often
-                    tb = "".join(traceback.format_exception(type(exc), exc, fut.traceback()))
-                    failed(task, f"{type(exc).__name__}: {exc}", tb, None)
+                done(record)
             fut.release()
     except BaseException:
         for f, _ in futures.values():
