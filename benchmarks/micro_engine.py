@@ -2,7 +2,8 @@
 
 Times, on the relaxed benchmark configuration of ``bench_fire.py`` (phi = 0.66, skin 0.3), the
 pieces of one FIRE step of the current engine (force kernel over the ghost-row half list; its
-general loop, with species table and attractive well, on the same pairs; the two FIRE passes
+general loop, with species table and attractive well, on the same pairs; the inner list's
+forces, its filtering, and both in one pass as at FIRE's filtering steps; the two FIRE passes
 with the ghost update and fold; a list rebuild: wrap, renumber, build), minimum of
 ``--repeats`` runs (robust on a busy machine). ``--fire-steps S`` also times whole FIRE runs
 (ms per step); with ``--baseline REV`` the same runs of git revision REV (its ``src`` exported to
@@ -156,6 +157,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
     ranges = np.empty((nch, 2), np.int64)
     kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i, nbr_i, ranges)
+    ranges_o = kp.pair_ranges(start, b)
     xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
         fns = {
@@ -169,6 +171,10 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
                                                         nbr_i, ranges, fbuf, f, 1.0),
             "filter": lambda: kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i,
                                               nbr_i, ranges),
+            # FIRE's filtering step: the filtering and the forces in one pass
+            "filter_force": lambda: kp.forces_filter_acc(xd, spec, one, z, one, False, rows,
+                                                         nbr, ranges_o, fbuf, f, 1.0, 1.0,
+                                                         inner, rows_i, nbr_i, ranges),
             # on copies: the passes move the particles, which would change the pairs the
             # pieces timed after them see (the filter, the inner-list forces)
             "update": lambda: kfire._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,

@@ -317,6 +317,65 @@ def test_chunk_reach_bounds_the_rows_each_chunk_writes():
                 assert reach[c, 2] == reach[c, 3]
 
 
+@pytest.mark.parametrize("frac_coated", [0.0, 0.5])
+@pytest.mark.parametrize("nch", [1, 3])
+def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch):
+    """forces_filter_acc (FIRE's filtering step: the inner list and the forces in one pass
+    over the outer list) gives filter_pairs' inner list and ranges exactly, the forces of
+    forces_ranges_acc over that list (the other pairs add zeros), and its energy to
+    rounding; repulsion-only loop and general loop (attractive well, cutoff factor r_c)."""
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels import pair as kp
+
+    p = make_random(n=3000, phi=0.66, seed=11, frac_coated=frac_coated)
+    pot = Harmonic()
+    kmat, kamat, rcmat = pot.matrices(p.types)
+    factor, skin, inner = pot.cutoff_factor(p), 0.3, 0.05
+    n = p.n
+    h = p.box.to_matrix()
+    nc = kc.cell_grid(h, factor * p.diameters.max() + skin)
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    xd, _, spec, _, _, start, rows, nbr, gsrc, gshift, st = kf.resort_and_build(
+        xd, n, np.zeros((n, 3), np.int64), p.typeid.copy(), np.zeros((n, 3)), np.arange(n), h,
+        nc, factor, skin, 0)
+    assert st == 0
+    xd[:n, :3] += 0.03 * np.random.default_rng(2).normal(size=(n, 3))  # moved since the build
+    kp.update_ghosts(xd, n, gsrc, gshift)
+    ku = kp.uniform_repulsion(kmat, kamat, spec)
+    assert (ku > 0) == (frac_coated == 0.0)
+    b = kp.chunk_bounds(start, nch)
+    m = nbr.shape[0]
+
+    def buffers():
+        return np.zeros((n + gsrc.shape[0], 3)), np.zeros((nch, n + gsrc.shape[0], 3))
+
+    rows1, nbr1, rg1 = np.empty_like(rows), np.empty_like(nbr), np.empty((nch, 2), np.int64)
+    kept = kc.filter_pairs(xd, start, rows, nbr, factor, inner, b, rows1, nbr1, rg1)
+    f1, fb1 = buffers()
+    e1 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, rows1, nbr1, rg1, fb1, f1,
+                              ku)
+    rows2, nbr2, rg2 = np.empty_like(rows), np.empty_like(nbr), np.empty((nch, 2), np.int64)
+    f2, fb2 = buffers()
+    e2 = kp.forces_filter_acc(xd, spec, kmat, kamat, rcmat, False, rows, nbr,
+                              kp.pair_ranges(start, b), fb2, f2, ku, factor, inner, rows2,
+                              nbr2, rg2)
+    assert 0.3 * m < kept < 0.9 * m  # the filter drops pairs, and keeps many
+    assert np.array_equal(rg1, rg2)
+    for lo, hi in rg1:
+        assert np.array_equal(rows1[lo:hi], rows2[lo:hi])
+        assert np.array_equal(nbr1[lo:hi], nbr2[lo:hi])
+    assert np.array_equal(f1, f2) and np.array_equal(fb1, fb2)  # zeros added: exact
+    assert e2 == pytest.approx(e1, rel=1e-13) and e1 != 0.0
+    # and the forces are the physical ones: all-pairs reference over the real particles
+    ft = f1[:n] + fb1[:, :n].sum(axis=0)
+    np.add.at(ft, gsrc, f1[n:] + fb1[:-1, n:].sum(axis=0))
+    q = Packing(p.box, xd[:n, :3].copy(), 2.0 * xd[:n, 3], spec[:n].copy(), types=p.types)
+    e_ref, f_ref = potentials.energy_and_forces(q, pot)
+    assert e1 == pytest.approx(e_ref, rel=1e-12)
+    assert np.abs(ft - f_ref).max() < 1e-12 * np.abs(f_ref).max()
+
+
 def test_force_chunks_rule(monkeypatch):
     """force_chunks: the CPU count, capped at 64 and at 0.5 N^(1/3) (about the cell layers),
     at least min(2, CPUs), never the thread count; GELGRAIN_FORCE_CHUNKS overrides it."""

@@ -40,6 +40,7 @@ from .cells import (
 from .pair import (
     chunk_bounds,
     chunk_reach,
+    forces_filter_acc,
     forces_ranges_acc,
     ghost_positions,
     pair_ranges,
@@ -589,6 +590,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ftol2 = ftol * ftol
     step = 0
     reason = REASON_MAX_STEPS
+    refilter = False
     p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc, reach)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
@@ -683,8 +685,6 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ref[:, :] = xd[:n, :3]
                 last_list = step
             if refilter:
-                filter_pairs(xd, start_o, rows_o, nbr_o, factor, inner, bounds, rows_i, nbr_i,
-                             ranges)
                 rows = rows_i
                 nbr = nbr_i
                 filters += 1
@@ -693,8 +693,15 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             lim2 = lim * lim
             # the rows changed: rows left without pairs must not keep an old total
             fbuf[nchunk - 1, :n] = 0.0
-        e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                              f, ku)
+        if refilter:
+            # the filtering and this step's forces in one pass over the outer list
+            e = forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows_o, nbr_o,
+                                  pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
+                                  rows_i, nbr_i, ranges)
+            refilter = False
+        else:
+            e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
+                                  fbuf, f, ku)
         p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
                                            reach)
         if variant == 0:

@@ -262,26 +262,29 @@ def _add_pair(g, h, i, j, cc, dx, dy, dz, keep, fx, fy, fz):
 @njit(**NJIT_NP)
 def _pair_vector(x, i, j, prev):
     """Pair (i, j) on the flat positions ``x`` (4 per particle): (keep, 4 i, 4 j, dx, dy, dz,
-    r), keep 0.0 when row i differs from ``prev`` (the running row sum restarts), else 1.0."""
+    r^2, r), keep 0.0 when row i differs from ``prev`` (the running row sum restarts), else
+    1.0."""
     keep = 1.0 if i == prev else 0.0
     a = U4 * i
     b = U4 * j
     dx = x[b] - x[a]
     dy = x[b + U1] - x[a + U1]
     dz = x[b + U2] - x[a + U2]
-    return keep, a, b, dx, dy, dz, np.sqrt(dx * dx + dy * dy + dz * dz)
+    r2 = dx * dx + dy * dy + dz * dz
+    return keep, a, b, dx, dy, dz, r2, np.sqrt(r2)
 
 
 @njit(**NJIT_NP)
 def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
     """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
     continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
-    fz) and stores it at row i of ``h``; returns the sum and 2 u / k. Branch-free: the
-    overlap min(r - s, 0) is zero out of contact."""
-    keep, a, b, dx, dy, dz, r = _pair_vector(x, i, j, prev)
-    ext = min(r - (x[a + U3] + x[b + U3]), 0.0)
+    fz) and stores it at row i of ``h``; returns the sum, 2 u / k, r^2 and r_i + r_j.
+    Branch-free: the overlap min(r - s, 0) is zero out of contact."""
+    keep, a, b, dx, dy, dz, r2, r = _pair_vector(x, i, j, prev)
+    s = x[a + U3] + x[b + U3]
+    ext = min(r - s, 0.0)
     fx, fy, fz = _add_pair(g, h, i, j, k * ext / r, dx, dy, dz, keep, fx, fy, fz)
-    return fx, fy, fz, ext * ext
+    return fx, fy, fz, ext * ext, r2, s
 
 
 @njit(**NJIT_NP)
@@ -290,7 +293,7 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
     :func:`_pair_table`, ``ns`` species), as :func:`_rep_one`. Branch-free: the stiffness is
     k in contact, k_att in the well (r < r_c s), 0 beyond, selected arithmetically (a branch
     on contact is taken half the time: mispredicted)."""
-    keep, a, b, dx, dy, dz, r = _pair_vector(x, i, j, prev)
+    keep, a, b, dx, dy, dz, r2, r = _pair_vector(x, i, j, prev)
     s = x[a + U3] + x[b + U3]
     ext = r - s
     t = U4 * (np.uint64(species[i]) * ns + np.uint64(species[j]))
@@ -298,18 +301,35 @@ def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
     cwell = 1.0 if r < tab[t + U2] * s else 0.0
     coef = cin * tab[t] + (1.0 - cin) * cwell * tab[t + U1]
     fx, fy, fz = _add_pair(g, h, i, j, coef * ext / r, dx, dy, dz, keep, fx, fy, fz)
-    return fx, fy, fz, coef * ext * ext - cwell * tab[t + U3] * s * s
+    return fx, fy, fz, coef * ext * ext - cwell * tab[t + U3] * s * s, r2, s
 
 
 @njit(**NJIT_NP)
-def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
+def _kept(filt, rows2, nbr2, q, i, j, r2, s, factor, delta):
+    """With ``filt`` (a literal): write pair (i, j) at slot ``q`` of ``rows2`` / ``nbr2`` and
+    return q + 1 when r^2 < (factor s + delta)^2, else q (branch-free, as
+    :func:`gelgrain._kernels.cells.filter_pairs`); without, q."""
+    if filt:
+        c = factor * s + delta
+        rows2[q] = i
+        nbr2[q] = j
+        return q + (U1 if r2 < c * c else np.uint64(0))
+    return q
+
+
+@njit(**NJIT_NP)
+def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr, factor,
+               delta, rows2, nbr2):
     """Pairs plo..phi: second particles' forces added into ``fb`` (N + G, 3), row totals
-    stored into ``fr``; returns the energy. ``general`` (a literal True / False at every call,
-    so numba compiles one branch-free loop per value and prunes the other branch) selects
-    :func:`_mix_one` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the plain
-    repulsion :func:`_rep_one` of stiffness ``k``. Unrolled by two pairs (about 4% faster).
-    (A runtime branch in the loop measured 6x slower; a pair function passed as an argument
-    defeats numba's cache, as the dispatcher's type is keyed by object identity.)"""
+    stored into ``fr``; returns the energy and the end slot of the filtered pairs.
+    ``general`` (a literal True / False at every call, so numba compiles one branch-free loop
+    per value and prunes the other branch) selects :func:`_mix_one` (``ns`` species, table
+    ``tab`` of :func:`_pair_table`) or the plain repulsion :func:`_rep_one` of stiffness
+    ``k``. ``filt`` (a literal too) also writes the pairs closer than factor (r_i + r_j) +
+    ``delta`` into ``rows2`` / ``nbr2`` from slot plo on, compacted (:func:`_kept`), in the same
+    pass. Unrolled by two pairs (about 4% faster). (A runtime branch in the loop measured 6x
+    slower; a pair function passed as an argument defeats numba's cache, as the dispatcher's
+    type is keyed by object identity.)"""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
     h = fr.reshape(fr.shape[0] * 3)
@@ -319,6 +339,7 @@ def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
     fz = 0.0
     prev = np.uint64(rows[plo]) if phi > plo else U1
     p = np.uint64(plo)
+    q = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
     while p < end2:
         i0 = np.uint64(rows[p])
@@ -326,11 +347,17 @@ def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
         i1 = np.uint64(rows[p + U1])
         j1 = np.uint64(nbr[p + U1])
         if general:
-            fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
-            fx, fy, fz, e1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns, tab)
+            fx, fy, fz, e0, r20, s0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns,
+                                               tab)
+            q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
+            fx, fy, fz, e1, r21, s1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns,
+                                               tab)
+            q = _kept(filt, rows2, nbr2, q, i1, j1, r21, s1, factor, delta)
         else:
-            fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
-            fx, fy, fz, e1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
+            fx, fy, fz, e0, r20, s0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
+            q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
+            fx, fy, fz, e1, r21, s1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
+            q = _kept(filt, rows2, nbr2, q, i1, j1, r21, s1, factor, delta)
         prev = i1
         e += e0 + e1
         p += U2
@@ -338,15 +365,17 @@ def _pair_loop(general, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr):
         i0 = np.uint64(rows[p])
         j0 = np.uint64(nbr[p])
         if general:
-            fx, fy, fz, e0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns, tab)
+            fx, fy, fz, e0, r20, s0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns,
+                                               tab)
         else:
-            fx, fy, fz, e0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
+            fx, fy, fz, e0, r20, s0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
+        q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
         prev = i0
         e += e0
         p += U1
     if general:
-        return 0.5 * e
-    return 0.5 * k * e
+        return 0.5 * e, np.int64(q)
+    return 0.5 * k * e, np.int64(q)
 
 
 # below this many ghosts the ghost update runs serially (a parallel region costs more)
@@ -390,19 +419,52 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     :func:`gelgrain._kernels.cells.filter_pairs`)."""
     nchunk = ranges.shape[0]
     ech = np.zeros(nchunk)
-    fr = fbuf[nchunk - 1]
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
+    none = np.empty(0, rows.dtype)
+    fr = fbuf[nchunk - 1]
+    for c in prange(nchunk):
+        fb = f if c == 0 else fbuf[c - 1]
+        plo = ranges[c, 0]
+        phi = ranges[c, 1]
+        # literal flags at every call: one branch-free loop each (see _pair_loop)
+        if k_uniform > 0.0:
+            ech[c] = _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo,
+                                phi, fb, fr, 1.0, 0.0, none, none)[0]
+        else:
+            ech[c] = _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi,
+                                fb, fr, 1.0, 0.0, none, none)[0]
+    return _serial_sum(ech)
+
+
+@njit(**NJIT_PAR)
+def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
+                      k_uniform, factor, delta, rows2, nbr2, ranges2):
+    """:func:`forces_ranges_acc` that also filters the pairs it runs over, as
+    :func:`gelgrain._kernels.cells.filter_pairs` would from the same positions: chunk c keeps
+    its pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from
+    ``ranges[c, 0]`` on, and ``ranges2[c]`` gets their range. One pass instead of a filtering
+    and a force pass over the shorter list (FIRE's two-level list at each filtering). The
+    forces are those over the kept pairs (the others contribute zeros, as they are beyond the
+    cutoff), the energy too up to rounding (its sum pairs the terms differently)."""
+    nchunk = ranges.shape[0]
+    ech = np.zeros(nchunk)
+    tab = _pair_table(kmat, kamat, rcmat, shift)
+    ns = np.uint64(kmat.shape[0])
+    fr = fbuf[nchunk - 1]
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
         phi = ranges[c, 1]
         if k_uniform > 0.0:
-            ech[c] = _pair_loop(False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
-                                fb, fr)
+            e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
+                              phi, fb, fr, factor, delta, rows2, nbr2)
         else:
-            ech[c] = _pair_loop(True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                                fr)
+            e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
+                              fr, factor, delta, rows2, nbr2)
+        ech[c] = e
+        ranges2[c, 0] = ranges[c, 0]
+        ranges2[c, 1] = q
     return _serial_sum(ech)
 
 
