@@ -79,18 +79,29 @@ def _pass_chunks(n):
 
 
 @njit(**NJIT_NP)
+def _get3(a, q):
+    """The three components a[q], a[q + 1], a[q + 2] of a flat array."""
+    return a[q], a[q + U1], a[q + U2]
+
+
+@njit(**NJIT_NP)
+def _set3(a, q, a0, a1, a2):
+    """Store three components at a[q], a[q + 1], a[q + 2] of a flat array."""
+    a[q] = a0
+    a[q + U1] = a1
+    a[q + U2] = a2
+
+
+@njit(**NJIT_NP)
 def _moved(x, f, ref, p, q, x0, x1, x2, best, second):
     """Store the new position (x0, x1, x2) of the particle at ``x[p]``, zero its force at
     ``f[q]`` and fold its squared displacement from ``ref[q]`` into the two largest."""
-    x[p] = x0
-    x[p + U1] = x1
-    x[p + U2] = x2
-    f[q] = 0.0
-    f[q + U1] = 0.0
-    f[q + U2] = 0.0
-    e0 = x0 - ref[q]
-    e1 = x1 - ref[q + U1]
-    e2 = x2 - ref[q + U2]
+    _set3(x, p, x0, x1, x2)
+    _set3(f, q, 0.0, 0.0, 0.0)
+    r0, r1, r2 = _get3(ref, q)
+    e0 = x0 - r0
+    e1 = x1 - r1
+    e2 = x2 - r2
     return top_two(e0 * e0 + e1 * e1 + e2 * e2, best, second)
 
 
@@ -105,15 +116,12 @@ def _update_verlet(x, v, f, ref, lo, hi, dt, inv_m, a, b):
     for i in range(np.uint64(lo), np.uint64(hi)):
         p = U4 * i
         q = U3 * i
-        f0 = f[q]
-        f1 = f[q + U1]
-        f2 = f[q + U2]
-        v0 = a * v[q] + b * f0
-        v1 = a * v[q + U1] + b * f1
-        v2 = a * v[q + U2] + b * f2
-        v[q] = v0 + hk * f0
-        v[q + U1] = v1 + hk * f1
-        v[q + U2] = v2 + hk * f2
+        f0, f1, f2 = _get3(f, q)
+        w0, w1, w2 = _get3(v, q)
+        v0 = a * w0 + b * f0
+        v1 = a * w1 + b * f1
+        v2 = a * w2 + b * f2
+        _set3(v, q, v0 + hk * f0, v1 + hk * f1, v2 + hk * f2)
         best, second = _moved(x, f, ref, p, q, x[p] + dt * v0 + h2 * f0,
                               x[p + U1] + dt * v1 + h2 * f1, x[p + U2] + dt * v2 + h2 * f2,
                               best, second)
@@ -132,18 +140,12 @@ def _update_euler(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback):
     for i in range(np.uint64(lo), np.uint64(hi)):
         p = U4 * i
         q = U3 * i
-        f0 = f[q]
-        f1 = f[q + U1]
-        f2 = f[q + U2]
-        w0 = v[q]
-        w1 = v[q + U1]
-        w2 = v[q + U2]
+        f0, f1, f2 = _get3(f, q)
+        w0, w1, w2 = _get3(v, q)
         v0 = a * (keep * w0 + dk * f0) + b * f0
         v1 = a * (keep * w1 + dk * f1) + b * f1
         v2 = a * (keep * w2 + dk * f2) + b * f2
-        v[q] = v0
-        v[q + U1] = v1
-        v[q + U2] = v2
+        _set3(v, q, v0, v1, v2)
         best, second = _moved(x, f, ref, p, q, (x[p] - back * w0) + dt * v0,
                               (x[p + U1] - back * w1) + dt * v1,
                               (x[p + U2] - back * w2) + dt * v2, best, second)
