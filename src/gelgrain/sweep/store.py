@@ -215,9 +215,8 @@ class ResultStore:
         rec["checksum"] = _checksum(rec)
         path = self.task_path(rec["task_id"])
         self._write_json(path, rec)
-        fp = self.failed_dir / f"{rec['task_id']}.json"
-        if fp.exists():
-            fp.unlink()
+        # a worker that sees the store and the client may both get here
+        (self.failed_dir / f"{rec['task_id']}.json").unlink(missing_ok=True)
         return path
 
     def load(self, task: Task) -> tuple[str, dict | str | None]:
