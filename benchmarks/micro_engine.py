@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_fire as bf
-from gelgrain._config import force_chunks, num_threads
+from gelgrain._config import force_chunks, get_num_threads, num_threads
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
@@ -84,7 +84,7 @@ def run_fire(fm, p, steps, variant=0, inner=INNER_SKIN):
     t0 = time.perf_counter()
     out = fm(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat, False,
              q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, inner, 0.0, -np.inf, steps, par,
-             variant, st.velocities, st.scalars, force_chunks(q.n))
+             variant, st.velocities, st.scalars, force_chunks(q.n), get_num_threads() == 1)
     return (time.perf_counter() - t0, *out), q
 
 
@@ -146,7 +146,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     b = kp.chunk_bounds(start, nch)
     reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, n)
     f = np.zeros((n + ng, 3))
-    fbuf = np.zeros((nch, n + ng, 3))
+    fbuf = np.zeros((nch - 1, n + ng, 3))
     ref = xd[:n, :3].copy()
     one = np.ones((1, 1))
     z = np.zeros((1, 1))

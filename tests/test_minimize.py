@@ -151,7 +151,7 @@ def test_overdamped_matches_naive_euler(inner):
     kmat, kamat, rcmat = pot.matrices(p.types)
     _, rebuilds, filters, status = kdyn.overdamped_run(
         p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
-        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2)
+        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False)
     assert status == 0 and rebuilds >= 2
     assert (filters > rebuilds) if inner > 0 else (filters == 0)
 
@@ -242,44 +242,40 @@ def test_fire_bitwise_identical_for_any_thread_count_and_input_order():
     assert np.allclose(qq.positions, q.positions[perm], atol=1e-8)
 
 
-@pytest.mark.parametrize("nb", [1, 2, 3, 6])
-def test_fire_dot_pass_sums_force_buffers_and_ghosts(nb):
+@pytest.mark.parametrize("nch", [1, 2, 3, 6])
+def test_fire_dot_pass_sums_force_buffers_and_ghosts(nch):
     """FIRE's dot-product pass folds every ghost's force (its row of f and of every chunk
-    buffer) into its source, adds every buffer to the forces (nb = 2: chunk 1's buffer and
-    the row buffer; nb > 2 the merging path), zeroes the chunk buffers and ghost rows, keeps
-    the row buffer (the force kernel overwrites it), and returns F.v, |F|^2, |v|^2,
-    max |F_i|^2 of the kicked velocities. A chunk buffer is read only in its chunk's reach
-    (real rows and ghosts its pairs can touch): NaN everywhere else must not leak in."""
+    buffer) into its source, adds the buffers of force chunks 1..nch-1 to the forces (nch >
+    2: the merging path), zeroes the chunk buffers and ghost rows, and returns F.v, |F|^2,
+    |v|^2, max |F_i|^2 of the kicked velocities. A chunk buffer is read only in its chunk's
+    reach (real rows and ghosts its pairs can touch): NaN everywhere else must not leak in."""
     from gelgrain._kernels import fire as kf
 
     rng = np.random.default_rng(3)
     n, ng = 1000, 37
-    cuts = np.linspace(0, n, nb + 1).astype(int)
+    cuts = np.linspace(0, n, nch + 1).astype(int)
     v = rng.normal(size=(n, 3))
     f = rng.normal(size=(n + ng, 3))
-    fbuf = np.full((nb, n + ng, 3), np.nan)
-    fbuf[-1, :n] = rng.normal(size=(n, 3))  # the row buffer (ghosts have no rows)
-    reach = np.zeros((nb, 4), np.int64)
-    for c in range(1, nb):
+    fbuf = np.full((nch - 1, n + ng, 3), np.nan)
+    reach = np.zeros((nch, 4), np.int64)
+    for c in range(1, nch):
         # chunk c reaches from its first row a little past its last one, and some ghosts
         r0, r1 = cuts[c], min(n, cuts[c + 1] + 150)
         g0, g1 = sorted(rng.integers(0, ng + 1, 2))
         reach[c] = r0, r1, g0, g1
         fbuf[c - 1, r0:r1] = rng.normal(size=(r1 - r0, 3))
         fbuf[c - 1, n + g0:n + g1] = rng.normal(size=(g1 - g0, 3))
-    rowbuf = fbuf[-1].copy()
     gsrc = np.sort(rng.integers(0, n, ng))
     live = np.nan_to_num(fbuf, nan=0.0)
     ft = f[:n] + live[:, :n].sum(axis=0)
-    np.add.at(ft, gsrc, f[n:] + live[:-1, n:].sum(axis=0))
+    np.add.at(ft, gsrc, f[n:] + live[:, n:].sum(axis=0))
     vt = v + 0.5 * 0.1 * ft
     p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, reach)
     assert np.allclose(f[:n], ft) and np.allclose(v, vt)
-    for c in range(1, nb):  # read rows zeroed, the others untouched
+    for c in range(1, nch):  # read rows zeroed, the others untouched
         r0, r1, g0, g1 = reach[c]
         assert np.all(fbuf[c - 1, r0:r1] == 0.0) and np.all(fbuf[c - 1, n + g0:n + g1] == 0.0)
         assert np.isnan(fbuf[c - 1, :r0]).all() and np.isnan(fbuf[c - 1, r1:n]).all()
-    assert np.array_equal(fbuf[-1], rowbuf, equal_nan=True)
     assert np.all(f[n:] == 0.0)
     assert p == pytest.approx(np.sum(ft * vt)) and ff == pytest.approx(np.sum(ft**2))
     assert vv == pytest.approx(np.sum(vt**2))
@@ -348,7 +344,7 @@ def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch)
     m = nbr.shape[0]
 
     def buffers():
-        return np.zeros((n + gsrc.shape[0], 3)), np.zeros((nch, n + gsrc.shape[0], 3))
+        return np.zeros((n + gsrc.shape[0], 3)), np.zeros((nch - 1, n + gsrc.shape[0], 3))
 
     rows1, nbr1, rg1 = np.empty_like(rows), np.empty_like(nbr), np.empty((nch, 2), np.int64)
     kept = kc.filter_pairs(xd, start, rows, nbr, factor, inner, b, rows1, nbr1, rg1)
@@ -369,7 +365,7 @@ def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch)
     assert e2 == pytest.approx(e1, rel=1e-13) and e1 != 0.0
     # and the forces are the physical ones: all-pairs reference over the real particles
     ft = f1[:n] + fb1[:, :n].sum(axis=0)
-    np.add.at(ft, gsrc, f1[n:] + fb1[:-1, n:].sum(axis=0))
+    np.add.at(ft, gsrc, f1[n:] + fb1[:, n:].sum(axis=0))
     q = Packing(p.box, xd[:n, :3].copy(), 2.0 * xd[:n, 3], spec[:n].copy(), types=p.types)
     e_ref, f_ref = potentials.energy_and_forces(q, pot)
     assert e1 == pytest.approx(e_ref, rel=1e-12)

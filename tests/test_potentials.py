@@ -149,7 +149,7 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
             # FIRE's path: buffers zeroed only in their chunks' reach (NaN elsewhere must not
             # leak in), the force kernel, then the dot pass folds the ghosts and the buffers
             f = np.zeros((p.n + ng, 3))
-            fbuf = np.full((nch, p.n + ng, 3), np.nan)
+            fbuf = np.full((nch - 1, p.n + ng, 3), np.nan)
             reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, p.n)
             kf.zero_reach(fbuf, reach, p.n)
             e = kp.forces_sorted_acc(xd, spec, kmat, kamat, rcmat, True, start, rows, nbr, b,

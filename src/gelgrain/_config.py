@@ -71,6 +71,26 @@ U3 = np.uint64(3)
 U4 = np.uint64(4)
 
 
+def parallel_and_serial(fn):
+    """Two numba dispatchers of one kernel with ``prange`` loops: (parallel, serial).
+
+    The serial one runs the same loops in order on the calling thread (``prange`` is
+    ``range`` there): callers pick it when numba runs on one thread, since entering a
+    parallel region costs about 2 us even then (3 regions per FIRE step: 3-4% of a step at
+    N = 4096). Their results are bitwise the same (the kernels' chunks are fixed, not one
+    per thread). The serial twin is a copy of the function under the name ``<name>_serial``,
+    so that numba's on-disk cache, keyed by qualified name, keeps the two apart.
+    """
+    import types
+
+    twin = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + "_serial",
+                              fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = fn.__qualname__ + "_serial"
+    twin.__doc__ = fn.__doc__
+    twin.__module__ = fn.__module__
+    return numba.njit(**NJIT_PAR)(fn), numba.njit(**NJIT)(twin)
+
+
 def get_num_threads() -> int:
     """Number of threads numba's parallel kernels use."""
     return numba.get_num_threads()

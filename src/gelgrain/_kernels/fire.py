@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4
+from .._config import NJIT, NJIT_NP, U1, U2, U3, U4, parallel_and_serial
 from .box import wrap_one, wrap_positions
 from .cells import (
     _stable_order,
@@ -41,7 +41,9 @@ from .pair import (
     chunk_bounds,
     chunk_reach,
     forces_filter_acc,
+    forces_filter_acc_serial,
     forces_ranges_acc,
+    forces_ranges_acc_serial,
     ghost_positions,
     pair_ranges,
     uniform_repulsion,
@@ -186,7 +188,6 @@ def _ghost_span(gsrc, lo, hi):
     return np.searchsorted(gsrc, lo), np.searchsorted(gsrc, hi)
 
 
-@njit(**NJIT_PAR)
 def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     """One fused pass over the N real particles (N = rows of ``v``); returns (u_1 + u_2)^2,
     u_1 and u_2 the two largest displacements from ``ref`` (N, 3) (see
@@ -222,12 +223,14 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     return pair_bound2(part)
 
 
+_update, _update_serial = parallel_and_serial(_update)
+
+
 @njit(**NJIT_NP)
-def _dots_chunk(v, f, ga, gb, lo, hi, alo, ahi, hk, kick):
-    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f <- (f + ga)
-    + gb, with ``ga`` (chunk 1's buffer, zeroed once read) read only in its reach
-    ``alo..ahi`` (elsewhere it is never written), ``gb`` (the row buffer) read and left as it
-    is (the force kernel overwrites every row that has pairs; the others stay zero).
+def _dots_chunk(v, f, ga, lo, hi, alo, ahi, hk, kick):
+    """Rows lo..hi of :func:`_half_kick_dots` on flat arrays (3 per particle): f <- f + ga,
+    with ``ga`` (chunk 1's buffer, zeroed once read) read only in its reach ``alo..ahi``
+    (elsewhere it is never written).
 
     Simple loops that LLVM vectorises: the components (sums), then the particles (max)."""
     p = 0.0
@@ -238,14 +241,10 @@ def _dots_chunk(v, f, ga, gb, lo, hi, alo, ahi, hk, kick):
     k1 = U3 * np.uint64(hi)
     ks = U3 * np.uint64(min(max(alo, lo), hi))
     ke = U3 * np.uint64(min(max(ahi, alo, lo), hi))
-    for k in range(k0, ks):
-        f[k] = f[k] + gb[k]
     for k in range(ks, ke):
-        fd = f[k] + ga[k] + gb[k]
+        fd = f[k] + ga[k]
         ga[k] = 0.0
         f[k] = fd
-    for k in range(ke, k1):
-        f[k] = f[k] + gb[k]
     if kick:
         for k in range(k0, k1):
             fd = f[k]
@@ -272,9 +271,8 @@ def _merge_buffers(f, fbuf, reach, lo, hi):
     """f[lo:hi] += fbuf[1, lo:hi], then fbuf[2], ..., fbuf[C - 2] (fixed order; each zeroed
     once read), buffer b (chunk b + 1's) read only in its reach ``reach[b + 1, 0:2]``
     (:func:`gelgrain._kernels.pair.chunk_reach`: elsewhere it is never written). Buffer 0 is
-    :func:`_dots_chunk`'s, and so is the row buffer fbuf[C - 1]. Flat arrays (3 per
-    particle), particle rows lo..hi."""
-    for b in range(1, fbuf.shape[0] - 1):
+    :func:`_dots_chunk`'s. Flat arrays (3 per particle), particle rows lo..hi."""
+    for b in range(1, fbuf.shape[0]):
         q0 = U3 * np.uint64(max(lo, reach[b + 1, 0]))
         q1 = U3 * np.uint64(max(min(hi, reach[b + 1, 1]), lo, reach[b + 1, 0]))
         for q in range(q0, q1):
@@ -286,14 +284,14 @@ def _merge_buffers(f, fbuf, reach, lo, hi):
 def _fold_chunk(f, fbuf, n, gsrc, lo, hi, reach):
     """Fold ghosts lo..hi into their sources: f[gsrc[g]] += f[n + g], then the chunk buffers
     b = 0, 1, ..., C - 2 over the ghosts in their reach ``reach[b + 1, 2:4]`` (fixed order;
-    the rows read are zeroed). The row buffer fbuf[C - 1] has no ghost rows."""
+    the rows read are zeroed)."""
     for g in range(lo, hi):
         q = n + g
         j = gsrc[g]
         for d in range(3):
             f[j, d] += f[q, d]
             f[q, d] = 0.0
-    for b in range(fbuf.shape[0] - 1):
+    for b in range(fbuf.shape[0]):
         for g in range(max(lo, reach[b + 1, 2]), min(hi, reach[b + 1, 3])):
             q = n + g
             j = gsrc[g]
@@ -304,25 +302,21 @@ def _fold_chunk(f, fbuf, n, gsrc, lo, hi, reach):
 
 @njit(**NJIT)
 def zero_reach(fbuf, reach, n):
-    """Zero what FIRE's force chunks will write of their buffers (``reach`` of
-    :func:`gelgrain._kernels.pair.chunk_reach`; the buffers are allocated empty and their
-    other rows are never read) and the row buffer's N real rows."""
-    nb = fbuf.shape[0]
-    for b in range(nb - 1):
+    """Zero what FIRE's force chunks 1.. will write of their buffers fbuf[0], fbuf[1], ...
+    (``reach`` of :func:`gelgrain._kernels.pair.chunk_reach`; the buffers are allocated
+    empty and their other rows are never read)."""
+    for b in range(fbuf.shape[0]):
         fbuf[b, reach[b + 1, 0]:reach[b + 1, 1]] = 0.0
         fbuf[b, n + reach[b + 1, 2]:n + reach[b + 1, 3]] = 0.0
-    fbuf[nb - 1, :n] = 0.0
 
 
-@njit(**NJIT_PAR)
 def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     """For the N real particles (rows of ``v``): fold the ghosts' forces into their sources
     (``gsrc``, per chunk of sources, :func:`_fold_chunk`), then f += fbuf[1] + ... + fbuf[C -
-    2] + fbuf[0] + fbuf[C - 1] (the force buffers' reduction, in a fixed order; the chunk
-    buffers are zeroed once read and read only in their ``reach`` (C, 4) of
+    2] + fbuf[0] (the reduction of the buffers of force chunks 2, ..., C - 1 and 1, in a fixed
+    order; they are zeroed once read and read only in their ``reach`` (C, 4) of
     :func:`gelgrain._kernels.pair.chunk_reach`, so the pass costs O(N) whatever the number of
-    chunks C; the row buffer fbuf[C - 1] is kept: the force kernel overwrites its rows with
-    pairs, and FIRE zeroes it at each list change); optionally v += dt/2 f/m; then return
+    chunks C); optionally v += dt/2 f/m; then return
     (F.v, |F|^2, |v|^2, max_i |F_i|^2). The pass's chunks are fixed (not one per thread):
     results do not depend on the thread count."""
     n = v.shape[0]
@@ -330,11 +324,9 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     ff = f.reshape(f.shape[0] * 3)
     fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
     nb = fb.shape[0]
-    e0 = np.empty(0)
-    gb = fb[nb - 1]
-    ga = fb[0] if nb > 1 else e0
-    alo = reach[1, 0] if nb > 1 else n
-    ahi = reach[1, 1] if nb > 1 else n
+    ga = fb[0] if nb > 0 else np.empty(0)
+    alo = reach[1, 0] if nb > 0 else n
+    ahi = reach[1, 1] if nb > 0 else n
     nch = _pass_chunks(n)
     part = np.zeros((nch, 4))
     for c in prange(nch):
@@ -342,9 +334,9 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
         hi = (c + 1) * n // nch
         glo, ghi = _ghost_span(gsrc, lo, hi)
         _fold_chunk(f, fbuf, n, gsrc, glo, ghi, reach)
-        if nb > 2:
+        if nb > 1:
             _merge_buffers(ff, fb, reach, lo, hi)
-        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, gb, lo, hi, alo, ahi, 0.5 * dt * inv_m, kick)
+        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, lo, hi, alo, ahi, 0.5 * dt * inv_m, kick)
         part[c, 0] = a0
         part[c, 1] = a1
         part[c, 2] = a2
@@ -361,6 +353,45 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
         s2 += part[c, 2]
         s3 = max(s3, part[c, 3])
     return s0, s1, s2, s3
+
+
+_half_kick_dots, _half_kick_dots_serial = parallel_and_serial(_half_kick_dots)
+
+
+# The FIRE loop's passes through their serial twins when numba runs on one thread (a parallel
+# region costs about 2 us to enter even then; see gelgrain._config.parallel_and_serial).
+@njit(**NJIT)
+def _update_on(serial, xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
+    if serial:
+        return _update_serial(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift)
+    return _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift)
+
+
+@njit(**NJIT)
+def _dots_on(serial, v, f, fbuf, dt, inv_m, kick, gsrc, reach):
+    if serial:
+        return _half_kick_dots_serial(v, f, fbuf, dt, inv_m, kick, gsrc, reach)
+    return _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach)
+
+
+@njit(**NJIT)
+def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f, ku):
+    if serial:
+        return forces_ranges_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
+                                        ranges, fbuf, f, ku)
+    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
+                             f, ku)
+
+
+@njit(**NJIT)
+def _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
+                     f, ku, factor, delta, rows2, nbr2, ranges2):
+    if serial:
+        return forces_filter_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
+                                        ranges, fbuf, f, ku, factor, delta, rows2, nbr2,
+                                        ranges2)
+    return forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
+                             f, ku, factor, delta, rows2, nbr2, ranges2)
 
 
 @njit(**NJIT)
@@ -453,7 +484,7 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                  inner, ftol, etol, max_steps, params, variant, vel, state, nchunk):
+                  inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
     status): ``rebuilds`` list builds from the cells, ``filters`` inner-list filterings.
 
@@ -479,6 +510,8 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
 
     ``nchunk``: number of force chunks (:func:`gelgrain._config.force_chunks`), each with its
     own force buffer, reduced in a fixed order: results do not depend on the thread count.
+    ``serial`` (numba runs on one thread): the passes' serial twins instead of their parallel
+    regions (:func:`gelgrain._config.parallel_and_serial`; the same results).
 
     ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
     steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
@@ -491,7 +524,7 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     perm = np.arange(n)
     out = _fire_core(xd, images.copy(), species.copy(), perm, kmat, kamat, rcmat, shift, h,
                      factor, skin, inner, ftol, etol, max_steps, params, variant, vel.copy(),
-                     state, pos, images, vel, nchunk)
+                     state, pos, images, vel, nchunk, serial)
     return out
 
 
@@ -508,7 +541,7 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 @njit(**NJIT)
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out,
-               nchunk):
+               nchunk, serial):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
@@ -543,24 +576,24 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         filters = 1
         ref_o = xd[:n, :3].copy()
     last_list = 0  # step of the last build or filtering
-    # f and the chunk buffers fbuf[:C - 1] (rows: N particles, then G ghosts) are zero on
+    # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
+    # ghosts) are zero on
     # entry to the force kernel, the buffers in their chunks' reach (``reach``, from the
     # outer list; the inner list reaches no further): real rows of f are zeroed by _update
     # once used, the rest by _half_kick_dots (which sums them and folds the ghost rows into
     # their sources); zero_reach zeroes a new reach at each build. The buffers are allocated
     # empty: rows out of reach are never written nor read, so their pages are never touched
     # (C buffers of N + G rows would otherwise cost C times the memory and time of one).
-    # _update moves the ghosts. The row buffer fbuf[C - 1] is overwritten by the kernel at
-    # every row with pairs and zeroed at each list change (rows without pairs stay 0). They
-    # are allocated with room for more ghosts and stay while the ghosts fit (no new pages to
-    # fault in at every rebuild; rows past N + G are never touched)
+    # _update moves the ghosts. They are allocated with room for more ghosts and stay while
+    # the ghosts fit (no new pages to fault in at every rebuild; rows past N + G are never
+    # touched)
     ng = gsrc.shape[0]
     f = np.zeros((n + ng + ng // 4 + 64, 3))
-    fbuf = np.empty((nchunk, f.shape[0], 3))
+    fbuf = np.empty((nchunk - 1, f.shape[0], 3))
     zero_reach(fbuf, reach, n)
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
-    e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
+    e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                           ku)
     dt = params[P_DT0]
     dtmax = params[P_DTMAX]
@@ -593,7 +626,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     step = 0
     reason = REASON_MAX_STEPS
     refilter = False
-    p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, 0.0, inv_m, False, gsrc, reach)
+    p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, 0.0, inv_m, False, gsrc, reach)
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
@@ -608,7 +641,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             reason = REASON_MAX_STEPS
             break
         if variant == VARIANT_OVERDAMPED:
-            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 2, gsrc, gshift)
+            disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 2, gsrc, gshift)
         elif variant == 1:
             # FIRE 2.0 (Guenole 2020, as in LAMMPS min_style fire): decide on P = F.v
             halfback = False
@@ -628,11 +661,12 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 halfback = step + done > 0
                 a = 1.0
                 b = 0.0
-            disp2 = _update(xd, v, f, ref, dt, inv_m, a, b, halfback, 1, gsrc, gshift)
+            disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, a, b, halfback, 1, gsrc, gshift)
         elif zero:
-            disp2 = _update(xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0, gsrc, gshift)
+            disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0, gsrc, gshift)
         else:
-            disp2 = _update(xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc, gshift)
+            disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc,
+                               gshift)
         if disp2 > lim2:
             full = True
             refilter = False
@@ -666,7 +700,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ng = gsrc.shape[0]
                 if f.shape[0] < n + ng:
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
-                    fbuf = np.empty((nchunk, f.shape[0], 3))
+                    fbuf = np.empty((nchunk - 1, f.shape[0], 3))
                 rebuilds += 1
                 rows = rows_o
                 nbr = nbr_o
@@ -693,18 +727,16 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ref[:, :] = xd[:n, :3]
                 last_list = step
             lim2 = lim * lim
-            # the rows changed: rows left without pairs must not keep an old total
-            fbuf[nchunk - 1, :n] = 0.0
         if refilter:
             # the filtering and this step's forces in one pass over the outer list
-            e = forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows_o, nbr_o,
+            e = _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows_o, nbr_o,
                                   pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
                                   rows_i, nbr_i, ranges)
             refilter = False
         else:
-            e = forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
+            e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
                                   fbuf, f, ku)
-        p, ff, vv, fmax2 = _half_kick_dots(v, f, fbuf, dt, inv_m, variant == 0, gsrc,
+        p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, dt, inv_m, variant == 0, gsrc,
                                            reach)
         if variant == 0:
             # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4
+from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4, parallel_and_serial
 
 
 @njit(**NJIT)
@@ -209,16 +209,17 @@ def uniform_repulsion(kmat, kamat, species):
 # each pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row:
 # rows have 5.8 pairs on average and a random length, so a loop per row mispredicts its exit
 # about once per row (measured: 4.55 -> 4.1 ns per pair at N = 32768). The row's own force is
-# a running sum, reset branch-free where the row changes and stored (a plain store, no
-# read-modify-write chain) after every pair into the row buffer ``fr``: the last store of a
-# row leaves the row's total there. The second particle's share is added into ``fb`` as
-# before. Indices are unsigned (the constants too: ``4 * i`` with i unsigned is signed in
-# numba and brings back the negative-index wrap-around code) and the arrays are flat views,
-# which removes wrap-around and stride multiplications from the loop.
+# a running sum, added into the row's entry of the chunk's force array ``fb`` where the row
+# ends (storing it after every pair into a separate row buffer, branch-free, as before
+# 2026-12-18, was 5% slower, and FIRE's reduction pass had that buffer to read too). The
+# second particle's share is added into ``fb`` at once. Indices are unsigned (the constants
+# too: ``4 * i`` with i unsigned is signed in numba and brings back the negative-index
+# wrap-around code) and the arrays are flat views, which removes wrap-around and stride
+# multiplications from the loop.
 #
-# Chunk 0 adds into ``f``, chunks 1.. into ``fbuf[c - 1]``; all chunks store their rows into
-# the last buffer ``fbuf[C - 1]`` (the rows of different chunks are disjoint). All are added
-# to ``f`` in a fixed order, so results do not depend on the thread count.
+# Chunk 0 adds into ``f``, chunks c = 1.. into ``fbuf[c - 1]`` (rows and second particles, all
+# inside the chunk's reach, :func:`chunk_reach`). All are added to ``f`` in a fixed order, so
+# results do not depend on the thread count.
 
 
 @njit(**NJIT_NP)
@@ -238,70 +239,74 @@ def _pair_table(kmat, kamat, rcmat, shift):
 
 
 @njit(**NJIT_NP)
-def _add_pair(g, h, i, j, cc, dx, dy, dz, keep, fx, fy, fz):
-    """The force cc (dx, dy, dz) of pair (i, j) on j added into ``g``; the running row sum
-    (fx, fy, fz), restarted when ``keep`` is 0, continued with it and stored at row i of
-    ``h``; returns the sum."""
+def _add_pair(g, j, cc, dx, dy, dz, fx, fy, fz):
+    """The force cc (dx, dy, dz) of pair (i, j) on j added into ``g``, and the running row
+    sum (fx, fy, fz) of row i continued with it; returns the sum."""
     gx = cc * dx
     gy = cc * dy
     gz = cc * dz
-    fx = fx * keep + gx
-    fy = fy * keep + gy
-    fz = fz * keep + gz
     c = U3 * j
     g[c] -= gx
     g[c + U1] -= gy
     g[c + U2] -= gz
-    q = U3 * i
-    h[q] = fx
-    h[q + U1] = fy
-    h[q + U2] = fz
-    return fx, fy, fz
+    return fx + gx, fy + gy, fz + gz
 
 
 @njit(**NJIT_NP)
-def _pair_vector(x, i, j, prev):
-    """Pair (i, j) on the flat positions ``x`` (4 per particle): (keep, 4 i, 4 j, dx, dy, dz,
-    r^2, r), keep 0.0 when row i differs from ``prev`` (the running row sum restarts), else
-    1.0."""
-    keep = 1.0 if i == prev else 0.0
+def _flush_row(g, i, fx, fy, fz):
+    """Add the row sum (fx, fy, fz) into row i of ``g``."""
+    q = U3 * i
+    g[q] += fx
+    g[q + U1] += fy
+    g[q + U2] += fz
+
+
+@njit(**NJIT_NP)
+def _pair_geom(x, i, j):
+    """Pair (i, j) on the flat positions ``x`` (4 per particle): (dx, dy, dz, r^2,
+    r_i + r_j)."""
     a = U4 * i
     b = U4 * j
     dx = x[b] - x[a]
     dy = x[b + U1] - x[a + U1]
     dz = x[b + U2] - x[a + U2]
-    r2 = dx * dx + dy * dy + dz * dz
-    return keep, a, b, dx, dy, dz, r2, np.sqrt(r2)
+    return dx, dy, dz, dx * dx + dy * dy + dz * dz, x[a + U3] + x[b + U3]
 
 
 @njit(**NJIT_NP)
-def _rep_one(x, g, h, i, j, prev, fx, fy, fz, k):
-    """One pair (i, j) of plain repulsion of stiffness ``k``: adds its force on j into ``g``,
-    continues (or, when the row changed from ``prev``, restarts) the running row sum (fx, fy,
-    fz) and stores it at row i of ``h``; returns the sum, 2 u / k, r^2 and r_i + r_j.
-    Branch-free: the overlap min(r - s, 0) is zero out of contact."""
-    keep, a, b, dx, dy, dz, r2, r = _pair_vector(x, i, j, prev)
-    s = x[a + U3] + x[b + U3]
+def _rep_coef(r, s, k):
+    """Plain repulsion of stiffness ``k`` at distance r, contact distance s: (k ext, ext^2),
+    ext = min(r - s, 0) (zero out of contact: branch-free); the force on the second particle
+    is k ext / r times the pair vector, the energy k ext^2 / 2."""
     ext = min(r - s, 0.0)
-    fx, fy, fz = _add_pair(g, h, i, j, k * ext / r, dx, dy, dz, keep, fx, fy, fz)
-    return fx, fy, fz, ext * ext, r2, s
+    return k * ext, ext * ext
 
 
 @njit(**NJIT_NP)
-def _mix_one(x, g, h, i, j, prev, fx, fy, fz, species, ns, tab):
-    """One pair of the general interaction (species-pair table ``tab`` of
-    :func:`_pair_table`, ``ns`` species), as :func:`_rep_one`. Branch-free: the stiffness is
-    k in contact, k_att in the well (r < r_c s), 0 beyond, selected arithmetically (a branch
-    on contact is taken half the time: mispredicted)."""
-    keep, a, b, dx, dy, dz, r2, r = _pair_vector(x, i, j, prev)
-    s = x[a + U3] + x[b + U3]
+def _mix_coef(r, s, i, j, species, ns, tab):
+    """The general interaction (species-pair table ``tab`` of :func:`_pair_table`, ``ns``
+    species) at distance r, contact distance s: (coef ext, 2 u), as :func:`_rep_coef`.
+    Branch-free: the stiffness is k in contact, k_att in the well (r < r_c s), 0 beyond,
+    selected arithmetically (a branch on contact is taken half the time: mispredicted)."""
     ext = r - s
     t = U4 * (np.uint64(species[i]) * ns + np.uint64(species[j]))
     cin = 1.0 if ext < 0.0 else 0.0
     cwell = 1.0 if r < tab[t + U2] * s else 0.0
     coef = cin * tab[t] + (1.0 - cin) * cwell * tab[t + U1]
-    fx, fy, fz = _add_pair(g, h, i, j, coef * ext / r, dx, dy, dz, keep, fx, fy, fz)
-    return fx, fy, fz, coef * ext * ext - cwell * tab[t + U3] * s * s, r2, s
+    return coef * ext, coef * ext * ext - cwell * tab[t + U3] * s * s
+
+
+@njit(**NJIT_NP)
+def _coef(general, r2, s, i, j, species, ns, tab, k):
+    """(c, energy term) of a pair at squared distance r2, contact distance s: its force on
+    the second particle is c times the pair vector (:func:`_mix_coef` if ``general``, else
+    :func:`_rep_coef`)."""
+    r = np.sqrt(r2)
+    if general:
+        n, e = _mix_coef(r, s, i, j, species, ns, tab)
+    else:
+        n, e = _rep_coef(r, s, k)
+    return n / r, e
 
 
 @njit(**NJIT_NP)
@@ -318,26 +323,51 @@ def _kept(filt, rows2, nbr2, q, i, j, r2, s, factor, delta):
 
 
 @njit(**NJIT_NP)
-def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, fr, factor,
+def _new_row(g, i, prev, fx, fy, fz):
+    """The running row sum (fx, fy, fz) of row ``prev``, or zeros when pair row i differs
+    from it (the sum of row ``prev`` then added into its row of ``g``)."""
+    if i != prev:
+        _flush_row(g, prev, fx, fy, fz)
+        return 0.0, 0.0, 0.0
+    return fx, fy, fz
+
+
+@njit(**NJIT_NP)
+def _one_pair(general, filt, x, g, i, j, prev, fx, fy, fz, species, ns, tab, k, rows2, nbr2, q,
+              factor, delta):
+    """Pair (i, j) of :func:`_pair_loop`, after pair row ``prev``: returns the running row
+    sum, the energy term and the next filtered slot."""
+    fx, fy, fz = _new_row(g, i, prev, fx, fy, fz)
+    dx, dy, dz, r2, s = _pair_geom(x, i, j)
+    c, e = _coef(general, r2, s, i, j, species, ns, tab, k)
+    fx, fy, fz = _add_pair(g, j, c, dx, dy, dz, fx, fy, fz)
+    return fx, fy, fz, e, _kept(filt, rows2, nbr2, q, i, j, r2, s, factor, delta)
+
+
+@njit(**NJIT_NP)
+def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, factor,
                delta, rows2, nbr2):
-    """Pairs plo..phi: second particles' forces added into ``fb`` (N + G, 3), row totals
-    stored into ``fr``; returns the energy and the end slot of the filtered pairs.
-    ``general`` (a literal True / False at every call, so numba compiles one branch-free loop
-    per value and prunes the other branch) selects :func:`_mix_one` (``ns`` species, table
-    ``tab`` of :func:`_pair_table`) or the plain repulsion :func:`_rep_one` of stiffness
-    ``k``. ``filt`` (a literal too) also writes the pairs closer than factor (r_i + r_j) +
-    ``delta`` into ``rows2`` / ``nbr2`` from slot plo on, compacted (:func:`_kept`), in the same
-    pass. Unrolled by two pairs (about 4% faster). (A runtime branch in the loop measured 6x
-    slower; a pair function passed as an argument defeats numba's cache, as the dispatcher's
-    type is keyed by object identity.)"""
+    """Pairs plo..phi (sorted by first particle): the second particles' forces added into
+    ``fb`` (N + G, 3), and each row's total into its own row of ``fb`` once the row ends;
+    returns the energy and the end slot of the filtered pairs. ``general`` (a literal True /
+    False at every call, so numba compiles one loop per value and prunes the other branch)
+    selects :func:`_mix_coef` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the
+    plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt`` (a literal too) also writes
+    the pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from slot
+    plo on, compacted (:func:`_kept`), in the same pass.
+
+    Two pairs per iteration. Without ``filt``, both pairs' geometry and force coefficient
+    first, then their sums (5% faster than one pair after the other, N = 32768); with it, one
+    pair after the other (the interleaved form with the filtering was 6% slower)."""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
-    h = fr.reshape(fr.shape[0] * 3)
     e = 0.0
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    prev = np.uint64(rows[plo]) if phi > plo else U1
+    if phi <= plo:
+        return 0.0, np.int64(plo)
+    prev = np.uint64(rows[plo])
     p = np.uint64(plo)
     q = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
@@ -346,33 +376,30 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
         j0 = np.uint64(nbr[p])
         i1 = np.uint64(rows[p + U1])
         j1 = np.uint64(nbr[p + U1])
-        if general:
-            fx, fy, fz, e0, r20, s0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns,
-                                               tab)
-            q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
-            fx, fy, fz, e1, r21, s1 = _mix_one(x, g, h, i1, j1, i0, fx, fy, fz, species, ns,
-                                               tab)
-            q = _kept(filt, rows2, nbr2, q, i1, j1, r21, s1, factor, delta)
+        if filt:
+            fx, fy, fz, e0, q = _one_pair(general, filt, x, g, i0, j0, prev, fx, fy, fz,
+                                          species, ns, tab, k, rows2, nbr2, q, factor, delta)
+            fx, fy, fz, e1, q = _one_pair(general, filt, x, g, i1, j1, i0, fx, fy, fz,
+                                          species, ns, tab, k, rows2, nbr2, q, factor, delta)
         else:
-            fx, fy, fz, e0, r20, s0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
-            q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
-            fx, fy, fz, e1, r21, s1 = _rep_one(x, g, h, i1, j1, i0, fx, fy, fz, k)
-            q = _kept(filt, rows2, nbr2, q, i1, j1, r21, s1, factor, delta)
+            dx0, dy0, dz0, r20, s0 = _pair_geom(x, i0, j0)
+            dx1, dy1, dz1, r21, s1 = _pair_geom(x, i1, j1)
+            c0, e0 = _coef(general, r20, s0, i0, j0, species, ns, tab, k)
+            c1, e1 = _coef(general, r21, s1, i1, j1, species, ns, tab, k)
+            fx, fy, fz = _new_row(g, i0, prev, fx, fy, fz)
+            fx, fy, fz = _add_pair(g, j0, c0, dx0, dy0, dz0, fx, fy, fz)
+            fx, fy, fz = _new_row(g, i1, i0, fx, fy, fz)
+            fx, fy, fz = _add_pair(g, j1, c1, dx1, dy1, dz1, fx, fy, fz)
         prev = i1
         e += e0 + e1
         p += U2
-    while p < np.uint64(phi):
+    if p < np.uint64(phi):
         i0 = np.uint64(rows[p])
-        j0 = np.uint64(nbr[p])
-        if general:
-            fx, fy, fz, e0, r20, s0 = _mix_one(x, g, h, i0, j0, prev, fx, fy, fz, species, ns,
-                                               tab)
-        else:
-            fx, fy, fz, e0, r20, s0 = _rep_one(x, g, h, i0, j0, prev, fx, fy, fz, k)
-        q = _kept(filt, rows2, nbr2, q, i0, j0, r20, s0, factor, delta)
+        fx, fy, fz, e0, q = _one_pair(general, filt, x, g, i0, np.uint64(nbr[p]), prev, fx, fy,
+                                      fz, species, ns, tab, k, rows2, nbr2, q, factor, delta)
         prev = i0
         e += e0
-        p += U1
+    _flush_row(g, prev, fx, fy, fz)
     if general:
         return 0.5 * e, np.int64(q)
     return 0.5 * k * e, np.int64(q)
@@ -410,7 +437,6 @@ def update_ghosts(xd, n, gsrc, gshift):
         ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
 
 
-@njit(**NJIT_PAR)
 def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                       k_uniform):
     """:func:`forces_sorted_acc` over explicit pair ranges: chunk c runs over the entries
@@ -422,7 +448,6 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
     none = np.empty(0, rows.dtype)
-    fr = fbuf[nchunk - 1]
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
@@ -430,14 +455,16 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
         # literal flags at every call: one branch-free loop each (see _pair_loop)
         if k_uniform > 0.0:
             ech[c] = _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                                phi, fb, fr, 1.0, 0.0, none, none)[0]
+                                phi, fb, 1.0, 0.0, none, none)[0]
         else:
             ech[c] = _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi,
-                                fb, fr, 1.0, 0.0, none, none)[0]
+                                fb, 1.0, 0.0, none, none)[0]
     return _serial_sum(ech)
 
 
-@njit(**NJIT_PAR)
+forces_ranges_acc, forces_ranges_acc_serial = parallel_and_serial(forces_ranges_acc)
+
+
 def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                       k_uniform, factor, delta, rows2, nbr2, ranges2):
     """:func:`forces_ranges_acc` that also filters the pairs it runs over, as
@@ -451,21 +478,23 @@ def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     ech = np.zeros(nchunk)
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
-    fr = fbuf[nchunk - 1]
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
         phi = ranges[c, 1]
         if k_uniform > 0.0:
             e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                              phi, fb, fr, factor, delta, rows2, nbr2)
+                              phi, fb, factor, delta, rows2, nbr2)
         else:
             e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                              fr, factor, delta, rows2, nbr2)
+                              factor, delta, rows2, nbr2)
         ech[c] = e
         ranges2[c, 0] = ranges[c, 0]
         ranges2[c, 1] = q
     return _serial_sum(ech)
+
+
+forces_filter_acc, forces_filter_acc_serial = parallel_and_serial(forces_filter_acc)
 
 
 @njit(**NJIT_PAR)
@@ -520,13 +549,12 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
     ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
     in step by :func:`update_ghosts`); ``start`` (N + 1,), ``rows`` and ``nbr`` (M,) are the
     list (row offsets, first and second particle of each pair); ``bounds`` (C + 1,) splits the
-    rows into C chunks (:func:`chunk_bounds`). Chunk 0 adds the second particles' forces into
-    ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]``, and every chunk stores its rows' own
-    forces into ``fbuf[C - 1]`` (``fbuf`` is (C, N + G, 3)). All must be zero on entry (the
-    chunk buffers in their reach), and the caller reduces them (FIRE in its dot pass, folding
-    the ghosts into their sources and reading each chunk buffer only in its reach,
-    :func:`chunk_reach`). ``k_uniform`` > 0 selects the repulsion-only loop (one stiffness,
-    no species look-ups).
+    rows into C chunks (:func:`chunk_bounds`). Chunk 0 adds its pairs' forces (on both
+    particles) into ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]`` (``fbuf`` is (C - 1,
+    N + G, 3)). All must be zero on entry (the chunk buffers in their reach), and the caller
+    reduces them (FIRE in its dot pass, folding the ghosts into their sources and reading each
+    chunk buffer only in its reach, :func:`chunk_reach`). ``k_uniform`` > 0 selects the
+    repulsion-only loop (one stiffness, no species look-ups).
     """
     return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
                              pair_ranges(start, bounds), fbuf, f, k_uniform)
