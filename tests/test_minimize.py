@@ -439,3 +439,37 @@ def test_fire_update_pass_moves_ghosts_and_zeroes_forces():
     assert np.all(f[:n] == 0.0)
     u = np.sort(np.linalg.norm(xt - ref, axis=1))
     assert disp2 == pytest.approx((u[-1] + u[-2]) ** 2)
+
+
+@pytest.mark.parametrize("mode", [0, 1, 2])
+def test_fire_pass_serial_twins_equal_parallel_kernels(mode):
+    """The serial twins FIRE calls on one thread (_config.parallel_and_serial) give the
+    parallel kernels' results bitwise, for the update pass in each mode and the dot pass with
+    a chunk buffer; each twin has its own qualified name (so numba caches it apart)."""
+    from gelgrain._kernels import fire as kf
+
+    assert kf._update_serial.py_func.__qualname__ == "_update_serial"
+    assert kf._half_kick_dots_serial.py_func.__qualname__ == "_half_kick_dots_serial"
+    rng = np.random.default_rng(5)
+    n, ng = 5000, 300  # several pass chunks
+    gsrc = np.sort(rng.integers(0, n, ng))
+    gshift = rng.choice([-9.0, 0.0, 9.0], size=(ng, 3))
+    xd = rng.uniform(0, 9, size=(n + ng, 4))
+    v = rng.normal(size=(n, 3))
+    f = rng.normal(size=(n + ng, 3))
+    fbuf = np.zeros((1, n + ng, 3))
+    fbuf[0, n // 3:] = rng.normal(size=(n + ng - n // 3, 3))
+    reach = np.array([[0, n, 0, ng], [n // 3, n, 0, ng]], np.int64)
+    ref = xd[:n, :3] + 0.01 * rng.normal(size=(n, 3))
+    outs = []
+    for par, dots in ((kf._update, kf._half_kick_dots),
+                      (kf._update_serial, kf._half_kick_dots_serial)):
+        a = [x.copy() for x in (xd, v, f, fbuf)]
+        d2 = par(a[0], a[1], a[2], ref, 0.05, 1.0, 0.9, 0.02, mode == 1, mode, gsrc, gshift)
+        a[2][:] = f  # the forces of the next step, then the dot pass on them
+        sums = dots(a[1], a[2], a[3], 0.05, 1.0, mode == 0, gsrc, reach)
+        outs.append((d2, sums, a))
+    (d2p, sp, ap), (d2s, ss, as_) = outs
+    assert d2p == d2s and sp == ss
+    assert all(np.array_equal(x, y) for x, y in zip(ap, as_, strict=True))
+    assert d2p > 0.0 and sp[1] > 0.0 and not np.array_equal(ap[0], xd)  # the passes did work
