@@ -361,7 +361,12 @@ class Elasticity:
         rhs -= rhs.reshape(nk, 3, 6).mean(axis=0)[None].repeat(nk, 0).reshape(dim, 6)
         x = np.zeros((dim, 6))
         if self.solver == "direct":
-            lu = spla.splu(a.tocsc())
+            # a is symmetric (H + mu I): a symmetric fill-reducing ordering with diagonal
+            # pivots preferred. On a 28503-DOF network Hessian of the rigidity study: 14 s,
+            # 41e6 factor entries, against 54 s with the default COLAMD column ordering, same
+            # residual (~1e-11)
+            lu = spla.splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+                           options={"SymmetricMode": True})
             x = lu.solve(rhs)
             for s in range(6):
                 bn = np.linalg.norm(rhs[:, s])
