@@ -577,16 +577,15 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         ref_o = xd[:n, :3].copy()
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
-    # ghosts) are zero on
-    # entry to the force kernel, the buffers in their chunks' reach (``reach``, from the
-    # outer list; the inner list reaches no further): real rows of f are zeroed by _update
-    # once used, the rest by _half_kick_dots (which sums them and folds the ghost rows into
-    # their sources); zero_reach zeroes a new reach at each build. The buffers are allocated
-    # empty: rows out of reach are never written nor read, so their pages are never touched
-    # (C buffers of N + G rows would otherwise cost C times the memory and time of one).
-    # _update moves the ghosts. They are allocated with room for more ghosts and stay while
-    # the ghosts fit (no new pages to fault in at every rebuild; rows past N + G are never
-    # touched)
+    # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
+    # (``reach``, from the outer list; the inner list reaches no further): real rows of f
+    # are zeroed by _update once used, the rest by _half_kick_dots (which sums them and
+    # folds the ghost rows into their sources); zero_reach zeroes a new reach at each build.
+    # The buffers are allocated empty: rows out of reach are never written nor read, so
+    # their pages are never touched (C buffers of N + G rows would otherwise cost C times the
+    # memory and time of one). _update moves the ghosts. They are allocated with room for
+    # more ghosts and stay while the ghosts fit (no new pages to fault in at every rebuild;
+    # rows past N + G are never touched)
     ng = gsrc.shape[0]
     f = np.zeros((n + ng + ng // 4 + 64, 3))
     fbuf = np.empty((nchunk - 1, f.shape[0], 3))

@@ -224,7 +224,7 @@ def uniform_repulsion(kmat, kamat, species):
 
 @njit(**NJIT_NP)
 def _pair_table(kmat, kamat, rcmat, shift):
-    """Flat (S * S * 4,) table of the species-pair parameters for :func:`_mix_one`:
+    """Flat (S * S * 4,) table of the species-pair parameters for :func:`_mix_coef`:
     (k, k_att, r_c, k_att (r_c - 1)^2 when the well is shifted, else 0) per pair (a, b)."""
     ns = kmat.shape[0]
     t = np.empty(ns * ns * 4)
