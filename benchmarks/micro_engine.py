@@ -174,7 +174,8 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
             # FIRE's filtering step: the filtering and the forces in one pass
             "filter_force": lambda: kp.forces_filter_acc(xd, spec, one, z, one, False, rows,
                                                          nbr, ranges_o, fbuf, f, 1.0, 1.0,
-                                                         inner, rows_i, nbr_i, ranges),
+                                                         inner, rows_i, nbr_i, ranges,
+                                                         np.empty(0, np.uint8)),
             # on copies: the passes move the particles, which would change the pairs the
             # pieces timed after them see (the filter, the inner-list forces)
             "update": lambda: kfire._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,

@@ -149,7 +149,7 @@ def test_overdamped_matches_naive_euler(inner):
     assert np.abs(q.unwrapped_positions - x).max() < 1e-9
     assert e == pytest.approx(e_ref, rel=1e-10)
     kmat, kamat, rcmat = pot.matrices(p.types)
-    _, rebuilds, filters, status = kdyn.overdamped_run(
+    _, rebuilds, filters, status, _ = kdyn.overdamped_run(
         p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
         pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False)
     assert status == 0 and rebuilds >= 2
@@ -355,7 +355,7 @@ def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch)
     f2, fb2 = buffers()
     e2 = kp.forces_filter_acc(xd, spec, kmat, kamat, rcmat, False, rows, nbr,
                               kp.pair_ranges(start, b), fb2, f2, ku, factor, inner, rows2,
-                              nbr2, rg2)
+                              nbr2, rg2, np.empty(0, np.uint8))
     assert 0.3 * m < kept < 0.9 * m  # the filter drops pairs, and keeps many
     assert np.array_equal(rg1, rg2)
     for lo, hi in rg1:

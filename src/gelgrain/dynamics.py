@@ -54,7 +54,7 @@ def overdamped(system, potential: Harmonic | None = None, *, dt: float = 0.05, n
             ext = np.broadcast_to(ext, (p.n, 3))
         ext = convert_array(ext, "external_force", (p.n, 3))
     kmat, kamat, rcmat = potential.matrices(p.types)
-    e, _rebuilds, _filters, status = _kdyn.overdamped_run(
+    e, _rebuilds, _filters, status, _escaped = _kdyn.overdamped_run(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), potential.cutoff_factor(p), skin, inner_skin, dt, gamma, n_steps,
         np.ascontiguousarray(ext), force_chunks(p.n), get_num_threads() == 1)

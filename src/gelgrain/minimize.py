@@ -112,6 +112,8 @@ class MinimizeResult:
         rebuilds (int): neighbour-list builds from the cells.
         filters (int): filterings of the inner list from the cell-built one (0 with one list).
         state (FireState): the FIRE state at the end (pass it to :func:`fire` to continue).
+        escaped (int): fast movers handled apart from the two-level list, each counted once
+            per list build (:mod:`gelgrain._kernels.escape`).
     """
 
     converged: bool
@@ -122,6 +124,7 @@ class MinimizeResult:
     rebuilds: int
     filters: int = 0
     state: FireState | None = field(default=None, repr=False, compare=False)
+    escaped: int = 0
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -185,13 +188,14 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
     else:
         st = FireState(convert_array(state.velocities, "state.velocities", (p.n, 3)).copy(),
                        convert_array(state.scalars, "state.scalars", (_kfire.N_STATE,)).copy())
-    steps, reason, e, fmax, rebuilds, filters, status = _kfire.fire_minimize(
+    steps, reason, e, fmax, rebuilds, filters, status, escaped = _kfire.fire_minimize(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), factor, skin, inner_skin, ftol, float(etol), max_steps,
         params.to_array(), VARIANTS[variant], st.velocities, st.scalars, force_chunks(p.n),
         get_num_threads() == 1)
     raise_for_status(status, "fire")
     res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
-                         float(e), float(fmax), int(rebuilds), int(filters), st)
+                         float(e), float(fmax), int(rebuilds), int(filters), st,
+                         int(escaped))
     p.metadata["energy"] = res.energy
     return p, res

@@ -23,7 +23,7 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     list as in :func:`gelgrain._kernels.fire.fire_minimize` [length]; ``nchunk`` force
     chunks; ``serial``: numba runs on one thread (the passes' serial twins).
 
-    Returns (energy at the final positions, rebuilds, filters, status); status 1: a
+    Returns (energy at the final positions, rebuilds, filters, status, escaped); status 1: a
     non-finite energy or force (the positions reached are still written back).
     """
     params = np.zeros(N_PARAMS)
@@ -33,4 +33,4 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     out = fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
                         inner, 0.0, -np.inf, n_steps, params, VARIANT_OVERDAMPED, ext.copy(),
                         state, nchunk, serial)
-    return out[2], out[4], out[5], out[6]
+    return out[2], out[4], out[5], out[6], out[7]

@@ -37,7 +37,9 @@ from .cells import (
     split_rows,
     top_two,
 )
+from .escape import escape_scan, escaped_moves, nan_rows, side_build, side_forces
 from .pair import (
+    _pair_table,
     chunk_bounds,
     chunk_reach,
     forces_filter_acc,
@@ -69,6 +71,14 @@ _NCHUNK = 64
 # (a filtering costs about 0.7 force evaluations and saves about 0.3 per step)
 _FAST_STEPS = 4
 _CHUNK_MIN = 1024  # particles per chunk of the passes, at least (small N: few chunks)
+# escaped particles of the two-level list (module escape): escaped at a filtering when they
+# moved more than _ESC_OUTER skin since the outer list's build or _ESC_INNER inner since the
+# last filtering; side-list skin _ESC_SIDE skin; at most max(_ESC_MIN, N / _ESC_FRACTION)
+_ESC_OUTER = 1.0 / 3.0
+_ESC_INNER = 0.3
+_ESC_SIDE = 1.0 / 3.0
+_ESC_MIN = 8
+_ESC_FRACTION = 128
 
 
 @njit(**NJIT)
@@ -385,13 +395,13 @@ def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
 
 @njit(**NJIT)
 def _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                     f, ku, factor, delta, rows2, nbr2, ranges2):
+                     f, ku, factor, delta, rows2, nbr2, ranges2, mask):
     if serial:
         return forces_filter_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
                                         ranges, fbuf, f, ku, factor, delta, rows2, nbr2,
-                                        ranges2)
+                                        ranges2, mask)
     return forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                             f, ku, factor, delta, rows2, nbr2, ranges2)
+                             f, ku, factor, delta, rows2, nbr2, ranges2, mask)
 
 
 @njit(**NJIT)
@@ -411,30 +421,16 @@ def _wrap_and_bin(xd, n, images, h, nc, counts):
 
 
 @njit(**NJIT)
-def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
-    """Wrap, renumber the particles in cell order and build the ghost-row half list.
-
-    ``xd`` (N [+ G], 4) positions and radii (only the N real rows are read; they are wrapped
-    in place), ``images`` (N, 3) (crossings added in place), ``species`` (N [+ G],),
-    ``extra`` (N, 3) (velocities, external forces...) and ``perm`` (N,) (original index of
-    each place) are returned permuted together, ``xd`` and ``species`` with the G ghost rows
-    appended (:func:`gelgrain._kernels.cells.ghost_rows`), and with ``(start, rows, nbr,
-    gsrc, gshift, status)`` (``rows``: :func:`gelgrain._kernels.cells.pair_rows`). The list
-    is :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
-    direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
-    exceeds half a box width.
-
-    Few new pages per rebuild: the wrap and the cell binning are one pass, the permutation
-    one loop, and the sorted positions and species get room for the ghosts up front (pages
-    never written cost nothing), so the ghost rows need no second copy.
-    """
+def _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
+    """:func:`resort_and_build`, and the cells of the build: ``cstart`` (cells + 1,), cell c
+    holding places cstart[c] .. cstart[c + 1] (empty without the cell search)."""
     rmax = factor * 2.0 * np.max(xd[:n, 3]) + skin
     if rmax >= 0.5 * np.min(perpendicular_widths(h)):
         wrap_positions(xd[:n], images, h)
         e0 = np.empty(0, np.int64)
         i0 = np.empty(0, np.int32)
         return (xd[:n], images, species[:n], extra, perm, e0, i0, i0, e0, np.empty((0, 3)),
-                2)
+                2, e0)
     gcap = n // 2 + 1024
     xs = np.empty((n + gcap, 4))
     ss = np.empty(n + gcap, species.dtype)
@@ -461,6 +457,7 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
                                                   cap_hint)
         status = 0
     else:
+        counts = np.empty(0, np.int64)
         wrap_positions(xd[:n], images, h)
         xs[:n] = xd[:n]
         ss[:n] = species[:n]
@@ -479,14 +476,39 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     update_ghosts(xg, n, gsrc, gshift)
     for g in range(ng):
         sg[n + g] = sg[gsrc[g]]
-    return xg, images, sg, extra, perm, start, pair_rows(start), nbr, gsrc, gshift, status
+    return (xg, images, sg, extra, perm, start, pair_rows(start), nbr, gsrc, gshift, status,
+            counts)
+
+
+@njit(**NJIT)
+def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
+    """Wrap, renumber the particles in cell order and build the ghost-row half list.
+
+    ``xd`` (N [+ G], 4) positions and radii (only the N real rows are read; they are wrapped
+    in place), ``images`` (N, 3) (crossings added in place), ``species`` (N [+ G],),
+    ``extra`` (N, 3) (velocities, external forces...) and ``perm`` (N,) (original index of
+    each place) are returned permuted together, ``xd`` and ``species`` with the G ghost rows
+    appended (:func:`gelgrain._kernels.cells.ghost_rows`), and with ``(start, rows, nbr,
+    gsrc, gshift, status)`` (``rows``: :func:`gelgrain._kernels.cells.pair_rows`). The list
+    is :func:`gelgrain._kernels.cells.build_sorted_half` (boxes with fewer than 3 cells per
+    direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
+    exceeds half a box width.
+
+    Few new pages per rebuild: the wrap and the cell binning are one pass, the permutation
+    one loop, and the sorted positions and species get room for the ghosts up front (pages
+    never written cost nothing), so the ghost rows need no second copy.
+    """
+    out = _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint)
+    return out[:11]
 
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
                   inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
-    status): ``rebuilds`` list builds from the cells, ``filters`` inner-list filterings.
+    status, escaped): ``rebuilds`` list builds from the cells, ``filters`` inner-list
+    filterings, ``escaped`` particles escaped from the two-level list (counted once per
+    build; :mod:`gelgrain._kernels.escape`).
 
     Pairs are listed when closer than factor (r_i + r_j) + ``skin`` [length] (rebuilt from the
     cells when the two largest displacements since the build add up to more than ``skin``).
@@ -546,10 +568,11 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
         v[:, :] = 0.0
-    xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status = (
-        resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
+    cut_max = factor * 2.0 * np.max(xd[:, 3])
+    xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status, cstart = (
+        _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
-        return 0, 0, np.nan, np.nan, 0, 0, status
+        return 0, 0, np.nan, np.nan, 0, 0, status, 0
     # two-level list (see fire_minimize): the force kernel runs over the pair ranges
     # ``ranges`` of (rows, nbr): the outer list from the cells (start_o, rows_o, nbr_o, built
     # at positions ref_o) or, while ``on``, the inner list filtered from it (rows_i, nbr_i, at
@@ -592,6 +615,30 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     zero_reach(fbuf, reach, n)
     ku = uniform_repulsion(kmat, kamat, species)
     ref = xd[:n, :3].copy()
+    # escaped particles (module escape; with the two-level list and the cell search only):
+    # ``elist[:ne]`` and their side list (sa, sb, ssh)[:nsp], built at positions ``xs``; the
+    # others had moved at most u1o since the outer list's build at the last filtering
+    esc_on = two and nc[0] >= 3 and nc[1] >= 3 and nc[2] >= 3
+    ecap = max(_ESC_MIN, n // _ESC_FRACTION) if esc_on else 0
+    elist = np.empty(ecap, np.int64)
+    xs = np.empty((ecap, 3))
+    ne = 0
+    mask = np.zeros(f.shape[0], np.uint8)
+    nomask = np.empty(0, np.uint8)
+    sa = np.empty(16 * ecap, np.int64)
+    sb = np.empty(16 * ecap, np.int64)
+    ssh = np.empty((16 * ecap, 3))
+    nsp = 0
+    th_o2 = (_ESC_OUTER * skin) ** 2
+    th_f2 = (_ESC_INNER * inner) ** 2
+    sigma = _ESC_SIDE * skin
+    slack = np.min(perpendicular_widths(h) / nc) - cut_max  # cell width left over the cutoff
+    u1o = 0.0
+    w_side = 0.0
+    tab = _pair_table(kmat, kamat, rcmat, shift)
+    ns = np.uint64(kmat.shape[0])
+    tshift = shift_table(h)
+    escaped = 0  # particles escaped, all builds together
     e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                           ku)
     dt = params[P_DT0]
@@ -629,7 +676,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     while True:
         if not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1
+            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne
         if e < etol:
             reason = REASON_ENERGY
             break
@@ -666,18 +713,31 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         else:
             disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc,
                                gshift)
-        if disp2 > lim2:
+        side_due = False
+        us = 0.0
+        if ne > 0:
+            # the side list of the escaped particles (module escape): exact while
+            # u_E1 + max(u_S + w, u_E2) <= sigma, u_S <= sqrt(disp2)
+            ue1, ue2 = escaped_moves(xd, elist, ne, xs)
+            us = np.sqrt(disp2)
+            side_due = ue1 + max(us + w_side, ue2) > sigma
+        if disp2 > lim2 or side_due:
             full = True
             refilter = False
-            if on:
-                # an inner list filtered now stays exact while its own bound stays below both
-                # inner and what the outer list has left, skin - (u_1 + u_2) since its build
-                left = skin - np.sqrt(pair_displacement_bound2(xd[:n, :3], ref_o))
+            side = False
+            if disp2 <= lim2:
+                # the side list alone, unless the outer list's cells no longer cover the
+                # others' displacements since its build
+                full = sigma + u1o + us > slack
+                side = not full
+                w_side = us
+            elif on:
                 if step - last_list < _FAST_STEPS:
                     # fast motion, a filtering would not pay: the outer list alone (if it is
-                    # still valid) until the next build
+                    # still valid, and none escaped) until the next build
+                    left = skin - np.sqrt(pair_displacement_bound2(xd[:n, :3], ref_o))
                     on = False
-                    full = left <= 0.0
+                    full = left <= 0.0 or ne > 0
                     if not full:
                         rows = rows_o
                         nbr = nbr_o
@@ -685,21 +745,39 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                         lim = skin
                         ref[:, :] = ref_o
                 else:
-                    full = left < 0.5 * inner
+                    # an inner list filtered now stays exact while its own bound stays below
+                    # both inner and what the outer list has left, skin - (u_1 + u_2) since
+                    # its build, over the particles not escaped (the fast movers escape now)
+                    if esc_on:
+                        ne, b2o, u1o = escape_scan(xd, n, ref_o, ref, th_o2, th_f2, mask, gsrc,
+                                                   elist, ne)
+                    else:
+                        b2o = pair_displacement_bound2(xd[:n, :3], ref_o)
+                    left = skin - np.sqrt(b2o)
+                    full = left < 0.5 * inner or (ne > 0 and sigma + u1o > slack)
                     refilter = not full
+                    side = refilter and ne > 0
+                    w_side = 0.0
                     lim = min(inner, left)
             if full:
                 cap = nbr_o.shape[0] + nbr_o.shape[0] // 10 + 1024
-                xd, images, species, v, perm, start_o, rows_o, nbr_o, gsrc, gshift, status = (
-                    resort_and_build(xd, n, images, species, v, perm, h, nc, factor, skin,
-                                     cap))
+                (xd, images, species, v, perm, start_o, rows_o, nbr_o, gsrc, gshift, status,
+                 cstart) = _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin,
+                                         cap)
                 if status != 0:
                     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-                    return step, 0, e, np.sqrt(fmax2), rebuilds, filters, status
+                    return step, 0, e, np.sqrt(fmax2), rebuilds, filters, status, escaped + ne
                 ng = gsrc.shape[0]
                 if f.shape[0] < n + ng:
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
                     fbuf = np.empty((nchunk - 1, f.shape[0], 3))
+                    mask = np.zeros(f.shape[0], np.uint8)
+                elif ne > 0:
+                    mask[:] = 0
+                escaped += ne
+                ne = 0
+                nsp = 0
+                side = False
                 rebuilds += 1
                 rows = rows_o
                 nbr = nbr_o
@@ -724,17 +802,30 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 nbr = nbr_i
                 filters += 1
                 ref[:, :] = xd[:n, :3]
+                nan_rows(ref, elist, ne)
                 last_list = step
+            if side:
+                nsp = side_build(xd, h, tshift, nc, cstart, mask, elist, ne, xs, factor, sigma,
+                                 sa, sb, ssh)
+                if nsp > sa.shape[0]:
+                    sa = np.empty(2 * nsp, np.int64)
+                    sb = np.empty(2 * nsp, np.int64)
+                    ssh = np.empty((2 * nsp, 3))
+                    nsp = side_build(xd, h, tshift, nc, cstart, mask, elist, ne, xs, factor,
+                                     sigma, sa, sb, ssh)
             lim2 = lim * lim
         if refilter:
-            # the filtering and this step's forces in one pass over the outer list
+            # the filtering and this step's forces in one pass over the outer list (without
+            # the escaped particles' pairs, the side list's)
             e = _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows_o, nbr_o,
-                                  pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
-                                  rows_i, nbr_i, ranges)
+                                 pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
+                                 rows_i, nbr_i, ranges, mask if ne > 0 else nomask)
             refilter = False
         else:
             e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
                                   fbuf, f, ku)
+        if nsp > 0:
+            e += side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
         p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, dt, inv_m, variant == 0, gsrc,
                                            reach)
         if variant == 0:
@@ -768,4 +859,4 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     state[S_MIXB] = mix_b
     state[S_ZERO] = 1.0 if zero else 0.0
     state[S_STEPS] = done + step
-    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0
+    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne

@@ -310,15 +310,15 @@ def _coef(general, r2, s, i, j, species, ns, tab, k):
 
 
 @njit(**NJIT_NP)
-def _kept(filt, rows2, nbr2, q, i, j, r2, s, factor, delta):
+def _kept(filt, live, rows2, nbr2, q, i, j, r2, s, factor, delta):
     """With ``filt`` (a literal): write pair (i, j) at slot ``q`` of ``rows2`` / ``nbr2`` and
-    return q + 1 when r^2 < (factor s + delta)^2, else q (branch-free, as
+    return q + 1 when r^2 < (factor s + delta)^2 and ``live``, else q (branch-free, as
     :func:`gelgrain._kernels.cells.filter_pairs`); without, q."""
     if filt:
         c = factor * s + delta
         rows2[q] = i
         nbr2[q] = j
-        return q + (U1 if r2 < c * c else np.uint64(0))
+        return q + (U1 if (r2 < c * c) & live else np.uint64(0))
     return q
 
 
@@ -333,20 +333,26 @@ def _new_row(g, i, prev, fx, fy, fz):
 
 
 @njit(**NJIT_NP)
-def _one_pair(general, filt, x, g, i, j, prev, fx, fy, fz, species, ns, tab, k, rows2, nbr2, q,
-              factor, delta):
+def _one_pair(general, filt, masked, mask, x, g, i, j, prev, fx, fy, fz, species, ns, tab, k,
+              rows2, nbr2, q, factor, delta):
     """Pair (i, j) of :func:`_pair_loop`, after pair row ``prev``: returns the running row
-    sum, the energy term and the next filtered slot."""
+    sum, the energy term and the next filtered slot. ``masked`` (a literal): a pair with a
+    particle flagged in ``mask`` counts for nothing and is not kept."""
     fx, fy, fz = _new_row(g, i, prev, fx, fy, fz)
     dx, dy, dz, r2, s = _pair_geom(x, i, j)
     c, e = _coef(general, r2, s, i, j, species, ns, tab, k)
+    live = True
+    if masked:
+        live = (mask[i] | mask[j]) == 0
+        c = c if live else 0.0
+        e = e if live else 0.0
     fx, fy, fz = _add_pair(g, j, c, dx, dy, dz, fx, fy, fz)
-    return fx, fy, fz, e, _kept(filt, rows2, nbr2, q, i, j, r2, s, factor, delta)
+    return fx, fy, fz, e, _kept(filt, live, rows2, nbr2, q, i, j, r2, s, factor, delta)
 
 
 @njit(**NJIT_NP)
 def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, factor,
-               delta, rows2, nbr2):
+               delta, rows2, nbr2, masked, mask):
     """Pairs plo..phi (sorted by first particle): the second particles' forces added into
     ``fb`` (N + G, 3), and each row's total into its own row of ``fb`` once the row ends;
     returns the energy and the end slot of the filtered pairs. ``general`` (a literal True /
@@ -354,7 +360,9 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     selects :func:`_mix_coef` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the
     plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt`` (a literal too) also writes
     the pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from slot
-    plo on, compacted (:func:`_kept`), in the same pass.
+    plo on, compacted (:func:`_kept`), in the same pass; ``masked`` (a literal, with
+    ``filt``) leaves out the pairs with a particle flagged in ``mask`` (N + G,), forces and
+    all (FIRE's escaped particles, :mod:`gelgrain._kernels.escape`).
 
     Two pairs per iteration. Without ``filt``, both pairs' geometry and force coefficient
     first, then their sums (5% faster than one pair after the other, N = 32768); with it, one
@@ -377,10 +385,12 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
         i1 = np.uint64(rows[p + U1])
         j1 = np.uint64(nbr[p + U1])
         if filt:
-            fx, fy, fz, e0, q = _one_pair(general, filt, x, g, i0, j0, prev, fx, fy, fz,
-                                          species, ns, tab, k, rows2, nbr2, q, factor, delta)
-            fx, fy, fz, e1, q = _one_pair(general, filt, x, g, i1, j1, i0, fx, fy, fz,
-                                          species, ns, tab, k, rows2, nbr2, q, factor, delta)
+            fx, fy, fz, e0, q = _one_pair(general, filt, masked, mask, x, g, i0, j0, prev, fx,
+                                          fy, fz, species, ns, tab, k, rows2, nbr2, q, factor,
+                                          delta)
+            fx, fy, fz, e1, q = _one_pair(general, filt, masked, mask, x, g, i1, j1, i0, fx,
+                                          fy, fz, species, ns, tab, k, rows2, nbr2, q, factor,
+                                          delta)
         else:
             dx0, dy0, dz0, r20, s0 = _pair_geom(x, i0, j0)
             dx1, dy1, dz1, r21, s1 = _pair_geom(x, i1, j1)
@@ -395,8 +405,9 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
         p += U2
     if p < np.uint64(phi):
         i0 = np.uint64(rows[p])
-        fx, fy, fz, e0, q = _one_pair(general, filt, x, g, i0, np.uint64(nbr[p]), prev, fx, fy,
-                                      fz, species, ns, tab, k, rows2, nbr2, q, factor, delta)
+        fx, fy, fz, e0, q = _one_pair(general, filt, masked, mask, x, g, i0, np.uint64(nbr[p]),
+                                      prev, fx, fy, fz, species, ns, tab, k, rows2, nbr2, q,
+                                      factor, delta)
         prev = i0
         e += e0
     _flush_row(g, prev, fx, fy, fz)
@@ -448,6 +459,7 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
     none = np.empty(0, rows.dtype)
+    nomask = np.empty(0, np.uint8)
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
@@ -455,10 +467,10 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
         # literal flags at every call: one branch-free loop each (see _pair_loop)
         if k_uniform > 0.0:
             ech[c] = _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                                phi, fb, 1.0, 0.0, none, none)[0]
+                                phi, fb, 1.0, 0.0, none, none, False, nomask)[0]
         else:
             ech[c] = _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi,
-                                fb, 1.0, 0.0, none, none)[0]
+                                fb, 1.0, 0.0, none, none, False, nomask)[0]
     return _serial_sum(ech)
 
 
@@ -466,28 +478,39 @@ forces_ranges_acc, forces_ranges_acc_serial = parallel_and_serial(forces_ranges_
 
 
 def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
-                      k_uniform, factor, delta, rows2, nbr2, ranges2):
+                      k_uniform, factor, delta, rows2, nbr2, ranges2, mask):
     """:func:`forces_ranges_acc` that also filters the pairs it runs over, as
     :func:`gelgrain._kernels.cells.filter_pairs` would from the same positions: chunk c keeps
     its pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from
     ``ranges[c, 0]`` on, and ``ranges2[c]`` gets their range. One pass instead of a filtering
     and a force pass over the shorter list (FIRE's two-level list at each filtering). The
     forces are those over the kept pairs (the others contribute zeros, as they are beyond the
-    cutoff), the energy too up to rounding (its sum pairs the terms differently)."""
+    cutoff), the energy too up to rounding (its sum pairs the terms differently). A
+    non-empty ``mask`` (N + G,) uint8 leaves out, forces and all, the pairs with a particle
+    flagged in it (as :func:`gelgrain._kernels.cells.filter_pairs_masked`)."""
     nchunk = ranges.shape[0]
     ech = np.zeros(nchunk)
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
+    masked = mask.shape[0] > 0
     for c in prange(nchunk):
         fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
         phi = ranges[c, 1]
+        # literal flags at every call (see _pair_loop)
         if k_uniform > 0.0:
-            e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                              phi, fb, factor, delta, rows2, nbr2)
+            if masked:
+                e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
+                                  phi, fb, factor, delta, rows2, nbr2, True, mask)
+            else:
+                e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
+                                  phi, fb, factor, delta, rows2, nbr2, False, mask)
+        elif masked:
+            e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
+                              factor, delta, rows2, nbr2, True, mask)
         else:
             e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                              factor, delta, rows2, nbr2)
+                              factor, delta, rows2, nbr2, False, mask)
         ech[c] = e
         ranges2[c, 0] = ranges[c, 0]
         ranges2[c, 1] = q
