@@ -233,9 +233,12 @@ def main(argv=None):
                         if tree is not None:
                             # both in fresh processes: in a process that ran other parallel
                             # work, 2-thread runs were up to 40% slower (thread placement)
-                            base.append(baseline_fire_ms(tree, n, th, a.fire_steps, a.cache))
+                            # (the same tiled configuration: --tile passed on)
+                            tl = ("--tile", str(a.tile))
+                            base.append(baseline_fire_ms(tree, n, th, a.fire_steps, a.cache, tl))
                             ts.append(1e-3 * a.fire_steps * baseline_fire_ms(
-                                ROOT, n, th, a.fire_steps, a.cache, ("--inner", str(a.inner))))
+                                ROOT, n, th, a.fire_steps, a.cache,
+                                ("--inner", str(a.inner), *tl)))
                         else:
                             r, _ = run_fire(kfire.fire_minimize, p, a.fire_steps, inner=a.inner)
                             ts.append(r[0])

@@ -112,20 +112,6 @@ def escaped_moves(xd, elist, ne, xs):
 
 
 @njit(**NJIT)
-def _cell_step(ca, cb, n):
-    """Whether cell cb is cell ca or a neighbour along a direction of n >= 3 cells, and the
-    image (-1, 0, 1) that takes cb's particles next to ca's across the box's faces."""
-    d = cb - ca
-    if d == 0 or d == 1 or d == -1:
-        return True, 0
-    if d == 1 - n:
-        return True, 1
-    if d == n - 1:
-        return True, -1
-    return False, 0
-
-
-@njit(**NJIT)
 def side_build(xd, h, t, nc, cstart, mask, elist, ne, xs, factor, sigma, sa, sb, ssh):
     """The side list of the escaped particles ``elist[:ne]``: the pairs (e, j) closer than
     factor (r_e + r_j) + ``sigma`` [length] now, j not escaped, from the 27 cells around e of
@@ -198,50 +184,82 @@ def side_build(xd, h, t, nc, cstart, mask, elist, ne, xs, factor, sigma, sa, sb,
                                 ssh[m, 1] = t1 + b1
                                 ssh[m, 2] = t2 + b2
                             m += 1
-    # pairs of escaped particles: those in neighbouring cells (now), with the cells' image
+    # pairs of escaped particles: those in neighbouring cells now, with the cells' image,
+    # each once (b after a in elist's order), from the escaped particles sorted by cell
+    ecell = np.empty(ne, np.int64)
+    for a in range(ne):
+        ecell[a] = (ec[a, 0] * n1 + ec[a, 1]) * n2 + ec[a, 2]
+    order = np.argsort(ecell, kind="mergesort")
+    sc = ecell[order]
     for a in range(ne):
         ea = elist[a]
-        for b in range(a + 1, ne):
-            ok0, i0 = _cell_step(ec[a, 0], ec[b, 0], n0)
-            ok1, i1 = _cell_step(ec[a, 1], ec[b, 1], n1)
-            ok2, i2 = _cell_step(ec[a, 2], ec[b, 2], n2)
-            if ok0 and ok1 and ok2:
-                eb = elist[b]
-                code = 9 * (i0 + 1) + 3 * (i1 + 1) + (i2 + 1)
-                dx = w[b, 0] + t[code, 0] - w[a, 0]
-                dy = w[b, 1] + t[code, 1] - w[a, 1]
-                dz = w[b, 2] + t[code, 2] - w[a, 2]
-                cut = factor * (xd[ea, 3] + xd[eb, 3]) + sigma
-                if dx * dx + dy * dy + dz * dz < cut * cut:
-                    if m < cap:
-                        sa[m] = ea
-                        sb[m] = eb
-                        ssh[m, 0] = dx - (xd[eb, 0] - xd[ea, 0])
-                        ssh[m, 1] = dy - (xd[eb, 1] - xd[ea, 1])
-                        ssh[m, 2] = dz - (xd[eb, 2] - xd[ea, 2])
-                    m += 1
+        for d0 in range(-1, 2):
+            g0, i0 = _wrap_cell(ec[a, 0] + d0, n0)
+            for d1 in range(-1, 2):
+                g1, i1 = _wrap_cell(ec[a, 1] + d1, n1)
+                for d2 in range(-1, 2):
+                    g2, i2 = _wrap_cell(ec[a, 2] + d2, n2)
+                    code = 9 * (i0 + 1) + 3 * (i1 + 1) + (i2 + 1)
+                    cell = (g0 * n1 + g1) * n2 + g2
+                    for q in range(np.searchsorted(sc, cell),
+                                   np.searchsorted(sc, cell, side="right")):
+                        b = order[q]
+                        if b <= a:
+                            continue
+                        eb = elist[b]
+                        dx = w[b, 0] + t[code, 0] - w[a, 0]
+                        dy = w[b, 1] + t[code, 1] - w[a, 1]
+                        dz = w[b, 2] + t[code, 2] - w[a, 2]
+                        cut = factor * (xd[ea, 3] + xd[eb, 3]) + sigma
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if m < cap:
+                                sa[m] = ea
+                                sb[m] = eb
+                                ssh[m, 0] = dx - (xd[eb, 0] - xd[ea, 0])
+                                ssh[m, 1] = dy - (xd[eb, 1] - xd[ea, 1])
+                                ssh[m, 2] = dz - (xd[eb, 2] - xd[ea, 2])
+                            m += 1
     return m
 
 
 @njit(**NJIT_NP)
 def _side_loop(general, xd, f, sa, sb, ssh, m, species, ns, tab, k):
-    """The pairs of :func:`side_forces`; ``general`` a literal (one loop each)."""
+    """The pairs of :func:`side_forces`; ``general`` a literal (one loop each). The pairs of
+    one escaped particle follow each other: its force is a running sum, added once it
+    changes (no store-to-load chain through f[a])."""
     e = 0.0
+    if m == 0:
+        return e
+    prev = sa[0]
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
     for p in range(m):
         a = sa[p]
         b = sb[p]
+        if a != prev:
+            f[prev, 0] += fx
+            f[prev, 1] += fy
+            f[prev, 2] += fz
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            prev = a
         dx = xd[b, 0] + ssh[p, 0] - xd[a, 0]
         dy = xd[b, 1] + ssh[p, 1] - xd[a, 1]
         dz = xd[b, 2] + ssh[p, 2] - xd[a, 2]
         c, t = _coef(general, dx * dx + dy * dy + dz * dz, xd[a, 3] + xd[b, 3], a, b, species,
                      ns, tab, k)
         e += t
-        f[a, 0] += c * dx
-        f[a, 1] += c * dy
-        f[a, 2] += c * dz
+        fx += c * dx
+        fy += c * dy
+        fz += c * dz
         f[b, 0] -= c * dx
         f[b, 1] -= c * dy
         f[b, 2] -= c * dz
+    f[prev, 0] += fx
+    f[prev, 1] += fy
+    f[prev, 2] += fz
     return e
 
 

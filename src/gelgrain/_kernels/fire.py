@@ -78,7 +78,7 @@ _ESC_OUTER = 1.0 / 3.0
 _ESC_INNER = 0.3
 _ESC_SIDE = 1.0 / 3.0
 _ESC_MIN = 8
-_ESC_FRACTION = 128
+_ESC_FRACTION = 512
 
 
 @njit(**NJIT)
