@@ -161,6 +161,9 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
             exact (no pair within its cutoff is left out); the results differ from a single
             list at rounding level only (force sums in another order). Default 0.05: 31% fewer
             pairs at phi = 0.66, 8-17% faster steps (``benchmarks/``). 0, or >= skin: one list.
+            With both lists, the few fastest grains (at most max(8, N/512) per list build)
+            leave them at a filtering and have their pairs searched apart, so the others'
+            lists last as long as their own motion allows (``result.escaped``).
         state (FireState): continue a minimisation from this state (``result.state`` of an
             earlier call on the same particles); None starts afresh. Splitting a minimisation
             into continued calls of fixed length gives the same result every time (the split

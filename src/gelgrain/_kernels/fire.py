@@ -521,7 +521,10 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     build, and a build filters again only if the list it replaces lasted at least
     2 ``_FAST_STEPS`` steps. Both lists are exact: no pair within its cutoff is ever left out. At
     phi = 0.66 and skin 0.3 the inner list (inner = 0.05) has 31% fewer pairs. ``inner`` <= 0
-    or >= ``skin``: one list.
+    or >= ``skin``: one list. With the two lists (and at least 3 cells per box vector) the
+    fastest movers escape at a filtering (:mod:`gelgrain._kernels.escape`): their pairs come
+    from a side list, and the displacement bounds above are over the other particles, so the
+    lists are no longer rebuilt for a few grains' sake.
 
     ``vel`` (N, 3) and ``state`` (N_STATE,) hold the FIRE state (velocities; dt, alpha,
     N_P>0, pending mixing, steps done) and are updated in place, so a minimisation can be
