@@ -5,6 +5,8 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 TSTAMP  = $(VENV)/.installed-test
 SRC     = pyproject.toml
+KSTAMP  = $(VENV)/.kernels-cache
+KERNELS = $(wildcard src/gelgrain/_kernels/*.py) src/gelgrain/_config.py
 
 .PHONY: run test lint bench clean clean-cache install
 
@@ -22,12 +24,19 @@ $(TSTAMP): $(STAMP)
 
 install: $(STAMP)
 
+# numba's on-disk cache goes stale when a kernel it inlined from another file changes (and a
+# serial kernel calling parallel ones can then segfault when loaded from the cache: numba
+# issues 8578, 10128), so any edit under _kernels/ clears the whole cache before the next run
+$(KSTAMP): $(KERNELS) | $(VENV)/bin/python
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
+	touch $@
+
 ## make run: set up .venv if needed, then run the main job on its default settings
-run: $(STAMP)
+run: $(STAMP) $(KSTAMP)
 	$(VENV)/bin/gelgrain reproduce --out results
 
 ## make test: set up .venv with the test extras, then run the whole test suite
-test: $(TSTAMP)
+test: $(TSTAMP) $(KSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(PY) -m pytest -q
 
@@ -38,7 +47,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_fire.py
 
 ## make clean-cache: drop numba's compiled kernels (numba's cache does not notice that a kernel
-## it inlined from another file changed; after editing src/gelgrain/_kernels, clear it)
+## it inlined from another file changed; make run / make test do it after kernel edits)
 clean-cache:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 

@@ -46,3 +46,13 @@ def pair_set(pos, diam, h, factor):
     s = 0.5 * (diam[i] + diam[j])
     m = r < factor * s
     return set(zip(i[m].tolist(), j[m].tolist(), strict=True))
+
+
+def overdamped_euler(pos, diam, typeid, h, ext, dt, gamma, steps):
+    """Naive explicit Euler x += dt/gamma (F + ext), all-pairs forces of :func:`energy_forces`:
+    (final unwrapped positions, their energy)."""
+    x = pos.copy()
+    for _ in range(steps):
+        _, f, _ = energy_forces(x, diam, typeid, h)
+        x = x + dt / gamma * (f + ext)
+    return x, energy_forces(x, diam, typeid, h)[0]

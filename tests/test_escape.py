@@ -207,11 +207,8 @@ def test_overdamped_with_fast_movers_follows_naive_integration():
     pot = Harmonic()
     h = p.box.to_matrix()
     dt, steps, gamma = 0.05, 200, 1.0
-    x = p.positions.copy()
-    for _ in range(steps):
-        _, f, _ = reference.energy_forces(x, p.diameters, p.typeid, h)
-        x = x + dt / gamma * (f + ext)
-    e_ref = reference.energy_forces(x, p.diameters, p.typeid, h)[0]
+    x, e_ref = reference.overdamped_euler(p.positions, p.diameters, p.typeid, h, ext, dt, gamma,
+                                          steps)
     kmat, kamat, rcmat = pot.matrices(p.types)
     pos, img = p.positions.copy(), p.images.copy()
     e, rebuilds, filters, status, escaped = kdyn.overdamped_run(

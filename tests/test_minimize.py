@@ -139,11 +139,8 @@ def test_overdamped_matches_naive_euler(inner):
     h = p.box.to_matrix()
     ext = np.random.default_rng(3).normal(0.0, 0.05, (p.n, 3))
     dt, n, gamma = 0.05, 150, 1.5
-    x = p.positions.copy()
-    for _ in range(n):
-        _, f, _ = reference.energy_forces(x, p.diameters, p.typeid, h)
-        x = x + dt / gamma * (f + ext)
-    e_ref = reference.energy_forces(x, p.diameters, p.typeid, h)[0]
+    x, e_ref = reference.overdamped_euler(p.positions, p.diameters, p.typeid, h, ext, dt, gamma,
+                                          n)
     q, e = overdamped(p, pot, dt=dt, n_steps=n, gamma=gamma, external_force=ext,
                       inner_skin=inner)
     assert np.abs(q.unwrapped_positions - x).max() < 1e-9
