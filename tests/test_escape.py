@@ -118,9 +118,9 @@ def test_escape_scan_and_side_list_match_brute_force(tilt):
 
 
 def test_masked_filter_and_forces_leave_out_escaped_pairs():
-    """filter_pairs_masked keeps filter_pairs' pairs without a flagged particle; the fused
-    filter-and-force pass with the mask keeps the same pairs and its forces are those of the
-    kept pairs alone; side_forces equals the naive pair forces over its pairs."""
+    """The fused filter-and-force pass with the mask keeps filter_pairs' pairs without a
+    flagged particle, and its forces are those of the kept pairs alone; side_forces equals the
+    naive pair forces over its pairs."""
     p = make_random(n=1200, phi=0.64, seed=5, frac_coated=0.5)
     pot = Harmonic()
     kmat, kamat, rcmat = pot.matrices(p.types)
@@ -135,16 +135,12 @@ def test_masked_filter_and_forces_leave_out_escaped_pairs():
     r1, n1 = np.empty_like(rows), np.empty_like(nbr)
     g1 = np.empty((2, 2), np.int64)
     kc.filter_pairs(xd, start, rows, nbr, factor, 0.05, b, r1, n1, g1)
-    r2, n2 = np.empty_like(rows), np.empty_like(nbr)
-    g2 = np.empty((2, 2), np.int64)
-    kc.filter_pairs_masked(xd, start, rows, nbr, factor, 0.05, b, r2, n2, g2, mask)
 
     def pairs(r, nb, g):
         return {(int(r[q]), int(nb[q])) for c in range(2) for q in range(g[c, 0], g[c, 1])}
 
     plain = pairs(r1, n1, g1)
-    kept = pairs(r2, n2, g2)
-    assert kept == {(i, j) for i, j in plain if mask[i] == 0 and mask[j] == 0}
+    kept = {(i, j) for i, j in plain if mask[i] == 0 and mask[j] == 0}
     assert len(kept) < len(plain)
     ku = kp.uniform_repulsion(kmat, kamat, spec)
     f3 = np.zeros((xd.shape[0], 3))
@@ -157,7 +153,7 @@ def test_masked_filter_and_forces_leave_out_escaped_pairs():
     assert pairs(r3, n3, g3) == kept
     f4 = np.zeros_like(f3)
     fb4 = np.zeros_like(fb3)
-    e4 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, r2, n2, g2, fb4, f4, ku)
+    e4 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, r3, n3, g3, fb4, f4, ku)
     np.testing.assert_allclose(f3 + fb3[0], f4 + fb4[0], atol=1e-12)
     assert e3 == pytest.approx(e4, rel=1e-12)
     assert m > len(plain)

@@ -740,10 +740,9 @@ def pair_rows(start):
 
 
 @njit(**NJIT_NP)
-def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2, masked, mask):
+def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2):
     """Pairs plo..phi of :func:`filter_pairs`, compacted into rows2, nbr2 from plo on;
-    returns their number. ``masked`` (a literal): also drop the pairs with a particle
-    flagged in ``mask``."""
+    returns their number."""
     q = np.uint64(plo)
     for p in range(np.uint64(plo), np.uint64(phi)):
         i = np.uint64(rows[p])
@@ -756,14 +755,11 @@ def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2, masked, ma
         c = factor * (x[a + U3] + x[b + U3]) + delta
         rows2[q] = rows[p]
         nbr2[q] = nbr[p]
-        keep = dx * dx + dy * dy + dz * dz < c * c
-        if masked:
-            keep = keep & ((mask[i] | mask[j]) == 0)  # & not and: no branch
-        q += U1 if keep else np.uint64(0)
+        q += U1 if dx * dx + dy * dy + dz * dz < c * c else np.uint64(0)
     return np.int64(q) - plo
 
 
-@njit(**NJIT)
+@njit(**NJIT_PAR)
 def filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges):
     """The pairs of a ghost-row list (``start`` (N + 1,), ``rows``, ``nbr`` (M,), positions
     and radii ``xd`` (N + G, 4)) closer than factor (r_i + r_j) + ``delta`` now, in their
@@ -780,34 +776,11 @@ def filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, range
     filtering, the inner list stays exact while the bound since the filtering stays below
     min(delta, s - U_o): a pair filtered out was farther than cutoff + delta, a pair not in
     the outer list farther than cutoff + s - U_o."""
-    return _filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges,
-                         False, np.empty(0, np.uint8))
-
-
-@njit(**NJIT)
-def filter_pairs_masked(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges,
-                        mask):
-    """:func:`filter_pairs` without the pairs that have a particle flagged in ``mask``
-    (N + G,) uint8, ghost rows included (FIRE's escaped particles,
-    :mod:`gelgrain._kernels.escape`)."""
-    return _filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges,
-                         True, mask)
-
-
-@njit(**NJIT_PAR)
-def _filter_pairs(xd, start, rows, nbr, factor, delta, bounds, rows2, nbr2, ranges, masked,
-                  mask):
-    """The filtering of :func:`filter_pairs` (``masked``: :func:`filter_pairs_masked`)."""
     x = xd.reshape(xd.shape[0] * 4)
     nch = bounds.shape[0] - 1
     for c in prange(nch):
         plo = start[bounds[c]]
-        phi = start[bounds[c + 1]]
-        # a literal flag at each call: one loop each, the mask test compiled out of the other
-        if masked:
-            k = _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2, True, mask)
-        else:
-            k = _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2, False, mask)
+        k = _filter_range(x, rows, nbr, factor, delta, plo, start[bounds[c + 1]], rows2, nbr2)
         ranges[c, 0] = plo
         ranges[c, 1] = plo + k
     tot = 0

@@ -487,7 +487,7 @@ def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     forces are those over the kept pairs (the others contribute zeros, as they are beyond the
     cutoff), the energy too up to rounding (its sum pairs the terms differently). A
     non-empty ``mask`` (N + G,) uint8 leaves out, forces and all, the pairs with a particle
-    flagged in it (as :func:`gelgrain._kernels.cells.filter_pairs_masked`)."""
+    flagged in it (FIRE's escaped particles, :mod:`gelgrain._kernels.escape`)."""
     nchunk = ranges.shape[0]
     ech = np.zeros(nchunk)
     tab = _pair_table(kmat, kamat, rcmat, shift)
