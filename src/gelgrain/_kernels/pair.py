@@ -239,9 +239,9 @@ def _pair_table(kmat, kamat, rcmat, shift):
 
 
 @njit(**NJIT_NP)
-def _add_pair(g, j, cc, dx, dy, dz, fx, fy, fz):
-    """The force cc (dx, dy, dz) of pair (i, j) on j added into ``g``, and the running row
-    sum (fx, fy, fz) of row i continued with it; returns the sum."""
+def _add_pair(g, i, j, cc, dx, dy, dz):
+    """The force cc (dx, dy, dz) of pair (i, j) added into row i of ``g`` and subtracted from
+    row j."""
     gx = cc * dx
     gy = cc * dy
     gz = cc * dz
@@ -249,16 +249,10 @@ def _add_pair(g, j, cc, dx, dy, dz, fx, fy, fz):
     g[c] -= gx
     g[c + U1] -= gy
     g[c + U2] -= gz
-    return fx + gx, fy + gy, fz + gz
-
-
-@njit(**NJIT_NP)
-def _flush_row(g, i, fx, fy, fz):
-    """Add the row sum (fx, fy, fz) into row i of ``g``."""
-    q = U3 * i
-    g[q] += fx
-    g[q + U1] += fy
-    g[q + U2] += fz
+    c = U3 * i
+    g[c] += gx
+    g[c + U1] += gy
+    g[c + U2] += gz
 
 
 @njit(**NJIT_NP)
@@ -323,22 +317,11 @@ def _kept(filt, live, rows2, nbr2, q, i, j, r2, s, factor, delta):
 
 
 @njit(**NJIT_NP)
-def _new_row(g, i, prev, fx, fy, fz):
-    """The running row sum (fx, fy, fz) of row ``prev``, or zeros when pair row i differs
-    from it (the sum of row ``prev`` then added into its row of ``g``)."""
-    if i != prev:
-        _flush_row(g, prev, fx, fy, fz)
-        return 0.0, 0.0, 0.0
-    return fx, fy, fz
-
-
-@njit(**NJIT_NP)
-def _one_pair(general, filt, masked, mask, x, g, i, j, prev, fx, fy, fz, species, ns, tab, k,
-              rows2, nbr2, q, factor, delta):
-    """Pair (i, j) of :func:`_pair_loop`, after pair row ``prev``: returns the running row
-    sum, the energy term and the next filtered slot. ``masked`` (a literal): a pair with a
-    particle flagged in ``mask`` counts for nothing and is not kept."""
-    fx, fy, fz = _new_row(g, i, prev, fx, fy, fz)
+def _one_pair(general, filt, masked, mask, x, g, i, j, species, ns, tab, k, rows2, nbr2, q,
+              factor, delta):
+    """Pair (i, j) of :func:`_pair_loop`: its forces added into ``g``; returns the energy term
+    and the next filtered slot. ``masked`` (a literal): a pair with a particle flagged in
+    ``mask`` counts for nothing and is not kept."""
     dx, dy, dz, r2, s = _pair_geom(x, i, j)
     c, e = _coef(general, r2, s, i, j, species, ns, tab, k)
     live = True
@@ -346,18 +329,17 @@ def _one_pair(general, filt, masked, mask, x, g, i, j, prev, fx, fy, fz, species
         live = (mask[i] | mask[j]) == 0
         c = c if live else 0.0
         e = e if live else 0.0
-    fx, fy, fz = _add_pair(g, j, c, dx, dy, dz, fx, fy, fz)
-    return fx, fy, fz, e, _kept(filt, live, rows2, nbr2, q, i, j, r2, s, factor, delta)
+    _add_pair(g, i, j, c, dx, dy, dz)
+    return e, _kept(filt, live, rows2, nbr2, q, i, j, r2, s, factor, delta)
 
 
 @njit(**NJIT_NP)
 def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, factor,
                delta, rows2, nbr2, masked, mask):
-    """Pairs plo..phi (sorted by first particle): the second particles' forces added into
-    ``fb`` (N + G, 3), and each row's total into its own row of ``fb`` once the row ends;
-    returns the energy and the end slot of the filtered pairs. ``general`` (a literal True /
-    False at every call, so numba compiles one loop per value and prunes the other branch)
-    selects :func:`_mix_coef` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the
+    """Pairs plo..phi (sorted by first particle): both particles' forces added into ``fb``
+    (N + G, 3); returns the energy and the end slot of the filtered pairs. ``general`` (a
+    literal True / False at every call, so numba compiles one loop per value and prunes the
+    other branch) selects :func:`_mix_coef` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the
     plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt`` (a literal too) also writes
     the pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from slot
     plo on, compacted (:func:`_kept`), in the same pass; ``masked`` (a literal, with
@@ -366,16 +348,15 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
 
     Two pairs per iteration. Without ``filt``, both pairs' geometry and force coefficient
     first, then their sums (5% faster than one pair after the other, N = 32768); with it, one
-    pair after the other (the interleaved form with the filtering was 6% slower)."""
+    pair after the other (the interleaved form with the filtering was 6% slower). Each pair
+    adds into row i of ``fb`` directly: a running row sum flushed when the row changes made a
+    branch taken once per row, at random (rows hold 0 to ~12 pairs), and its mispredictions
+    cost more than the stores (4% on the inner list at N = 32768, twelfth session)."""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
     e = 0.0
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
     if phi <= plo:
         return 0.0, np.int64(plo)
-    prev = np.uint64(rows[plo])
     p = np.uint64(plo)
     q = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
@@ -385,32 +366,23 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
         i1 = np.uint64(rows[p + U1])
         j1 = np.uint64(nbr[p + U1])
         if filt:
-            fx, fy, fz, e0, q = _one_pair(general, filt, masked, mask, x, g, i0, j0, prev, fx,
-                                          fy, fz, species, ns, tab, k, rows2, nbr2, q, factor,
-                                          delta)
-            fx, fy, fz, e1, q = _one_pair(general, filt, masked, mask, x, g, i1, j1, i0, fx,
-                                          fy, fz, species, ns, tab, k, rows2, nbr2, q, factor,
-                                          delta)
+            e0, q = _one_pair(general, filt, masked, mask, x, g, i0, j0, species, ns, tab, k,
+                              rows2, nbr2, q, factor, delta)
+            e1, q = _one_pair(general, filt, masked, mask, x, g, i1, j1, species, ns, tab, k,
+                              rows2, nbr2, q, factor, delta)
         else:
             dx0, dy0, dz0, r20, s0 = _pair_geom(x, i0, j0)
             dx1, dy1, dz1, r21, s1 = _pair_geom(x, i1, j1)
             c0, e0 = _coef(general, r20, s0, i0, j0, species, ns, tab, k)
             c1, e1 = _coef(general, r21, s1, i1, j1, species, ns, tab, k)
-            fx, fy, fz = _new_row(g, i0, prev, fx, fy, fz)
-            fx, fy, fz = _add_pair(g, j0, c0, dx0, dy0, dz0, fx, fy, fz)
-            fx, fy, fz = _new_row(g, i1, i0, fx, fy, fz)
-            fx, fy, fz = _add_pair(g, j1, c1, dx1, dy1, dz1, fx, fy, fz)
-        prev = i1
+            _add_pair(g, i0, j0, c0, dx0, dy0, dz0)
+            _add_pair(g, i1, j1, c1, dx1, dy1, dz1)
         e += e0 + e1
         p += U2
     if p < np.uint64(phi):
-        i0 = np.uint64(rows[p])
-        fx, fy, fz, e0, q = _one_pair(general, filt, masked, mask, x, g, i0, np.uint64(nbr[p]),
-                                      prev, fx, fy, fz, species, ns, tab, k, rows2, nbr2, q,
-                                      factor, delta)
-        prev = i0
+        e0, q = _one_pair(general, filt, masked, mask, x, g, np.uint64(rows[p]),
+                          np.uint64(nbr[p]), species, ns, tab, k, rows2, nbr2, q, factor, delta)
         e += e0
-    _flush_row(g, prev, fx, fy, fz)
     if general:
         return 0.5 * e, np.int64(q)
     return 0.5 * k * e, np.int64(q)
