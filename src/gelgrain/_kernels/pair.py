@@ -339,8 +339,9 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     """Pairs plo..phi (sorted by first particle): both particles' forces added into ``fb``
     (N + G, 3); returns the energy and the end slot of the filtered pairs. ``general`` (a
     literal True / False at every call, so numba compiles one loop per value and prunes the
-    other branch) selects :func:`_mix_coef` (``ns`` species, table ``tab`` of :func:`_pair_table`) or the
-    plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt`` (a literal too) also writes
+    other branch) selects :func:`_mix_coef` (``ns`` species, table ``tab`` of
+    :func:`_pair_table`) or the plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt``
+    (a literal too) also writes
     the pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from slot
     plo on, compacted (:func:`_kept`), in the same pass; ``masked`` (a literal, with
     ``filt``) leaves out the pairs with a particle flagged in ``mask`` (N + G,), forces and
