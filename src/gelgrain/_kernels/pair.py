@@ -208,11 +208,12 @@ def uniform_repulsion(kmat, kamat, species):
 # The pair loop is one flat loop over the pairs of a chunk, with the row (first particle) of
 # each pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row:
 # rows have 5.8 pairs on average and a random length, so a loop per row mispredicts its exit
-# about once per row (measured: 4.55 -> 4.1 ns per pair at N = 32768). The row's own force is
-# a running sum, added into the row's entry of the chunk's force array ``fb`` where the row
-# ends (storing it after every pair into a separate row buffer, branch-free, as before
-# 2026-12-18, was 5% slower, and FIRE's reduction pass had that buffer to read too). The
-# second particle's share is added into ``fb`` at once. Indices are unsigned (the constants
+# about once per row (measured: 4.55 -> 4.1 ns per pair at N = 32768). Each pair adds its
+# force into both particles' rows of the chunk's force array ``fb`` at once (twelfth session;
+# a running row sum added where the row ends needs a test per pair for the row's end, a
+# branch taken at random once per row, and was 4% slower over FIRE's inner list at N =
+# 32768; storing the sum after every pair into a separate row buffer, branch-free, was
+# slower still). Indices are unsigned (the constants
 # too: ``4 * i`` with i unsigned is signed in numba and brings back the negative-index
 # wrap-around code) and the arrays are flat views, which removes wrap-around and stride
 # multiplications from the loop.
