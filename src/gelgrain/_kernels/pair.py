@@ -213,10 +213,9 @@ def uniform_repulsion(kmat, kamat, species):
 # a running row sum added where the row ends needs a test per pair for the row's end, a
 # branch taken at random once per row, and was 4% slower over FIRE's inner list at N =
 # 32768; storing the sum after every pair into a separate row buffer, branch-free, was
-# slower still). Indices are unsigned (the constants
-# too: ``4 * i`` with i unsigned is signed in numba and brings back the negative-index
-# wrap-around code) and the arrays are flat views, which removes wrap-around and stride
-# multiplications from the loop.
+# slower still). Indices are unsigned (the constants too: ``4 * i`` with i unsigned is signed
+# in numba and brings back the negative-index wrap-around code) and the arrays are flat views,
+# which removes wrap-around and stride multiplications from the loop.
 #
 # Chunk 0 adds into ``f``, chunks c = 1.. into ``fbuf[c - 1]`` (rows and second particles, all
 # inside the chunk's reach, :func:`chunk_reach`). All are added to ``f`` in a fixed order, so
@@ -342,10 +341,10 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     literal True / False at every call, so numba compiles one loop per value and prunes the
     other branch) selects :func:`_mix_coef` (``ns`` species, table ``tab`` of
     :func:`_pair_table`) or the plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt``
-    (a literal too) also writes
-    the pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from slot
-    plo on, compacted (:func:`_kept`), in the same pass; ``masked`` (a literal, with
-    ``filt``) leaves out the pairs with a particle flagged in ``mask`` (N + G,), forces and
+    (a literal too) also writes the pairs closer than factor (r_i + r_j) + ``delta`` into
+    ``rows2`` / ``nbr2`` from slot plo on, compacted (:func:`_kept`), in the same pass;
+    ``masked`` (a literal, with ``filt``) leaves out the pairs with a particle flagged in
+    ``mask`` (N + G,), forces and
     all (FIRE's escaped particles, :mod:`gelgrain._kernels.escape`).
 
     Two pairs per iteration. Without ``filt``, both pairs' geometry and force coefficient
