@@ -344,8 +344,8 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     (a literal too) also writes the pairs closer than factor (r_i + r_j) + ``delta`` into
     ``rows2`` / ``nbr2`` from slot plo on, compacted (:func:`_kept`), in the same pass;
     ``masked`` (a literal, with ``filt``) leaves out the pairs with a particle flagged in
-    ``mask`` (N + G,), forces and
-    all (FIRE's escaped particles, :mod:`gelgrain._kernels.escape`).
+    ``mask`` (N + G,), forces and all (FIRE's escaped particles,
+    :mod:`gelgrain._kernels.escape`).
 
     Two pairs per iteration. Without ``filt``, both pairs' geometry and force coefficient
     first, then their sums (5% faster than one pair after the other, N = 32768); with it, one
