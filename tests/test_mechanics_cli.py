@@ -86,6 +86,7 @@ def test_shear_cli_end_to_end(tmp_path, bulk_file):
     assert last.coated.all()
 
 
+@pytest.mark.filterwarnings("error::scipy.optimize.OptimizeWarning")
 def test_rate_cli_bond_lifetime(tmp_path, bulk_file):
     """Rate test over two decades: with a finite bond lifetime (acting from the start of the
     loading) the slow compression is much softer than without one (the loading outlasts the

@@ -16,6 +16,7 @@ and ``tau = <d> / v_t`` for a given mean grain size ``<d>``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -257,7 +258,7 @@ def fit_transition(branches, mean_grain_size_mm: float | None = None) -> Transit
     Returns:
         TransitionFit (``ok = False`` with a message when there are too few speeds).
     """
-    from scipy.optimize import curve_fit
+    from scipy.optimize import OptimizeWarning, curve_fit
 
     names = [nm for nm in ("E1", "E2")
              if sum(np.isfinite(r[nm]) for r in branches) >= 4]
@@ -301,8 +302,13 @@ def fit_transition(branches, mean_grain_size_mm: float | None = None) -> Transit
     lo_b = [speeds[0] - 1.0, 1e-3] + [-np.inf] * (2 * nb)
     hi_b = [speeds[-1] + 1.0, 5.0] + [np.inf] * (2 * nb)
     try:
-        popt, pcov = curve_fit(model, np.vstack([lv, which]), y, p0=[lvt0, w0, *p0], sigma=s,
-                               absolute_sigma=False, bounds=(lo_b, hi_b), maxfev=20000)
+        # an undetermined covariance (a step-like transition) is reported in the result's
+        # message below, not as SciPy's OptimizeWarning on the user's terminal
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", OptimizeWarning)
+            popt, pcov = curve_fit(model, np.vstack([lv, which]), y, p0=[lvt0, w0, *p0],
+                                   sigma=s, absolute_sigma=False, bounds=(lo_b, hi_b),
+                                   maxfev=20000)
     except (RuntimeError, ValueError) as exc:
         return TransitionFit(ok=False, message=f"sigmoid fit failed: {exc}")
     perr = np.sqrt(np.clip(np.diag(pcov), 0, None)) if np.all(np.isfinite(pcov)) else \
