@@ -16,6 +16,7 @@ Stop reasons (returned as an int): 1 max |F_i| < ftol, 2 total energy < etol, 3 
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -480,7 +481,6 @@ def _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_
             counts)
 
 
-@njit(**NJIT)
 def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
     """Wrap, renumber the particles in cell order and build the ghost-row half list.
 
@@ -498,8 +498,21 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     one loop, and the sorted positions and species get room for the ghosts up front (pages
     never written cost nothing), so the ghost rows need no second copy.
     """
-    out = _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint)
-    return out[:11]
+    # A Python wrapper that starts numba's threading layer first: this kernel is serial but
+    # its callees run parallel regions, and loaded from numba's on-disk cache as the first
+    # kernel of a process it can fail ("LLVM ERROR: Symbol not found: allocate_sched", or a
+    # segfault). Reproduced in the twelfth session: `pytest tests/test_mechanics_cli.py -k
+    # bond_lifetime` twice on a fresh cache, then a script calling this twice (the second
+    # run failed, every time). The FIRE and dynamics API call get_num_threads() first.
+    numba.get_num_threads()
+    return _resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin,
+                             cap_hint)
+
+
+@njit(**NJIT)
+def _resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
+    return _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin,
+                         cap_hint)[:11]
 
 
 @njit(**NJIT)
