@@ -1,0 +1,53 @@
+"""numba's on-disk cache and kernels called directly from a fresh process.
+
+A cached serial kernel whose callees run parallel regions, loaded from the cache as the first
+numba call of a process, crashed ("LLVM ERROR: Symbol not found: allocate_sched" or a segfault)
+once numba's threading layer had not been launched (docs/architecture.md, numba pitfalls).
+``fire.resort_and_build`` launches it first. Without that (calling the bare kernel
+``fire._resort_and_build`` in the same sequence), the third process below segfaulted every
+time on this project's machine.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+SCRIPT = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    fn = getattr(kf, sys.argv[1])
+    rng = np.random.default_rng(0)
+    n = 3000
+    L = (n * np.pi / 6 / 0.6) ** (1 / 3)
+    xd = np.column_stack([rng.uniform(-L / 2, L / 2, (n, 3)), np.full(n, 0.5)])
+    h = np.diag([L, L, L])
+    out = fn(xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
+             np.arange(n), h, kc.cell_grid(h, 1.3), 1.0, 0.3, 0)
+    print("status", out[10], "pairs", out[7].shape[0])
+""")
+
+
+@pytest.mark.slow
+def test_resort_and_build_from_cache_in_fresh_processes(tmp_path):
+    """The kernel compiled by one process (as FIRE compiles it), then the wrapper called first
+    in two more processes on the same cache (the second loads everything from it): both run
+    and agree."""
+    script = tmp_path / "build.py"
+    script.write_text(SCRIPT)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+           "GELGRAIN_NUMBA_CACHE": "1"}
+    outs = []
+    for fn in ("_resort_build", "resort_and_build", "resort_and_build"):
+        r = subprocess.run([sys.executable, str(script), fn], env=env, capture_output=True,
+                           text=True, timeout=600)
+        assert r.returncode == 0, f"{fn}: exit {r.returncode}\n{r.stderr[-2000:]}"
+        outs.append(r.stdout.strip().splitlines()[-1])
+    assert outs[0].startswith("status 0 pairs ")
+    assert outs[0] == outs[1] == outs[2]
