@@ -24,9 +24,9 @@ $(TSTAMP): $(STAMP)
 
 install: $(STAMP)
 
-# numba's on-disk cache goes stale when a kernel it inlined from another file changes (and a
-# serial kernel calling parallel ones can then segfault when loaded from the cache: numba
-# issues 8578, 10128), so any edit under _kernels/ clears the whole cache before the next run
+# numba's on-disk cache goes stale when a kernel it inlined from another file changes (it keys
+# each kernel by its own file only), so any edit under _kernels/ clears the whole cache before
+# the next run (docs/architecture.md, numba pitfalls)
 $(KSTAMP): $(KERNELS) | $(VENV)/bin/python
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 	touch $@

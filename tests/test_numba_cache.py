@@ -1,11 +1,12 @@
 """numba's on-disk cache and kernels called directly from a fresh process.
 
-A cached serial kernel whose callees run parallel regions, loaded from the cache as the first
-numba call of a process, crashed ("LLVM ERROR: Symbol not found: allocate_sched" or a segfault)
-once numba's threading layer had not been launched (docs/architecture.md, numba pitfalls).
-``fire.resort_and_build`` launches it first. Without that (calling the bare kernel
-``fire._resort_and_build`` in the same sequence), the third process below segfaulted every
-time on this project's machine.
+``fire.resort_and_build`` used to be a cached serial kernel calling ``fire._resort_build`` (a
+serial kernel whose callees run parallel regions). Compiled in a process that loaded
+``_resort_build`` from the cache, it crashed when loaded as the first numba call of the next
+process ("LLVM ERROR: Symbol not found: allocate_sched" or a segfault; docs/architecture.md,
+numba pitfalls): in the sequence below the third process exited -11 every time on this
+project's machine. It is now Python calling ``_resort_build`` after starting numba's threading
+layer.
 """
 
 from __future__ import annotations

@@ -498,19 +498,13 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     one loop, and the sorted positions and species get room for the ghosts up front (pages
     never written cost nothing), so the ghost rows need no second copy.
     """
-    # A Python wrapper that starts numba's threading layer first: this kernel is serial but
-    # its callees run parallel regions, and loaded from numba's on-disk cache as the first
-    # kernel of a process it can fail ("LLVM ERROR: Symbol not found: allocate_sched", or a
-    # segfault). Reproduced in the twelfth session: `pytest tests/test_mechanics_cli.py -k
-    # bond_lifetime` twice on a fresh cache, then a script calling this twice (the second
-    # run failed, every time). The FIRE and dynamics API call get_num_threads() first.
+    # Python, not a cached kernel of its own, and numba's threading layer started first. As
+    # a cached serial kernel compiled against _resort_build loaded from the cache (a serial
+    # kernel whose callees run parallel regions), it failed when loaded as the first kernel
+    # of a later process ("LLVM ERROR: Symbol not found: allocate_sched", or a segfault;
+    # twelfth session, tests/test_numba_cache.py). _resort_build itself loads fine, and
+    # numba.get_num_threads() first (which the FIRE and dynamics APIs do) avoided it too.
     numba.get_num_threads()
-    return _resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin,
-                             cap_hint)
-
-
-@njit(**NJIT)
-def _resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_hint):
     return _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin,
                          cap_hint)[:11]
 
