@@ -4,6 +4,7 @@ runs with fast movers against a naive all-pairs integration."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -195,10 +196,14 @@ def _intruders(n, seed, relax=0):
     return p, ext
 
 
-def test_overdamped_with_fast_movers_follows_naive_integration():
+@pytest.mark.parametrize("team", [0, 2])
+def test_overdamped_with_fast_movers_follows_naive_integration(team):
     """Grains driven through a packing escape the two-level list (their pairs from the side
     list); the trajectory still follows a naive all-pairs Euler integration to rounding, and
-    the energy too."""
+    the energy too: on the serial passes, and in the persistent two-thread region (team 2,
+    the side list's forces added by its first member)."""
+    if team and numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
     p, ext = _intruders(900, 7)
     pot = Harmonic()
     h = p.box.to_matrix()
@@ -207,9 +212,10 @@ def test_overdamped_with_fast_movers_follows_naive_integration():
                                           steps)
     kmat, kamat, rcmat = pot.matrices(p.types)
     pos, img = p.positions.copy(), p.images.copy()
-    e, rebuilds, filters, status, escaped = kdyn.overdamped_run(
-        pos, img, p.diameters, p.typeid, kmat, kamat, rcmat, False, h, pot.cutoff_factor(p),
-        SKIN, 0.05, dt, gamma, steps, ext, 2, True)
+    with num_threads(2 if team else 1):
+        e, rebuilds, filters, status, escaped = kdyn.overdamped_run(
+            pos, img, p.diameters, p.typeid, kmat, kamat, rcmat, False, h,
+            pot.cutoff_factor(p), SKIN, 0.05, dt, gamma, steps, ext, 2, not team, team)
     assert status == 0 and escaped > 0 and filters > rebuilds
     unwrapped = pos + img @ h.T
     assert np.abs(unwrapped - x).max() < 1e-9
@@ -218,17 +224,21 @@ def test_overdamped_with_fast_movers_follows_naive_integration():
 
 def test_fire_with_escapes_is_bitwise_the_same_on_one_and_two_threads():
     """The side list's forces are added in a fixed order after the parallel kernel: runs with
-    escaped particles agree bitwise whatever the thread count (serial twins or not)."""
+    escaped particles agree bitwise whatever the thread count (serial twins or not, a
+    parallel region per pass or the persistent two-thread region; on one thread a team of 2
+    cannot start, and the run falls back to the regions)."""
     p, ext = _intruders(3000, 9, relax=300)  # relaxed: only the driven grains move fast
     pot = Harmonic()
     kmat, kamat, rcmat = pot.matrices(p.types)
     outs = []
-    for threads, serial in ((1, True), (2, False), (1, False)):
+    threads2 = min(2, numba.config.NUMBA_NUM_THREADS)
+    for threads, serial, team in ((1, True, 0), (threads2, False, 0), (1, False, 0),
+                                  (threads2, False, 2), (1, False, 2)):
         pos, img = p.positions.copy(), p.images.copy()
         with num_threads(threads):
             out = kdyn.overdamped_run(pos, img, p.diameters, p.typeid, kmat, kamat, rcmat,
                                       False, p.box.to_matrix(), pot.cutoff_factor(p), SKIN,
-                                      0.05, 0.05, 1.0, 150, ext, 2, serial)
+                                      0.05, 0.05, 1.0, 150, ext, 2, serial, team)
         outs.append((pos, img, out))
     assert outs[0][2][4] > 0
     for pos, img, out in outs[1:]:

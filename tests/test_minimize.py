@@ -148,7 +148,7 @@ def test_overdamped_matches_naive_euler(inner):
     kmat, kamat, rcmat = pot.matrices(p.types)
     _, rebuilds, filters, status, _ = kdyn.overdamped_run(
         p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
-        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False)
+        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False, 0)
     assert status == 0 and rebuilds >= 2
     assert (filters > rebuilds) if inner > 0 else (filters == 0)
 
@@ -470,3 +470,31 @@ def test_fire_pass_serial_twins_equal_parallel_kernels(mode):
     assert d2p == d2s and sp == ss
     assert all(np.array_equal(x, y) for x, y in zip(ap, as_, strict=True))
     assert d2p > 0.0 and sp[1] > 0.0 and not np.array_equal(ap[0], xd)  # the passes did work
+
+
+@pytest.mark.parametrize("variant", ["fire", "fire2"])
+def test_fire_persistent_region_takes_the_steps_of_the_per_pass_regions(monkeypatch, variant):
+    """On 2 threads the steps between list events run in one parallel region whose threads
+    meet at spin barriers (_kernels.sync); with GELGRAIN_TEAM=0 every pass enters a region of
+    its own. The two give bitwise the same run: the same positions, energy, steps, list
+    events, and the same stop (a step cap, then a force tolerance met inside the region)."""
+    import numba
+
+    from gelgrain._config import num_threads, team_threads
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
+    p = make_random(n=3000, phi=0.66, seed=5, frac_coated=0.4)
+    pot = Harmonic()
+    runs = []
+    with num_threads(2):
+        for team in ("1", "0"):
+            monkeypatch.setenv("GELGRAIN_TEAM", team)
+            assert team_threads() == (2 if team == "1" else 0)
+            runs.append([fire(p, pot, ftol=ftol, max_steps=steps, variant=variant)
+                         for ftol, steps in ((0.0, 400), (2e-3, 5000))])
+    for (q1, r1), (q0, r0) in zip(*runs, strict=True):
+        assert np.array_equal(q1.positions, q0.positions) and r1 == r0
+    (_, capped), (_, met) = runs[0]
+    assert capped.rebuilds >= 2 and capped.filters > 5 and capped.reason == "max_steps"
+    assert met.converged and met.reason == "force" and met.fmax < 2e-3

@@ -96,6 +96,23 @@ def get_num_threads() -> int:
     return numba.get_num_threads()
 
 
+# threading layers that run a parallel region's iterations at once, one per thread, when
+# there are no more iterations than threads (TBB may run them in turn)
+_TEAM_LAYERS = ("omp", "workqueue")
+
+
+def team_threads() -> int:
+    """Threads of FIRE's persistent parallel region (:func:`gelgrain._kernels.fire._team_steps`,
+    whose threads meet at spin barriers instead of entering a region per pass): numba's
+    thread count when it is at least 2 and the threading layer is OpenMP or workqueue, else 0
+    (a region per pass, as on TBB). ``GELGRAIN_TEAM=0`` turns it off (the results are the
+    same either way)."""
+    nthr = numba.get_num_threads()  # also starts the threading layer
+    if nthr < 2 or os.environ.get("GELGRAIN_TEAM", "1") == "0":
+        return 0
+    return nthr if numba.threading_layer() in _TEAM_LAYERS else 0
+
+
 @contextlib.contextmanager
 def num_threads(n: int):
     """Temporarily run numba's parallel kernels on ``n`` threads.

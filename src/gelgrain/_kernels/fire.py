@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .._config import NJIT, NJIT_NP, U1, U2, U3, U4, parallel_and_serial
+from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4, parallel_and_serial
 from .box import wrap_one, wrap_positions
 from .cells import (
     _stable_order,
@@ -41,8 +41,10 @@ from .cells import (
 from .escape import escape_scan, escaped_moves, nan_rows, side_build, side_forces
 from .pair import (
     _pair_table,
+    _serial_sum,
     chunk_bounds,
     chunk_reach,
+    force_chunk,
     forces_filter_acc,
     forces_filter_acc_serial,
     forces_ranges_acc,
@@ -52,6 +54,7 @@ from .pair import (
     uniform_repulsion,
     update_ghosts,
 )
+from .sync import SYNC_SIZE, barrier, team_join
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -199,6 +202,22 @@ def _ghost_span(gsrc, lo, hi):
     return np.searchsorted(gsrc, lo), np.searchsorted(gsrc, hi)
 
 
+@njit(**NJIT)
+def _update_pass(c, nch, xd, x, vf, ff, rf, dt, inv_m, a, b, halfback, mode, gsrc, gshift,
+                 part):
+    """Pass chunk ``c`` of ``nch`` of :func:`_update` (``x``, ``vf``, ``ff``, ``rf``: flat
+    views of ``xd`` and the velocities, forces and reference positions); its two largest
+    squared displacements go to ``part[c]``."""
+    n = rf.shape[0] // 3
+    lo = c * n // nch
+    hi = (c + 1) * n // nch
+    b1, b2 = _update_chunk(x, vf, ff, rf, lo, hi, dt, inv_m, a, b, halfback, mode)
+    glo, ghi = _ghost_span(gsrc, lo, hi)
+    ghost_positions(xd, n, gsrc, gshift, glo, ghi)
+    part[c, 0] = b1
+    part[c, 1] = b2
+
+
 def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     """One fused pass over the N real particles (N = rows of ``v``); returns (u_1 + u_2)^2,
     u_1 and u_2 the two largest displacements from ``ref`` (N, 3) (see
@@ -224,13 +243,8 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     nch = _pass_chunks(n)
     part = np.zeros((nch, 2))
     for c in prange(nch):
-        lo = c * n // nch
-        hi = (c + 1) * n // nch
-        b1, b2 = _update_chunk(x, vf, ff, rf, lo, hi, dt, inv_m, a, b, halfback, mode)
-        glo, ghi = _ghost_span(gsrc, lo, hi)
-        ghost_positions(xd, n, gsrc, gshift, glo, ghi)
-        part[c, 0] = b1
-        part[c, 1] = b2
+        _update_pass(c, nch, xd, x, vf, ff, rf, dt, inv_m, a, b, halfback, mode, gsrc, gshift,
+                     part)
     return pair_bound2(part)
 
 
@@ -321,6 +335,50 @@ def zero_reach(fbuf, reach, n):
         fbuf[b, n + reach[b + 1, 2]:n + reach[b + 1, 3]] = 0.0
 
 
+@njit(**NJIT)
+def _dots_first_buffer(fb, reach, n):
+    """Chunk 1's flat buffer (:func:`_dots_chunk`'s ``ga``) and its reach of real rows."""
+    if fb.shape[0] > 0:
+        return fb[0], reach[1, 0], reach[1, 1]
+    return np.empty(0), n, n
+
+
+@njit(**NJIT)
+def _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, hk, kick, gsrc, reach, part):
+    """Pass chunk ``c`` of ``nch`` of :func:`_half_kick_dots` (``vf``, ``ff``, ``fb``: flat
+    views of the velocities, forces ``f`` and buffers ``fbuf``; ``hk`` = dt / 2m); its
+    F.v, |F|^2, |v|^2 and max |F_i|^2 go to ``part[c]``."""
+    n = vf.shape[0] // 3
+    lo = c * n // nch
+    hi = (c + 1) * n // nch
+    glo, ghi = _ghost_span(gsrc, lo, hi)
+    _fold_chunk(f, fbuf, n, gsrc, glo, ghi, reach)
+    if fb.shape[0] > 1:
+        _merge_buffers(ff, fb, reach, lo, hi)
+    a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, lo, hi, alo, ahi, hk, kick)
+    part[c, 0] = a0
+    part[c, 1] = a1
+    part[c, 2] = a2
+    part[c, 3] = a3
+
+
+@njit(**NJIT)
+def _dots_sums(part):
+    """The pass chunks' F.v, |F|^2, |v|^2 added in chunk order, and max |F_i|^2 (explicit
+    serial sums: under parallel=True numba turns np.sum into a parallel reduction whose order
+    depends on the thread count, and results would differ at rounding level)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    for c in range(part.shape[0]):
+        s0 += part[c, 0]
+        s1 += part[c, 1]
+        s2 += part[c, 2]
+        s3 = max(s3, part[c, 3])
+    return s0, s1, s2, s3
+
+
 def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     """For the N real particles (rows of ``v``): fold the ghosts' forces into their sources
     (``gsrc``, per chunk of sources, :func:`_fold_chunk`), then f += fbuf[1] + ... + fbuf[C -
@@ -334,36 +392,13 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
     fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
-    nb = fb.shape[0]
-    ga = fb[0] if nb > 0 else np.empty(0)
-    alo = reach[1, 0] if nb > 0 else n
-    ahi = reach[1, 1] if nb > 0 else n
+    ga, alo, ahi = _dots_first_buffer(fb, reach, n)
     nch = _pass_chunks(n)
     part = np.zeros((nch, 4))
     for c in prange(nch):
-        lo = c * n // nch
-        hi = (c + 1) * n // nch
-        glo, ghi = _ghost_span(gsrc, lo, hi)
-        _fold_chunk(f, fbuf, n, gsrc, glo, ghi, reach)
-        if nb > 1:
-            _merge_buffers(ff, fb, reach, lo, hi)
-        a0, a1, a2, a3 = _dots_chunk(vf, ff, ga, lo, hi, alo, ahi, 0.5 * dt * inv_m, kick)
-        part[c, 0] = a0
-        part[c, 1] = a1
-        part[c, 2] = a2
-        part[c, 3] = a3
-    # explicit serial sums: under parallel=True numba turns np.sum into a parallel reduction
-    # whose order depends on the thread count (results would differ at rounding level)
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    for c in range(nch):
-        s0 += part[c, 0]
-        s1 += part[c, 1]
-        s2 += part[c, 2]
-        s3 = max(s3, part[c, 3])
-    return s0, s1, s2, s3
+        _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, 0.5 * dt * inv_m, kick, gsrc,
+                   reach, part)
+    return _dots_sums(part)
 
 
 _half_kick_dots, _half_kick_dots_serial = parallel_and_serial(_half_kick_dots)
@@ -511,7 +546,8 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
 
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                  inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial):
+                  inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial,
+                  team):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
     status, escaped): ``rebuilds`` list builds from the cells, ``filters`` inner-list
     filterings, ``escaped`` particles escaped from the two-level list (counted once per
@@ -543,7 +579,10 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     ``nchunk``: number of force chunks (:func:`gelgrain._config.force_chunks`), each with its
     own force buffer, reduced in a fixed order: results do not depend on the thread count.
     ``serial`` (numba runs on one thread): the passes' serial twins instead of their parallel
-    regions (:func:`gelgrain._config.parallel_and_serial`; the same results).
+    regions (:func:`gelgrain._config.parallel_and_serial`; the same results). ``team`` > 1
+    (:func:`gelgrain._config.team_threads`): the steps between list events run in one
+    parallel region of that many threads (:func:`_team_steps`; the same results again); 0:
+    a parallel region per pass.
 
     ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
     steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
@@ -556,7 +595,7 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     perm = np.arange(n)
     out = _fire_core(xd, images.copy(), species.copy(), perm, kmat, kamat, rcmat, shift, h,
                      factor, skin, inner, ftol, etol, max_steps, params, variant, vel.copy(),
-                     state, pos, images, vel, nchunk, serial)
+                     state, pos, images, vel, nchunk, serial, team)
     return out
 
 
@@ -571,9 +610,201 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 
 
 @njit(**NJIT)
+def _fire2_decide(p, ff, vv, dt, alpha, npos, steps, params):
+    """FIRE 2.0's decision before a step (Guenole 2020, as in LAMMPS min_style fire), on
+    P = F.v, |F|^2, |v|^2 of the last: returns the new (dt, alpha, N_P>0) and the update's
+    mixing a, b and half step back. ``steps``: steps made before this one."""
+    halfback = False
+    if p > 0.0:
+        npos += 1
+        if npos > params[P_NMIN]:
+            dt = min(dt * params[P_FINC], params[P_DTMAX])
+            alpha *= params[P_FALPHA]
+        a = 1.0 - alpha
+        b = alpha * np.sqrt(vv / ff) if ff > 0.0 else 0.0
+    else:
+        npos = 0
+        if steps >= params[P_NMIN]:
+            if dt * params[P_FDEC] >= params[P_DTMIN]:
+                dt *= params[P_FDEC]
+            alpha = params[P_ALPHA0]
+        halfback = steps > 0
+        a = 1.0
+        b = 0.0
+    return dt, alpha, npos, a, b, halfback
+
+
+@njit(**NJIT)
+def _fire_decide(p, ff, vv, dt, alpha, npos, params):
+    """Classic FIRE's decision after a step (Bitzek 2006, JAX MD ordering): the mixing a, b
+    of the next update, then adapt on P after mixing. Returns the new (dt, alpha, N_P>0,
+    a, b, zero); ``zero``: the next update zeroes the velocities instead."""
+    if ff > 0.0:
+        mix_a = 1.0 - alpha
+        mix_b = alpha * np.sqrt(vv / ff)
+        pm = mix_a * p + alpha * np.sqrt(vv * ff)
+    else:
+        mix_a = 1.0
+        mix_b = 0.0
+        pm = p
+    zero = False
+    if pm > 0.0:
+        npos += 1
+        if npos > params[P_NMIN]:
+            dt = min(dt * params[P_FINC], params[P_DTMAX])
+            alpha *= params[P_FALPHA]
+    else:
+        npos = 0
+        dt *= params[P_FDEC]
+        alpha = params[P_ALPHA0]
+        zero = True
+    return dt, alpha, npos, mix_a, mix_b, zero
+
+
+# the state array of _team_steps: FIRE's scalars in and out, then its exit
+(T_DT, T_ALPHA, T_NPOS, T_MIXA, T_MIXB, T_ZERO, T_E, T_P, T_FF, T_VV, T_FMAX2, T_STEP,
+ T_DISP2, T_PENDING, T_FAIL) = range(15)
+# spins a member of _team_steps waits for the others to start before it gives up (tens of
+# ms: waking OpenMP's threads takes microseconds)
+_JOIN_SPINS = 1 << 21
+
+
+@njit(**NJIT)
+def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab,
+                 ku, rows, nbr, ranges, reach, gsrc, gshift, params, variant, lim2, ftol2,
+                 etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart,
+                 dpart, ech, fs):
+    """Member ``t`` of :func:`_team_steps`: FIRE's plain steps, its pass chunks and force
+    chunks (contiguous blocks of each, one block per member), a barrier after each pass.
+    Every member takes the same decisions from the same chunk sums, in the driver's order
+    (so the steps are bitwise those of the ordinary regions). The member of force chunk 0,
+    the only one that writes into ``f``, adds the side list's forces after it, as the driver
+    does after the whole force pass (its energy in ``ech[nfc]``)."""
+    if not team_join(sync, team, _JOIN_SPINS):
+        if t == 0:
+            fs[T_FAIL] = 1.0
+        return
+    dt = fs[T_DT]
+    alpha = fs[T_ALPHA]
+    npos = np.int64(fs[T_NPOS])
+    mix_a = fs[T_MIXA]
+    mix_b = fs[T_MIXB]
+    zero = fs[T_ZERO] != 0.0
+    e = fs[T_E]
+    p = fs[T_P]
+    fsq = fs[T_FF]
+    vv = fs[T_VV]
+    fmax2 = fs[T_FMAX2]
+    step = np.int64(fs[T_STEP])
+    inv_m = 1.0 / params[P_MASS]
+    nch = upart.shape[0]
+    nfc = ech.shape[0] - 1
+    c0 = t * nch // team
+    c1 = (t + 1) * nch // team
+    k0 = t * nfc // team
+    k1 = (t + 1) * nfc // team
+    gen = 0
+    pending = False
+    disp2 = 0.0
+    while True:
+        if not (np.isfinite(e) and np.isfinite(fsq)) or e < etol or fmax2 < ftol2:
+            break
+        if step >= max_steps:
+            break
+        a = 0.0
+        b = 0.0
+        halfback = False
+        mode = 0
+        if variant == VARIANT_OVERDAMPED:
+            mode = 2
+        elif variant == 1:
+            dt, alpha, npos, a, b, halfback = _fire2_decide(p, fsq, vv, dt, alpha, npos,
+                                                            step + done, params)
+            mode = 1
+        elif not zero:
+            a = mix_a
+            b = mix_b
+        for c in range(c0, c1):
+            _update_pass(c, nch, xd, x, vf, ff, rf, dt, inv_m, a, b, halfback, mode, gsrc,
+                         gshift, upart)
+        gen = barrier(sync, team, gen)
+        disp2 = pair_bound2(upart)
+        side_due = False
+        if ne > 0:
+            ue1, ue2 = escaped_moves(xd, elist, ne, xs)
+            side_due = ue1 + max(np.sqrt(disp2) + w_side, ue2) > sigma
+        if disp2 > lim2 or side_due:
+            pending = True  # the driver goes on with this step's list event
+            break
+        for k in range(k0, k1):
+            ech[k] = force_chunk(k, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, ku)
+            if k == 0 and nsp > 0:
+                ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
+        gen = barrier(sync, team, gen)
+        for c in range(c0, c1):
+            _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, 0.5 * dt * inv_m,
+                       variant == 0, gsrc, reach, dpart)
+        gen = barrier(sync, team, gen)
+        e = _serial_sum(ech[:nfc])
+        if nsp > 0:
+            e += ech[nfc]
+        p, fsq, vv, fmax2 = _dots_sums(dpart)
+        if variant == 0:
+            dt, alpha, npos, mix_a, mix_b, zero = _fire_decide(p, fsq, vv, dt, alpha, npos,
+                                                               params)
+        step += 1
+    if t == 0:
+        fs[T_DT] = dt
+        fs[T_ALPHA] = alpha
+        fs[T_NPOS] = npos
+        fs[T_MIXA] = mix_a
+        fs[T_MIXB] = mix_b
+        fs[T_ZERO] = 1.0 if zero else 0.0
+        fs[T_E] = e
+        fs[T_P] = p
+        fs[T_FF] = fsq
+        fs[T_VV] = vv
+        fs[T_FMAX2] = fmax2
+        fs[T_STEP] = step
+        fs[T_DISP2] = disp2
+        fs[T_PENDING] = 1.0 if pending else 0.0
+
+
+@njit(**NJIT_PAR)
+def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, ranges, reach, gsrc,
+                gshift, params, variant, lim2, ftol2, etol, max_steps, done, elist, ne, xs,
+                w_side, sigma, sa, sb, ssh, nsp, fs):
+    """FIRE's plain steps (no list event: no rebuild, filtering or side-list build) in one
+    parallel region of ``team`` members on as many threads, which meet at a spin barrier
+    between the passes (module sync) instead of ending the region: on 2 threads a region
+    costs about 2.2 us to enter and leave, a barrier 0.1 us, and a FIRE step had three
+    regions. Runs until a stop rule holds (the driver then finds it too) or an update moves
+    the particles past the list's bound (``fs[T_PENDING]``: the driver goes on from that
+    update). ``fs`` (15,): FIRE's scalars in and out (T_* indices). ``fs[T_FAIL]`` = 1: the
+    members did not all run at once (a threading layer that runs a region's iterations in
+    turn), nothing was done."""
+    n = v.shape[0]
+    x = xd.reshape(xd.shape[0] * 4)
+    vf = v.reshape(n * 3)
+    ff = f.reshape(f.shape[0] * 3)
+    rf = ref.reshape(n * 3)
+    fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
+    ga, alo, ahi = _dots_first_buffer(fb, reach, n)
+    upart = np.zeros((_pass_chunks(n), 2))
+    dpart = np.zeros((upart.shape[0], 4))
+    ech = np.zeros(ranges.shape[0] + 1)
+    sync = np.zeros(SYNC_SIZE, np.int64)
+    for t in prange(team):
+        _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns,
+                     tab, ku, rows, nbr, ranges, reach, gsrc, gshift, params, variant, lim2,
+                     ftol2, etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh,
+                     nsp, upart, dpart, ech, fs)
+
+
+@njit(**NJIT)
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out,
-               nchunk, serial):
+               nchunk, serial, team):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
@@ -652,13 +883,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                           ku)
     dt = params[P_DT0]
-    dtmax = params[P_DTMAX]
-    dtmin = params[P_DTMIN]
-    nmin = params[P_NMIN]
-    finc = params[P_FINC]
-    fdec = params[P_FDEC]
     alpha0 = params[P_ALPHA0]
-    falpha = params[P_FALPHA]
     inv_m = 1.0 / params[P_MASS]
     alpha = alpha0
     npos = 0
@@ -683,40 +908,28 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     reason = REASON_MAX_STEPS
     refilter = False
     p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, 0.0, inv_m, False, gsrc, reach)
+    pending = False  # a step whose update _team_steps made (disp2 its displacement bound)
+    disp2 = 0.0
     while True:
-        if not (np.isfinite(e) and np.isfinite(ff)):
+        if pending:
+            pending = False
+        elif not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
             return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne
-        if e < etol:
+        elif e < etol:
             reason = REASON_ENERGY
             break
-        if fmax2 < ftol2:
+        elif fmax2 < ftol2:
             reason = REASON_FORCE
             break
-        if step >= max_steps:
+        elif step >= max_steps:
             reason = REASON_MAX_STEPS
             break
-        if variant == VARIANT_OVERDAMPED:
+        elif variant == VARIANT_OVERDAMPED:
             disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 2, gsrc, gshift)
         elif variant == 1:
-            # FIRE 2.0 (Guenole 2020, as in LAMMPS min_style fire): decide on P = F.v
-            halfback = False
-            if p > 0.0:
-                npos += 1
-                if npos > nmin:
-                    dt = min(dt * finc, dtmax)
-                    alpha *= falpha
-                a = 1.0 - alpha
-                b = alpha * np.sqrt(vv / ff) if ff > 0.0 else 0.0
-            else:
-                npos = 0
-                if step + done >= nmin:
-                    if dt * fdec >= dtmin:
-                        dt *= fdec
-                    alpha = alpha0
-                halfback = step + done > 0
-                a = 1.0
-                b = 0.0
+            dt, alpha, npos, a, b, halfback = _fire2_decide(p, ff, vv, dt, alpha, npos,
+                                                            step + done, params)
             disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, a, b, halfback, 1, gsrc, gshift)
         elif zero:
             disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, 0.0, 0.0, False, 0, gsrc, gshift)
@@ -839,27 +1052,27 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, dt, inv_m, variant == 0, gsrc,
                                            reach)
         if variant == 0:
-            # classic FIRE (Bitzek 2006, JAX MD ordering): mix, then adapt on P after mixing
-            if ff > 0.0:
-                mix_a = 1.0 - alpha
-                mix_b = alpha * np.sqrt(vv / ff)
-                pm = mix_a * p + alpha * np.sqrt(vv * ff)
-            else:
-                mix_a = 1.0
-                mix_b = 0.0
-                pm = p
-            zero = False
-            if pm > 0.0:
-                npos += 1
-                if npos > nmin:
-                    dt = min(dt * finc, dtmax)
-                    alpha *= falpha
-            else:
-                npos = 0
-                dt *= fdec
-                alpha = alpha0
-                zero = True
+            dt, alpha, npos, mix_a, mix_b, zero = _fire_decide(p, ff, vv, dt, alpha, npos,
+                                                               params)
         step += 1
+        if team > 1:
+            # the plain steps that follow, up to the next list event or stop, in one
+            # parallel region (module sync): no region to enter per pass
+            fs = np.array([dt, alpha, float(npos), mix_a, mix_b, 1.0 if zero else 0.0, e, p,
+                           ff, vv, fmax2, float(step), 0.0, 0.0, 0.0])
+            _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, ranges,
+                        reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
+                        done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs)
+            if fs[T_FAIL] != 0.0:
+                team = 0  # the threads did not run at once: the ordinary regions from now
+            else:
+                dt, alpha, mix_a, mix_b, e, p, ff, vv, fmax2 = fs[0], fs[1], fs[3], fs[4], \
+                    fs[6], fs[7], fs[8], fs[9], fs[10]
+                npos = np.int64(fs[T_NPOS])
+                zero = fs[T_ZERO] != 0.0
+                step = np.int64(fs[T_STEP])
+                pending = fs[T_PENDING] != 0.0
+                disp2 = fs[T_DISP2]
     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
     wrap_positions(pos_out, images_out, h)
     state[S_DT] = dt

@@ -421,6 +421,23 @@ def update_ghosts(xd, n, gsrc, gshift):
         ghost_positions(xd, n, gsrc, gshift, 0, gsrc.shape[0])
 
 
+@njit(**NJIT)
+def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
+    """Force chunk ``c`` of :func:`forces_ranges_acc` (``ns``, ``tab``: the species count
+    and :func:`_pair_table`); returns its energy."""
+    fb = f if c == 0 else fbuf[c - 1]
+    plo = ranges[c, 0]
+    phi = ranges[c, 1]
+    none = np.empty(0, rows.dtype)
+    nomask = np.empty(0, np.uint8)
+    # literal flags at every call: one branch-free loop each (see _pair_loop)
+    if k_uniform > 0.0:
+        return _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                          fb, 1.0, 0.0, none, none, False, nomask)[0]
+    return _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb, 1.0,
+                      0.0, none, none, False, nomask)[0]
+
+
 def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                       k_uniform):
     """:func:`forces_sorted_acc` over explicit pair ranges: chunk c runs over the entries
@@ -431,19 +448,8 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     ech = np.zeros(nchunk)
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
-    none = np.empty(0, rows.dtype)
-    nomask = np.empty(0, np.uint8)
     for c in prange(nchunk):
-        fb = f if c == 0 else fbuf[c - 1]
-        plo = ranges[c, 0]
-        phi = ranges[c, 1]
-        # literal flags at every call: one branch-free loop each (see _pair_loop)
-        if k_uniform > 0.0:
-            ech[c] = _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                                phi, fb, 1.0, 0.0, none, none, False, nomask)[0]
-        else:
-            ech[c] = _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi,
-                                fb, 1.0, 0.0, none, none, False, nomask)[0]
+        ech[c] = force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform)
     return _serial_sum(ech)
 
 
