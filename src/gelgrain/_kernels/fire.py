@@ -610,16 +610,24 @@ def _put_back(perm, xd, img, v, pos, images, vel):
 
 
 @njit(**NJIT)
+def _downhill(dt, alpha, npos, params):
+    """Both variants on P > 0: one more step downhill; past N_min of them in a row, dt grows
+    (up to dt_max) and alpha shrinks. Returns (dt, alpha, N_P>0)."""
+    npos += 1
+    if npos > params[P_NMIN]:
+        dt = min(dt * params[P_FINC], params[P_DTMAX])
+        alpha *= params[P_FALPHA]
+    return dt, alpha, npos
+
+
+@njit(**NJIT)
 def _fire2_decide(p, ff, vv, dt, alpha, npos, steps, params):
     """FIRE 2.0's decision before a step (Guenole 2020, as in LAMMPS min_style fire), on
     P = F.v, |F|^2, |v|^2 of the last: returns the new (dt, alpha, N_P>0) and the update's
     mixing a, b and half step back. ``steps``: steps made before this one."""
     halfback = False
     if p > 0.0:
-        npos += 1
-        if npos > params[P_NMIN]:
-            dt = min(dt * params[P_FINC], params[P_DTMAX])
-            alpha *= params[P_FALPHA]
+        dt, alpha, npos = _downhill(dt, alpha, npos, params)
         a = 1.0 - alpha
         b = alpha * np.sqrt(vv / ff) if ff > 0.0 else 0.0
     else:
@@ -649,10 +657,7 @@ def _fire_decide(p, ff, vv, dt, alpha, npos, params):
         pm = p
     zero = False
     if pm > 0.0:
-        npos += 1
-        if npos > params[P_NMIN]:
-            dt = min(dt * params[P_FINC], params[P_DTMAX])
-            alpha *= params[P_FALPHA]
+        dt, alpha, npos = _downhill(dt, alpha, npos, params)
     else:
         npos = 0
         dt *= params[P_FDEC]
@@ -661,9 +666,42 @@ def _fire_decide(p, ff, vv, dt, alpha, npos, params):
     return dt, alpha, npos, mix_a, mix_b, zero
 
 
-# the state array of _team_steps: FIRE's scalars in and out, then its exit
+# the state array of _team_steps: FIRE's scalars in and out (the first six as in ``state``,
+# S_DT..S_ZERO), then its exit
 (T_DT, T_ALPHA, T_NPOS, T_MIXA, T_MIXB, T_ZERO, T_E, T_P, T_FF, T_VV, T_FMAX2, T_STEP,
  T_DISP2, T_PENDING, T_FAIL) = range(15)
+T_SIZE = 15
+
+
+@njit(**NJIT)
+def _put_fire_scalars(a, dt, alpha, npos, mix_a, mix_b, zero):
+    """Store FIRE's scalars at S_DT..S_ZERO of ``a`` (``state`` or the team's array)."""
+    a[S_DT] = dt
+    a[S_ALPHA] = alpha
+    a[S_NPOS] = npos
+    a[S_MIXA] = mix_a
+    a[S_MIXB] = mix_b
+    a[S_ZERO] = 1.0 if zero else 0.0
+
+
+@njit(**NJIT)
+def _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, ff, vv, fmax2, step):
+    """The team's array ``fs``: FIRE's scalars, the last step's energy and sums, the step."""
+    _put_fire_scalars(fs, dt, alpha, npos, mix_a, mix_b, zero)
+    fs[T_E] = e
+    fs[T_P] = p
+    fs[T_FF] = ff
+    fs[T_VV] = vv
+    fs[T_FMAX2] = fmax2
+    fs[T_STEP] = step
+
+
+@njit(**NJIT)
+def _fire_scalars(a):
+    """(dt, alpha, N_P>0, mix_a, mix_b, zero) from a FIRE state array (``state`` or the
+    team's, which share indices S_DT..S_ZERO)."""
+    return (a[S_DT], a[S_ALPHA], np.int64(a[S_NPOS]), a[S_MIXA], a[S_MIXB],
+            a[S_ZERO] != 0.0)
 # spins a member of _team_steps waits for the others to start before it gives up (tens of
 # ms: waking OpenMP's threads takes microseconds)
 _JOIN_SPINS = 1 << 21
@@ -684,12 +722,7 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
         if t == 0:
             fs[T_FAIL] = 1.0
         return
-    dt = fs[T_DT]
-    alpha = fs[T_ALPHA]
-    npos = np.int64(fs[T_NPOS])
-    mix_a = fs[T_MIXA]
-    mix_b = fs[T_MIXB]
-    zero = fs[T_ZERO] != 0.0
+    dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(fs)
     e = fs[T_E]
     p = fs[T_P]
     fsq = fs[T_FF]
@@ -754,18 +787,7 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
                                                                params)
         step += 1
     if t == 0:
-        fs[T_DT] = dt
-        fs[T_ALPHA] = alpha
-        fs[T_NPOS] = npos
-        fs[T_MIXA] = mix_a
-        fs[T_MIXB] = mix_b
-        fs[T_ZERO] = 1.0 if zero else 0.0
-        fs[T_E] = e
-        fs[T_P] = p
-        fs[T_FF] = fsq
-        fs[T_VV] = vv
-        fs[T_FMAX2] = fmax2
-        fs[T_STEP] = step
+        _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, fsq, vv, fmax2, step)
         fs[T_DISP2] = disp2
         fs[T_PENDING] = 1.0 if pending else 0.0
 
@@ -780,7 +802,7 @@ def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, rang
     costs about 2.2 us to enter and leave, a barrier 0.1 us, and a FIRE step had three
     regions. Runs until a stop rule holds (the driver then finds it too) or an update moves
     the particles past the list's bound (``fs[T_PENDING]``: the driver goes on from that
-    update). ``fs`` (15,): FIRE's scalars in and out (T_* indices). ``fs[T_FAIL]`` = 1: the
+    update). ``fs`` (T_SIZE,): FIRE's scalars in and out (T_* indices). ``fs[T_FAIL]`` = 1: the
     members did not all run at once (a threading layer that runs a region's iterations in
     turn), nothing was done."""
     n = v.shape[0]
@@ -893,12 +915,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     zero = True
     done = 0  # steps of earlier calls (continued minimisation)
     if state[S_DT] > 0.0:
-        dt = state[S_DT]
-        alpha = state[S_ALPHA]
-        npos = np.int64(state[S_NPOS])
-        mix_a = state[S_MIXA]
-        mix_b = state[S_MIXB]
-        zero = state[S_ZERO] != 0.0
+        dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(state)
         done = np.int64(state[S_STEPS])
     rebuilds = 1
     lim = inner if two else skin
@@ -1058,28 +1075,21 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         if team > 1:
             # the plain steps that follow, up to the next list event or stop, in one
             # parallel region (module sync): no region to enter per pass
-            fs = np.array([dt, alpha, float(npos), mix_a, mix_b, 1.0 if zero else 0.0, e, p,
-                           ff, vv, fmax2, float(step), 0.0, 0.0, 0.0])
+            fs = np.zeros(T_SIZE)
+            _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, ff, vv, fmax2, step)
             _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, ranges,
                         reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
                         done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs)
             if fs[T_FAIL] != 0.0:
                 team = 0  # the threads did not run at once: the ordinary regions from now
             else:
-                dt, alpha, mix_a, mix_b, e, p, ff, vv, fmax2 = fs[0], fs[1], fs[3], fs[4], \
-                    fs[6], fs[7], fs[8], fs[9], fs[10]
-                npos = np.int64(fs[T_NPOS])
-                zero = fs[T_ZERO] != 0.0
+                dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(fs)
+                e, p, ff, vv, fmax2 = fs[T_E], fs[T_P], fs[T_FF], fs[T_VV], fs[T_FMAX2]
                 step = np.int64(fs[T_STEP])
                 pending = fs[T_PENDING] != 0.0
                 disp2 = fs[T_DISP2]
     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
     wrap_positions(pos_out, images_out, h)
-    state[S_DT] = dt
-    state[S_ALPHA] = alpha
-    state[S_NPOS] = npos
-    state[S_MIXA] = mix_a
-    state[S_MIXB] = mix_b
-    state[S_ZERO] = 1.0 if zero else 0.0
+    _put_fire_scalars(state, dt, alpha, npos, mix_a, mix_b, zero)
     state[S_STEPS] = done + step
     return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne
