@@ -196,20 +196,28 @@ def _intruders(n, seed, relax=0):
     return p, ext
 
 
+@pytest.fixture(scope="module")
+def naive_intruders():
+    """The intruder system of 900 grains and its naive all-pairs Euler trajectory (200 steps
+    of dt 0.05, gamma 1: ~20 s, computed once for both engine paths)."""
+    p, ext = _intruders(900, 7)
+    dt, steps, gamma = 0.05, 200, 1.0
+    x, e_ref = reference.overdamped_euler(p.positions, p.diameters, p.typeid, p.box.to_matrix(),
+                                          ext, dt, gamma, steps)
+    return p, ext, dt, steps, gamma, x, e_ref
+
+
 @pytest.mark.parametrize("team", [0, 2])
-def test_overdamped_with_fast_movers_follows_naive_integration(team):
+def test_overdamped_with_fast_movers_follows_naive_integration(naive_intruders, team):
     """Grains driven through a packing escape the two-level list (their pairs from the side
     list); the trajectory still follows a naive all-pairs Euler integration to rounding, and
     the energy too: on the serial passes, and in the persistent two-thread region (team 2,
     the side list's forces added by its first member)."""
     if team and numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
-    p, ext = _intruders(900, 7)
+    p, ext, dt, steps, gamma, x, e_ref = naive_intruders
     pot = Harmonic()
     h = p.box.to_matrix()
-    dt, steps, gamma = 0.05, 200, 1.0
-    x, e_ref = reference.overdamped_euler(p.positions, p.diameters, p.typeid, h, ext, dt, gamma,
-                                          steps)
     kmat, kamat, rcmat = pot.matrices(p.types)
     pos, img = p.positions.copy(), p.images.copy()
     with num_threads(2 if team else 1):
