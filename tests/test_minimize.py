@@ -498,3 +498,34 @@ def test_fire_persistent_region_takes_the_steps_of_the_per_pass_regions(monkeypa
     (_, capped), (_, met) = runs[0]
     assert capped.rebuilds >= 2 and capped.filters > 5 and capped.reason == "max_steps"
     assert met.converged and met.reason == "force" and met.fmax < 2e-3
+
+
+def test_fire_persistent_region_runs_the_plain_steps():
+    """The persistent region really runs (not a silent fallback to the per-pass regions):
+    on 2 threads with a team of 2 it takes most steps (all but the list events); with team 0,
+    or a team of 2 on one thread (its start gives up), it takes none; the runs agree bitwise."""
+    import numba
+
+    from gelgrain._config import num_threads
+    from gelgrain._kernels import fire as kf
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
+    p = make_random(n=3000, phi=0.66, seed=5, frac_coated=0.4)
+    pot = Harmonic()
+    kmat, kamat, rcmat = pot.matrices(p.types)
+    outs = []
+    for threads, team in ((2, 2), (2, 0), (1, 2)):
+        pos, img, vel = p.positions.copy(), p.images.copy(), np.zeros((p.n, 3))
+        state = np.zeros(kf.N_STATE)
+        with num_threads(threads):
+            out = kf.fire_minimize(pos, img, p.diameters, p.typeid, kmat, kamat, rcmat,
+                                   pot.shift_well, p.box.to_matrix(), pot.cutoff_factor(p), 0.3,
+                                   0.05, 0.0, -np.inf, 300, FireParams().to_array(), 0, vel,
+                                   state, 2, threads == 1, team)
+        outs.append((pos, out))
+    (pos2, out2), (pos0, out0), (pos1, out1) = outs
+    assert out2[0] == 300 and out2[8] > 200  # list events: rebuild and filtering steps
+    assert out0[8] == 0 and out1[8] == 0
+    for pos, out in ((pos0, out0), (pos1, out1)):
+        assert np.array_equal(pos, pos2) and out[:8] == out2[:8]

@@ -191,7 +191,7 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
     else:
         st = FireState(convert_array(state.velocities, "state.velocities", (p.n, 3)).copy(),
                        convert_array(state.scalars, "state.scalars", (_kfire.N_STATE,)).copy())
-    steps, reason, e, fmax, rebuilds, filters, status, escaped = _kfire.fire_minimize(
+    steps, reason, e, fmax, rebuilds, filters, status, escaped, _team = _kfire.fire_minimize(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), factor, skin, inner_skin, ftol, float(etol), max_steps,
         params.to_array(), VARIANTS[variant], st.velocities, st.scalars, force_chunks(p.n),

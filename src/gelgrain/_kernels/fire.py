@@ -549,9 +549,10 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
                   inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial,
                   team):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
-    status, escaped): ``rebuilds`` list builds from the cells, ``filters`` inner-list
-    filterings, ``escaped`` particles escaped from the two-level list (counted once per
-    build; :mod:`gelgrain._kernels.escape`).
+    status, escaped, team_steps): ``rebuilds`` list builds from the cells, ``filters``
+    inner-list filterings, ``escaped`` particles escaped from the two-level list (counted once
+    per build; :mod:`gelgrain._kernels.escape`), ``team_steps`` the steps run in the
+    persistent region (``team`` below).
 
     Pairs are listed when closer than factor (r_i + r_j) + ``skin`` [length] (rebuilt from the
     cells when the two largest displacements since the build add up to more than ``skin``).
@@ -835,7 +836,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status, cstart = (
         _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
-        return 0, 0, np.nan, np.nan, 0, 0, status, 0
+        return 0, 0, np.nan, np.nan, 0, 0, status, 0, 0
     # two-level list (see fire_minimize): the force kernel runs over the pair ranges
     # ``ranges`` of (rows, nbr): the outer list from the cells (start_o, rows_o, nbr_o, built
     # at positions ref_o) or, while ``on``, the inner list filtered from it (rows_i, nbr_i, at
@@ -902,6 +903,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ns = np.uint64(kmat.shape[0])
     tshift = shift_table(h)
     escaped = 0  # particles escaped, all builds together
+    team_steps = 0  # steps run by _team_steps
     e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                           ku)
     dt = params[P_DT0]
@@ -932,7 +934,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             pending = False
         elif not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne
+            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne, team_steps
         elif e < etol:
             reason = REASON_ENERGY
             break
@@ -1006,7 +1008,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                                          cap)
                 if status != 0:
                     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-                    return step, 0, e, np.sqrt(fmax2), rebuilds, filters, status, escaped + ne
+                    return (step, 0, e, np.sqrt(fmax2), rebuilds, filters, status, escaped + ne,
+                            team_steps)
                 ng = gsrc.shape[0]
                 if f.shape[0] < n + ng:
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
@@ -1085,6 +1088,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             else:
                 dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(fs)
                 e, p, ff, vv, fmax2 = fs[T_E], fs[T_P], fs[T_FF], fs[T_VV], fs[T_FMAX2]
+                team_steps += np.int64(fs[T_STEP]) - step
                 step = np.int64(fs[T_STEP])
                 pending = fs[T_PENDING] != 0.0
                 disp2 = fs[T_DISP2]
@@ -1092,4 +1096,4 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     wrap_positions(pos_out, images_out, h)
     _put_fire_scalars(state, dt, alpha, npos, mix_a, mix_b, zero)
     state[S_STEPS] = done + step
-    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne
+    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne, team_steps
