@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_fire as bf
 import micro_engine as me
-from gelgrain._config import force_chunks, get_num_threads, team_threads
+from gelgrain._config import force_chunks, get_num_threads, team_threads, wave_mode
 from gelgrain._kernels import fire as kfire
 from gelgrain.minimize import INNER_SKIN, FireParams, FireState
 
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         kfire.fire_minimize(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat,
                             False, h, 1.0, bf.SKIN, INNER_SKIN, 0.0, -np.inf, 1, par, 0,
                             st.velocities, st.scalars, force_chunks(q.n),
-                            get_num_threads() == 1, team_threads())
+                            get_num_threads() == 1, team_threads(), wave_mode())
         u = -np.sort(-np.linalg.norm(q.positions + q.images @ h.T - x0, axis=1))
         for k in KS:
             if life[k] is None and u[k] + u[k + 1] > bf.SKIN:

@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_fire as bf
-from gelgrain._config import force_chunks, get_num_threads, num_threads, team_threads
+from gelgrain._config import force_chunks, get_num_threads, num_threads, team_threads, wave_mode
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
@@ -85,7 +85,7 @@ def run_fire(fm, p, steps, variant=0, inner=INNER_SKIN):
     out = fm(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat, False,
              q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, inner, 0.0, -np.inf, steps, par,
              variant, st.velocities, st.scalars, force_chunks(q.n), get_num_threads() == 1,
-             team_threads())
+             team_threads(), wave_mode())
     return (time.perf_counter() - t0, *out), q
 
 

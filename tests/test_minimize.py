@@ -148,7 +148,7 @@ def test_overdamped_matches_naive_euler(inner):
     kmat, kamat, rcmat = pot.matrices(p.types)
     _, rebuilds, filters, status, _ = kdyn.overdamped_run(
         p.positions.copy(), p.images.copy(), p.diameters, p.typeid, kmat, kamat, rcmat,
-        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False, 0)
+        pot.shift_well, h, pot.cutoff_factor(p), 0.3, inner, dt, gamma, n, ext, 2, False, 0, 1)
     assert status == 0 and rebuilds >= 2
     assert (filters > rebuilds) if inner > 0 else (filters == 0)
 
@@ -522,10 +522,94 @@ def test_fire_persistent_region_runs_the_plain_steps():
             out = kf.fire_minimize(pos, img, p.diameters, p.typeid, kmat, kamat, rcmat,
                                    pot.shift_well, p.box.to_matrix(), pot.cutoff_factor(p), 0.3,
                                    0.05, 0.0, -np.inf, 300, FireParams().to_array(), 0, vel,
-                                   state, 2, threads == 1, team)
+                                   state, 2, threads == 1, team, 1)
         outs.append((pos, out))
     (pos2, out2), (pos0, out0), (pos1, out1) = outs
     assert out2[0] == 300 and out2[8] > 200  # list events: rebuild and filtering steps
     assert out0[8] == 0 and out1[8] == 0
     for pos, out in ((pos0, out0), (pos1, out1)):
         assert np.array_equal(pos, pos2) and out[:8] == out2[:8]
+
+
+def test_block_needs_match_a_naive_scan():
+    """The wavefront's bookkeeping (module _kernels.wavefront) against NumPy on a list with
+    ghosts and four chunks: each block's need (one past the largest particle of its own chunk
+    that its pairs touch, at least its end), each chunk's prefix touched by other chunks, and
+    the blocks' pair ranges of an inner list filtered from the outer one."""
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels import pair as kp
+    from gelgrain._kernels import wavefront as kw
+
+    p = make_random(n=3000, phi=0.64, seed=2)
+    n = p.n
+    h = p.box.to_matrix()
+    nc = kc.cell_grid(h, float(p.diameters.max()) + 0.3)
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    xd, _, _, _, _, start, rows, nbr, gsrc, _, st = kf.resort_and_build(
+        xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
+        np.arange(n), h, nc, 1.0, 0.3, 0)
+    assert st == 0 and gsrc.size > 0
+    bounds = kp.chunk_bounds(start, 4)
+    need, ext = kw.block_needs(start, nbr, bounds, n, gsrc)
+    src = np.where(nbr >= n, gsrc[np.maximum(nbr.astype(np.int64) - n, 0)], nbr)
+    chunk_of = np.searchsorted(bounds, np.arange(n), side="right") - 1
+    row_chunk = chunk_of[rows]
+    own = chunk_of[src] == row_chunk
+    nb = kw.n_blocks(bounds)
+    assert need.shape == (4, nb) and nb == -(-np.diff(bounds).max() // kw.BLOCK)
+    for c in range(4):
+        lo, hi = bounds[c], bounds[c + 1]
+        foreign = src[(chunk_of[src] == c) & (row_chunk != c)]
+        assert ext[c] == max(lo, foreign.max() + 1 if foreign.size else lo)
+        for k in range(nb):
+            r0, r1 = min(lo + k * kw.BLOCK, hi), min(lo + (k + 1) * kw.BLOCK, hi)
+            sel = (rows >= r0) & (rows < r1) & own
+            assert need[c, k] == max(r1, src[sel].max() + 1 if sel.any() else r1)
+    assert (ext > bounds[:-1]).any()  # the chunks do touch each other's particles
+    # an inner list: the blocks' first pairs, chunk by chunk
+    rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
+    ranges = np.empty((4, 2), np.int64)
+    kc.filter_pairs(xd, start, rows, nbr, 1.0, 0.05, bounds, rows_i, nbr_i, ranges)
+    bp = kw.block_pairs(rows_i, ranges, bounds, nb)
+    for c in range(4):
+        seg = rows_i[ranges[c, 0]:ranges[c, 1]]
+        for k in range(nb + 1):
+            r = min(bounds[c] + k * kw.BLOCK, bounds[c + 1])
+            assert bp[c, k] == ranges[c, 0] + np.count_nonzero(seg < r)
+
+
+@pytest.mark.parametrize("variant", [0, 1])
+def test_fire_wavefront_sweeps_are_bitwise_the_plain_passes(variant):
+    """FIRE's plain steps as wavefront sweeps (the update of each block's particles just
+    before its pairs' forces) give bitwise the run of the separate passes: the same positions,
+    energy, steps and list events, on one thread and in the two-thread persistent region,
+    with the sweeps forecast to pass the list's bound run as passes (wave 1), or all steps as
+    sweeps (wave 2, those that pass it thrown away). And the sweeps do run."""
+    import numba
+
+    from gelgrain._config import num_threads
+    from gelgrain._kernels import fire as kf
+
+    p = make_random(n=3000, phi=0.66, seed=5, frac_coated=0.4)
+    pot = Harmonic()
+    kmat, kamat, rcmat = pot.matrices(p.types)
+    two = numba.config.NUMBA_NUM_THREADS >= 2
+    cases = [(1, 0, 0), (1, 0, 1), (1, 0, 2)] + ([(2, 2, 1), (2, 2, 2)] if two else [])
+    outs = []
+    for threads, team, wave in cases:
+        pos, img, vel = p.positions.copy(), p.images.copy(), np.zeros((p.n, 3))
+        state = np.zeros(kf.N_STATE)
+        with num_threads(threads):
+            out = kf.fire_minimize(pos, img, p.diameters, p.typeid, kmat, kamat, rcmat,
+                                   pot.shift_well, p.box.to_matrix(), pot.cutoff_factor(p), 0.3,
+                                   0.05, 0.0, -np.inf, 300, FireParams().to_array(), variant,
+                                   vel, state, 2, threads == 1, team, wave)
+        outs.append((pos, vel, out))
+    pos0, vel0, out0 = outs[0]
+    assert out0[0] == 300 and out0[4] >= 2 and out0[5] > 5 and out0[9] == 0
+    for (_, _team, wave), (pos, vel, out) in zip(cases[1:], outs[1:], strict=True):
+        assert np.array_equal(pos, pos0) and np.array_equal(vel, vel0) and out[:8] == out0[:8]
+        plain = 300 - out[4] - out[5]  # steps without a list event, about
+        assert out[9] > (0.5 if wave == 1 else 0.9) * plain
+    assert outs[2][2][9] > outs[1][2][9]  # wave 2 sweeps before the list events too

@@ -113,6 +113,16 @@ def team_threads() -> int:
     return nthr if numba.threading_layer() in _TEAM_LAYERS else 0
 
 
+def wave_mode() -> int:
+    """FIRE's wavefront steps (:mod:`gelgrain._kernels.wavefront`): 1 (default) on, 0 off
+    (``GELGRAIN_WAVE=0``, for A/B runs; the results are the same either way), 2 also for the
+    steps expected to end at a list event (``GELGRAIN_WAVE=2``: tests)."""
+    env = os.environ.get("GELGRAIN_WAVE", "1")
+    if env not in ("0", "1", "2"):
+        raise ValueError(f"GELGRAIN_WAVE = {env!r}; expected 0, 1 or 2")
+    return int(env)
+
+
 @contextlib.contextmanager
 def num_threads(n: int):
     """Temporarily run numba's parallel kernels on ``n`` threads.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._config import force_chunks, get_num_threads, team_threads
+from ._config import force_chunks, get_num_threads, team_threads, wave_mode
 from ._kernels import dynamics as _kdyn
 from ._validate import check_int, check_real, convert_array
 from .errors import raise_for_status
@@ -58,6 +58,6 @@ def overdamped(system, potential: Harmonic | None = None, *, dt: float = 0.05, n
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), potential.cutoff_factor(p), skin, inner_skin, dt, gamma, n_steps,
         np.ascontiguousarray(ext), force_chunks(p.n), get_num_threads() == 1,
-        team_threads())
+        team_threads(), wave_mode())
     raise_for_status(status, "overdamped")
     return p, float(e)

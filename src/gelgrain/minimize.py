@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ._config import force_chunks, get_num_threads, team_threads
+from ._config import force_chunks, get_num_threads, team_threads, wave_mode
 from ._kernels import fire as _kfire
 from ._validate import check_int, check_real, convert_array
 from .errors import raise_for_status
@@ -191,11 +191,12 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
     else:
         st = FireState(convert_array(state.velocities, "state.velocities", (p.n, 3)).copy(),
                        convert_array(state.scalars, "state.scalars", (_kfire.N_STATE,)).copy())
-    steps, reason, e, fmax, rebuilds, filters, status, escaped, _team = _kfire.fire_minimize(
+    out = _kfire.fire_minimize(
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), factor, skin, inner_skin, ftol, float(etol), max_steps,
         params.to_array(), VARIANTS[variant], st.velocities, st.scalars, force_chunks(p.n),
-        get_num_threads() == 1, team_threads())
+        get_num_threads() == 1, team_threads(), wave_mode())
+    steps, reason, e, fmax, rebuilds, filters, status, escaped = out[:8]
     raise_for_status(status, "fire")
     res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
                          float(e), float(fmax), int(rebuilds), int(filters), st,

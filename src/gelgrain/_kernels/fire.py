@@ -44,17 +44,23 @@ from .pair import (
     _serial_sum,
     chunk_bounds,
     chunk_reach,
-    force_chunk,
+    force_range,
     forces_filter_acc,
     forces_filter_acc_serial,
-    forces_ranges_acc,
-    forces_ranges_acc_serial,
     ghost_positions,
     pair_ranges,
     uniform_repulsion,
     update_ghosts,
 )
 from .sync import SYNC_SIZE, barrier, team_join
+from .wavefront import (
+    block_needs,
+    block_pairs,
+    force_blocks,
+    forces_blocks,
+    forces_blocks_serial,
+    n_blocks,
+)
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -421,12 +427,11 @@ def _dots_on(serial, v, f, fbuf, dt, inv_m, kick, gsrc, reach):
 
 
 @njit(**NJIT)
-def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f, ku):
+def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku):
     if serial:
-        return forces_ranges_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
-                                        ranges, fbuf, f, ku)
-    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                             f, ku)
+        return forces_blocks_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp,
+                                    fbuf, f, ku)
+    return forces_blocks(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku)
 
 
 @njit(**NJIT)
@@ -547,12 +552,13 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
 @njit(**NJIT)
 def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
                   inner, ftol, etol, max_steps, params, variant, vel, state, nchunk, serial,
-                  team):
+                  team, wave_mode):
     """Minimise the energy in place. Returns (steps, reason, energy, fmax, rebuilds, filters,
-    status, escaped, team_steps): ``rebuilds`` list builds from the cells, ``filters``
-    inner-list filterings, ``escaped`` particles escaped from the two-level list (counted once
-    per build; :mod:`gelgrain._kernels.escape`), ``team_steps`` the steps run in the
-    persistent region (``team`` below).
+    status, escaped, team_steps, wave_steps): ``rebuilds`` list builds from the cells,
+    ``filters`` inner-list filterings, ``escaped`` particles escaped from the two-level list
+    (counted once per build; :mod:`gelgrain._kernels.escape`), ``team_steps`` the steps run
+    in the persistent region (``team`` below), ``wave_steps`` the steps run as wavefront
+    sweeps (``wave_mode`` below).
 
     Pairs are listed when closer than factor (r_i + r_j) + ``skin`` [length] (rebuilt from the
     cells when the two largest displacements since the build add up to more than ``skin``).
@@ -583,7 +589,11 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     regions (:func:`gelgrain._config.parallel_and_serial`; the same results). ``team`` > 1
     (:func:`gelgrain._config.team_threads`): the steps between list events run in one
     parallel region of that many threads (:func:`_team_steps`; the same results again); 0:
-    a parallel region per pass.
+    a parallel region per pass. ``wave_mode`` (:func:`gelgrain._config.wave_mode`) 1: the
+    plain steps of the persistent region, or of one thread, run as wavefront sweeps (the
+    update and the forces in one sweep, module :mod:`gelgrain._kernels.wavefront`) unless
+    the step is expected to need a list event (the same results again); 0: never; 2: always,
+    even before a list event (tests: the sweep is then thrown away).
 
     ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
     steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
@@ -596,7 +606,7 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     perm = np.arange(n)
     out = _fire_core(xd, images.copy(), species.copy(), perm, kmat, kamat, rcmat, shift, h,
                      factor, skin, inner, ftol, etol, max_steps, params, variant, vel.copy(),
-                     state, pos, images, vel, nchunk, serial, team)
+                     state, pos, images, vel, nchunk, serial, team, wave_mode)
     return out
 
 
@@ -670,8 +680,8 @@ def _fire_decide(p, ff, vv, dt, alpha, npos, params):
 # the state array of _team_steps: FIRE's scalars in and out (the first six as in ``state``,
 # S_DT..S_ZERO), then its exit
 (T_DT, T_ALPHA, T_NPOS, T_MIXA, T_MIXB, T_ZERO, T_E, T_P, T_FF, T_VV, T_FMAX2, T_STEP,
- T_DISP2, T_PENDING, T_FAIL) = range(15)
-T_SIZE = 15
+ T_DISP2, T_PENDING, T_FAIL, T_WAVES) = range(16)
+T_SIZE = 16
 
 
 @njit(**NJIT)
@@ -706,20 +716,94 @@ def _fire_scalars(a):
 # spins a member of _team_steps waits for the others to start before it gives up (tens of
 # ms: waking OpenMP's threads takes microseconds)
 _JOIN_SPINS = 1 << 21
+# a plain step runs as one wavefront sweep (update and forces, _wave_chunk) unless the
+# displacement bound, its last growth extrapolated _WAVE_AHEAD steps, would pass the list's
+# (or the side list's): then the update pass runs alone and the bound is checked before any
+# force. A sweep that passes the bound is thrown away (its forces zeroed), and the driver goes
+# on from its update, as after the update pass
+_WAVE_AHEAD = 2.0
+# particles a wavefront sweep updates at once, at least (fewer, longer update calls; ~100 KB)
+_WAVE_ROWS = 1024
+
+
+@njit(**NJIT)
+def _sync(sync, team, gen):
+    """:func:`gelgrain._kernels.sync.barrier` of a team (nothing for a team of one)."""
+    if team > 1:
+        return barrier(sync, team, gen)
+    return gen + 1
+
+
+@njit(**NJIT)
+def _wave_update(x, vf, ff, rf, xd, gsrc, gshift, lo, hi, dt, inv_m, a, b, halfback, mode,
+                 best, second):
+    """The update of particles lo..hi (:func:`_update_chunk`) and of their ghosts, its two
+    largest squared displacements folded into (best, second)."""
+    if hi <= lo:
+        return best, second
+    n = rf.shape[0] // 3
+    b1, b2 = _update_chunk(x, vf, ff, rf, lo, hi, dt, inv_m, a, b, halfback, mode)
+    glo, ghi = _ghost_span(gsrc, lo, hi)
+    ghost_positions(xd, n, gsrc, gshift, glo, ghi)
+    best, second = top_two(b1, best, second)
+    return top_two(b2, best, second)
+
+
+@njit(**NJIT)
+def _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt, inv_m, a, b, halfback, mode, species,
+                ns, tab, ku, rows, nbr, bp, need, ext, bnd, fbuf, f, best, second):
+    """Force chunk ``k`` of a wavefront step (module :mod:`gelgrain._kernels.wavefront`): from
+    the end ``ext[k]`` of its prefix (updated before), the update of its particles up to
+    ``need[k, q]`` before the pairs of each block q (``bp``), to its end ``bnd[k + 1]``
+    after the last; returns (energy, best, second), the energy summed by block as
+    :func:`gelgrain._kernels.wavefront.force_blocks` sums it."""
+    u = ext[k]
+    e = 0.0
+    none = np.empty(0, rows.dtype)
+    nomask = np.empty(0, np.uint8)
+    for q in range(bp.shape[1] - 1):
+        nd = need[k, q]
+        if nd > u:
+            nd = min(max(nd, u + _WAVE_ROWS), bnd[k + 1])
+            best, second = _wave_update(x, vf, ff, rf, xd, gsrc, gshift, u, nd, dt, inv_m, a,
+                                        b, halfback, mode, best, second)
+            u = nd
+        e += force_range(k, xd, species, ns, tab, rows, nbr, bp[k, q], bp[k, q + 1], fbuf, f,
+                         ku, none, nomask)
+    best, second = _wave_update(x, vf, ff, rf, xd, gsrc, gshift, u, bnd[k + 1], dt, inv_m, a, b,
+                                halfback, mode, best, second)
+    return e, best, second
+
+
+@njit(**NJIT)
+def _unforce(t, team, f, fbuf, reach, n, ng, bnd, k0, k1):
+    """Member ``t``'s share of zeroing what a thrown-away sweep wrote: the real rows of its
+    chunks ``k0..k1``, its part of the ghost rows, its chunks' buffers in their reach."""
+    f[bnd[k0]:bnd[k1], :] = 0.0
+    f[n + t * ng // team:n + (t + 1) * ng // team, :] = 0.0
+    for k in range(max(k0, 1), k1):
+        fbuf[k - 1, reach[k, 0]:reach[k, 1]] = 0.0
+        fbuf[k - 1, n + reach[k, 2]:n + reach[k, 3]] = 0.0
 
 
 @njit(**NJIT)
 def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab,
-                 ku, rows, nbr, ranges, reach, gsrc, gshift, params, variant, lim2, ftol2,
+                 ku, rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2, ftol2,
                  etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart,
-                 dpart, ech, fs):
-    """Member ``t`` of :func:`_team_steps`: FIRE's plain steps, its pass chunks and force
-    chunks (contiguous blocks of each, one block per member), a barrier after each pass.
-    Every member takes the same decisions from the same chunk sums, in the driver's order
-    (so the steps are bitwise those of the ordinary regions). The member of force chunk 0,
-    the only one that writes into ``f``, adds the side list's forces after it, as the driver
-    does after the whole force pass (its energy in ``ech[nfc]``)."""
-    if not team_join(sync, team, _JOIN_SPINS):
+                 dpart, ech, fs, need, ext, bnd, wpart, wave_mode):
+    """Member ``t`` of :func:`_team_steps` (or the only one, ``team`` = 1, of
+    :func:`_serial_steps`): FIRE's plain steps, its pass chunks and force chunks (contiguous
+    blocks of each, one block per member), a barrier after each pass. Every member takes the
+    same decisions from the same chunk sums, in the driver's order (so the steps are bitwise
+    those of the ordinary regions). The member of force chunk 0, the only one that writes
+    into ``f``, adds the side list's forces after it, as the driver does after the whole force
+    pass (its energy in ``ech[nfc]``).
+
+    ``wave_mode`` 1: steps whose displacement bound is not expected to pass the list's run as
+    wavefront sweeps (:func:`_wave_chunk`; the prefixes ``ext`` of the member's chunks first,
+    then a barrier; ``wavefront`` module); 2: every step (tests); 0: none. ``fs[T_DISP2]`` in:
+    the driver's last displacement bound (0 after a list event)."""
+    if team > 1 and not team_join(sync, team, _JOIN_SPINS):
         if t == 0:
             fs[T_FAIL] = 1.0
         return
@@ -733,13 +817,22 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
     inv_m = 1.0 / params[P_MASS]
     nch = upart.shape[0]
     nfc = ech.shape[0] - 1
+    n = vf.shape[0] // 3
+    ng = gsrc.shape[0]
     c0 = t * nch // team
     c1 = (t + 1) * nch // team
     k0 = t * nfc // team
     k1 = (t + 1) * nfc // team
     gen = 0
     pending = False
-    disp2 = 0.0
+    disp2 = fs[T_DISP2]
+    lim = np.sqrt(lim2)
+    # the bound's last two values (and the side list's), for the wavefront's forecast
+    s0 = np.sqrt(disp2)
+    s1 = s0
+    q0 = 0.0
+    q1 = 0.0
+    waves = 0
     while True:
         if not (np.isfinite(e) and np.isfinite(fsq)) or e < etol or fmax2 < ftol2:
             break
@@ -758,27 +851,62 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
         elif not zero:
             a = mix_a
             b = mix_b
-        for c in range(c0, c1):
-            _update_pass(c, nch, xd, x, vf, ff, rf, dt, inv_m, a, b, halfback, mode, gsrc,
-                         gshift, upart)
-        gen = barrier(sync, team, gen)
-        disp2 = pair_bound2(upart)
+        wave = wave_mode == 2 or (
+            wave_mode == 1 and s1 + _WAVE_AHEAD * max(s1 - s0, 0.0) <= lim
+            and (ne == 0 or q1 + _WAVE_AHEAD * max(q1 - q0, 0.0) <= sigma))
+        if wave:
+            best = 0.0
+            second = 0.0
+            for k in range(k0, k1):
+                best, second = _wave_update(x, vf, ff, rf, xd, gsrc, gshift, bnd[k], ext[k], dt,
+                                            inv_m, a, b, halfback, mode, best, second)
+            gen = _sync(sync, team, gen)
+            for k in range(k0, k1):
+                ech[k], best, second = _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt,
+                                                   inv_m, a, b, halfback, mode, species, ns,
+                                                   tab, ku, rows, nbr, bp, need, ext, bnd,
+                                                   fbuf, f, best, second)
+            wpart[t, 0] = best
+            wpart[t, 1] = second
+            gen = _sync(sync, team, gen)
+            disp2 = pair_bound2(wpart)
+        else:
+            for c in range(c0, c1):
+                _update_pass(c, nch, xd, x, vf, ff, rf, dt, inv_m, a, b, halfback, mode, gsrc,
+                             gshift, upart)
+            gen = _sync(sync, team, gen)
+            disp2 = pair_bound2(upart)
         side_due = False
+        qs = 0.0
         if ne > 0:
             ue1, ue2 = escaped_moves(xd, elist, ne, xs)
-            side_due = ue1 + max(np.sqrt(disp2) + w_side, ue2) > sigma
+            qs = ue1 + max(np.sqrt(disp2) + w_side, ue2)
+            side_due = qs > sigma
+        s0 = s1
+        s1 = np.sqrt(disp2)
+        q0 = q1
+        q1 = qs
         if disp2 > lim2 or side_due:
+            if wave:
+                _unforce(t, team, f, fbuf, reach, n, ng, bnd, k0, k1)
             pending = True  # the driver goes on with this step's list event
             break
-        for k in range(k0, k1):
-            ech[k] = force_chunk(k, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, ku)
-            if k == 0 and nsp > 0:
-                ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
-        gen = barrier(sync, team, gen)
+        if wave:
+            waves += 1
+            if nsp > 0:
+                if k0 == 0 and k1 > 0:  # the member of force chunk 0
+                    ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
+                gen = _sync(sync, team, gen)
+        else:
+            for k in range(k0, k1):
+                ech[k] = force_blocks(k, xd, species, ns, tab, rows, nbr, bp, fbuf, f, ku)
+                if k == 0 and nsp > 0:
+                    ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
+            gen = _sync(sync, team, gen)
         for c in range(c0, c1):
             _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, 0.5 * dt * inv_m,
                        variant == 0, gsrc, reach, dpart)
-        gen = barrier(sync, team, gen)
+        gen = _sync(sync, team, gen)
         e = _serial_sum(ech[:nfc])
         if nsp > 0:
             e += ech[nfc]
@@ -791,12 +919,29 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
         _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, fsq, vv, fmax2, step)
         fs[T_DISP2] = disp2
         fs[T_PENDING] = 1.0 if pending else 0.0
+        fs[T_WAVES] = waves
+
+
+@njit(**NJIT)
+def _step_arrays(v, f, fbuf, ref, reach, nfc, team, n):
+    """Flat views and the members' shared arrays of :func:`_team_member`."""
+    vf = v.reshape(n * 3)
+    ff = f.reshape(f.shape[0] * 3)
+    rf = ref.reshape(n * 3)
+    fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
+    ga, alo, ahi = _dots_first_buffer(fb, reach, n)
+    upart = np.zeros((_pass_chunks(n), 2))
+    dpart = np.zeros((upart.shape[0], 4))
+    ech = np.zeros(nfc + 1)
+    sync = np.zeros(SYNC_SIZE, np.int64)
+    wpart = np.zeros((team, 2))
+    return vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart
 
 
 @njit(**NJIT_PAR)
-def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, ranges, reach, gsrc,
+def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach, gsrc,
                 gshift, params, variant, lim2, ftol2, etol, max_steps, done, elist, ne, xs,
-                w_side, sigma, sa, sb, ssh, nsp, fs):
+                w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bnd, wave_mode):
     """FIRE's plain steps (no list event: no rebuild, filtering or side-list build) in one
     parallel region of ``team`` members on as many threads, which meet at a spin barrier
     between the passes (module sync) instead of ending the region: on 2 threads a region
@@ -808,26 +953,35 @@ def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, rang
     turn), nothing was done."""
     n = v.shape[0]
     x = xd.reshape(xd.shape[0] * 4)
-    vf = v.reshape(n * 3)
-    ff = f.reshape(f.shape[0] * 3)
-    rf = ref.reshape(n * 3)
-    fb = fbuf.reshape(fbuf.shape[0], fbuf.shape[1] * 3)
-    ga, alo, ahi = _dots_first_buffer(fb, reach, n)
-    upart = np.zeros((_pass_chunks(n), 2))
-    dpart = np.zeros((upart.shape[0], 4))
-    ech = np.zeros(ranges.shape[0] + 1)
-    sync = np.zeros(SYNC_SIZE, np.int64)
+    vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart = _step_arrays(
+        v, f, fbuf, ref, reach, bp.shape[0], team, n)
     for t in prange(team):
         _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns,
-                     tab, ku, rows, nbr, ranges, reach, gsrc, gshift, params, variant, lim2,
+                     tab, ku, rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2,
                      ftol2, etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh,
-                     nsp, upart, dpart, ech, fs)
+                     nsp, upart, dpart, ech, fs, need, ext, bnd, wpart, wave_mode)
+
+
+@njit(**NJIT)
+def _serial_steps(xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach, gsrc,
+                  gshift, params, variant, lim2, ftol2, etol, max_steps, done, elist, ne, xs,
+                  w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bnd, wave_mode):
+    """:func:`_team_steps` on the calling thread (numba on one thread): one member, no
+    region, no barrier; the same steps and results."""
+    n = v.shape[0]
+    x = xd.reshape(xd.shape[0] * 4)
+    vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart = _step_arrays(
+        v, f, fbuf, ref, reach, bp.shape[0], 1, n)
+    _team_member(0, 1, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab, ku,
+                 rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2, ftol2, etol,
+                 max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart, dpart,
+                 ech, fs, need, ext, bnd, wpart, wave_mode)
 
 
 @njit(**NJIT)
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out,
-               nchunk, serial, team):
+               nchunk, serial, team, wave_mode):
     n = xd.shape[0]
     nc = cell_grid(h, factor * 2.0 * np.max(xd[:, 3]) + skin)
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
@@ -836,7 +990,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status, cstart = (
         _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
     if status != 0:
-        return 0, 0, np.nan, np.nan, 0, 0, status, 0, 0
+        return 0, 0, np.nan, np.nan, 0, 0, status, 0, 0, 0
     # two-level list (see fire_minimize): the force kernel runs over the pair ranges
     # ``ranges`` of (rows, nbr): the outer list from the cells (start_o, rows_o, nbr_o, built
     # at positions ref_o) or, while ``on``, the inner list filtered from it (rows_i, nbr_i, at
@@ -852,6 +1006,10 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     bounds = chunk_bounds(start_o, nchunk)
     ranges = pair_ranges(start_o, bounds)
     reach = chunk_reach(nbr_o, ranges, bounds, n)
+    # the force chunks' row blocks (module wavefront): what each block needs updated, from the
+    # outer list; the blocks' pair ranges in the list the forces run over
+    nb = n_blocks(bounds)
+    need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
     ref_o = np.empty((0, 3))
     filters = 0
     if two:
@@ -862,6 +1020,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         nbr = nbr_i
         filters = 1
         ref_o = xd[:n, :3].copy()
+    bp = block_pairs(rows, ranges, bounds, nb)
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
@@ -904,8 +1063,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     tshift = shift_table(h)
     escaped = 0  # particles escaped, all builds together
     team_steps = 0  # steps run by _team_steps
-    e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
-                          ku)
+    wave_steps = 0  # steps run as wavefront sweeps
+    e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku)
     dt = params[P_DT0]
     alpha0 = params[P_ALPHA0]
     inv_m = 1.0 / params[P_MASS]
@@ -934,7 +1093,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             pending = False
         elif not (np.isfinite(e) and np.isfinite(ff)):
             _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
-            return step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne, team_steps
+            return (step, 0, e, np.sqrt(fmax2), rebuilds, filters, 1, escaped + ne, team_steps,
+                    wave_steps)
         elif e < etol:
             reason = REASON_ENERGY
             break
@@ -956,6 +1116,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             disp2 = _update_on(serial, xd, v, f, ref, dt, inv_m, mix_a, mix_b, False, 0, gsrc,
                                gshift)
         side_due = False
+        reset = False
         us = 0.0
         if ne > 0:
             # the side list of the escaped particles (module escape): exact while
@@ -1009,7 +1170,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 if status != 0:
                     _put_back(perm, xd, images, v, pos_out, images_out, vel_out)
                     return (step, 0, e, np.sqrt(fmax2), rebuilds, filters, status, escaped + ne,
-                            team_steps)
+                            team_steps, wave_steps)
                 ng = gsrc.shape[0]
                 if f.shape[0] < n + ng:
                     f = np.zeros((n + ng + ng // 4 + 64, 3))
@@ -1028,6 +1189,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ranges = pair_ranges(start_o, bounds)
                 reach = chunk_reach(nbr_o, ranges, bounds, n)
                 zero_reach(fbuf, reach, n)
+                nb = n_blocks(bounds)
+                need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
                 lim = skin
                 # the inner list again, unless the last outer list lasted only a few steps
                 on = two and (on or step - last_list >= 2 * _FAST_STEPS)
@@ -1057,6 +1220,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                     nsp = side_build(xd, h, tshift, nc, cstart, mask, elist, ne, xs, factor,
                                      sigma, sa, sb, ssh)
             lim2 = lim * lim
+            reset = full or refilter  # the displacements count from here
+            bp = block_pairs(rows, ranges, bounds, nb)
         if refilter:
             # the filtering and this step's forces in one pass over the outer list (without
             # the escaped particles' pairs, the side list's)
@@ -1064,9 +1229,10 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                                  pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
                                  rows_i, nbr_i, ranges, mask if ne > 0 else nomask)
             refilter = False
+            bp = block_pairs(rows, ranges, bounds, nb)
         else:
-            e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
-                                  fbuf, f, ku)
+            e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf,
+                          f, ku)
         if nsp > 0:
             e += side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
         p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, dt, inv_m, variant == 0, gsrc,
@@ -1075,20 +1241,31 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             dt, alpha, npos, mix_a, mix_b, zero = _fire_decide(p, ff, vv, dt, alpha, npos,
                                                                params)
         step += 1
-        if team > 1:
+        if team > 1 or (serial and wave_mode > 0):
             # the plain steps that follow, up to the next list event or stop, in one
-            # parallel region (module sync): no region to enter per pass
+            # parallel region (module sync): no region to enter per pass; on one thread, the
+            # same steps on this thread (as wavefront sweeps, module wavefront)
             fs = np.zeros(T_SIZE)
             _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, ff, vv, fmax2, step)
-            _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, ranges,
-                        reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
-                        done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs)
+            fs[T_DISP2] = 0.0 if reset else disp2
+            if team > 1:
+                _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp,
+                            reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
+                            done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need, ext,
+                            bounds, wave_mode)
+            else:
+                _serial_steps(xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach,
+                              gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
+                              done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need,
+                              ext, bounds, wave_mode)
             if fs[T_FAIL] != 0.0:
                 team = 0  # the threads did not run at once: the ordinary regions from now
             else:
                 dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(fs)
                 e, p, ff, vv, fmax2 = fs[T_E], fs[T_P], fs[T_FF], fs[T_VV], fs[T_FMAX2]
-                team_steps += np.int64(fs[T_STEP]) - step
+                if team > 1:
+                    team_steps += np.int64(fs[T_STEP]) - step
+                wave_steps += np.int64(fs[T_WAVES])
                 step = np.int64(fs[T_STEP])
                 pending = fs[T_PENDING] != 0.0
                 disp2 = fs[T_DISP2]
@@ -1096,4 +1273,5 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     wrap_positions(pos_out, images_out, h)
     _put_fire_scalars(state, dt, alpha, npos, mix_a, mix_b, zero)
     state[S_STEPS] = done + step
-    return step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne, team_steps
+    return (step, reason, e, np.sqrt(fmax2), rebuilds, filters, 0, escaped + ne, team_steps,
+            wave_steps)

@@ -422,20 +422,28 @@ def update_ghosts(xd, n, gsrc, gshift):
 
 
 @njit(**NJIT)
-def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
-    """Force chunk ``c`` of :func:`forces_ranges_acc` (``ns``, ``tab``: the species count
-    and :func:`_pair_table`); returns its energy."""
+def force_range(c, xd, species, ns, tab, rows, nbr, plo, phi, fbuf, f, k_uniform, none,
+                nomask):
+    """Pairs ``plo``..``phi`` of force chunk ``c`` (forces into ``f`` for chunk 0, else into
+    ``fbuf[c - 1]``; ``ns``, ``tab``: the species count and :func:`_pair_table`); returns
+    their energy. ``none`` / ``nomask``: empty arrays of the types of ``rows`` and uint8 (the
+    unused filter and mask arguments of :func:`_pair_loop`; made once by the caller, not at
+    every call)."""
     fb = f if c == 0 else fbuf[c - 1]
-    plo = ranges[c, 0]
-    phi = ranges[c, 1]
-    none = np.empty(0, rows.dtype)
-    nomask = np.empty(0, np.uint8)
     # literal flags at every call: one branch-free loop each (see _pair_loop)
     if k_uniform > 0.0:
         return _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
                           fb, 1.0, 0.0, none, none, False, nomask)[0]
     return _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb, 1.0,
                       0.0, none, none, False, nomask)[0]
+
+
+@njit(**NJIT)
+def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
+    """Force chunk ``c`` of :func:`forces_ranges_acc` (``ns``, ``tab``: the species count
+    and :func:`_pair_table`); returns its energy."""
+    return force_range(c, xd, species, ns, tab, rows, nbr, ranges[c, 0], ranges[c, 1], fbuf,
+                       f, k_uniform, np.empty(0, rows.dtype), np.empty(0, np.uint8))
 
 
 def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
