@@ -207,13 +207,13 @@ def naive_intruders():
     return p, ext, dt, steps, gamma, x, e_ref
 
 
-@pytest.mark.parametrize(("team", "wave"), [(0, 0), (0, 2), (2, 0), (2, 2)])
+@pytest.mark.parametrize(("team", "wave"), [(0, 0), (0, 3), (2, 0), (2, 3)])
 def test_overdamped_with_fast_movers_follows_naive_integration(naive_intruders, team, wave):
     """Grains driven through a packing escape the two-level list (their pairs from the side
     list); the trajectory still follows a naive all-pairs Euler integration to rounding, and
     the energy too: on the serial passes, and in the persistent two-thread region (team 2,
     the side list's forces added by its first member); as plain passes (wave 0) and as
-    wavefront sweeps at every step (wave 2: the side list's forces after the sweep, the
+    wavefront sweeps at every step (wave 3: the side list's forces after the sweep, the
     sweeps before a list event thrown away)."""
     if team and numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
@@ -237,8 +237,8 @@ def test_fire_with_escapes_is_bitwise_the_same_on_one_and_two_threads():
     escaped particles agree bitwise whatever the thread count (serial twins or not, a
     parallel region per pass or the persistent two-thread region; on one thread a team of 2
     cannot start, and the run falls back to the regions), and whether the steps run as
-    plain passes or as wavefront sweeps (wave 1, and 2: every step, the sweeps before a list
-    event thrown away)."""
+    plain passes or as wavefront sweeps (wave 1 and 2, and 3: every step, the sweeps before
+    a list event thrown away)."""
     p, ext = _intruders(3000, 9, relax=300)  # relaxed: only the driven grains move fast
     pot = Harmonic()
     kmat, kamat, rcmat = pot.matrices(p.types)
@@ -246,8 +246,8 @@ def test_fire_with_escapes_is_bitwise_the_same_on_one_and_two_threads():
     threads2 = min(2, numba.config.NUMBA_NUM_THREADS)
     for threads, serial, team, wave in ((1, True, 0, 0), (threads2, False, 0, 0),
                                         (1, False, 0, 0), (threads2, False, 2, 0),
-                                        (1, False, 2, 0), (1, True, 0, 1), (1, True, 0, 2),
-                                        (threads2, False, 2, 1), (threads2, False, 2, 2)):
+                                        (1, False, 2, 0), (1, True, 0, 1), (1, True, 0, 3),
+                                        (threads2, False, 2, 2), (threads2, False, 2, 3)):
         pos, img = p.positions.copy(), p.images.copy()
         with num_threads(threads):
             out = kdyn.overdamped_run(pos, img, p.diameters, p.typeid, kmat, kamat, rcmat,

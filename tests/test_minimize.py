@@ -584,8 +584,9 @@ def test_fire_wavefront_sweeps_are_bitwise_the_plain_passes(variant):
     """FIRE's plain steps as wavefront sweeps (the update of each block's particles just
     before its pairs' forces) give bitwise the run of the separate passes: the same positions,
     energy, steps and list events, on one thread and in the two-thread persistent region,
-    with the sweeps forecast to pass the list's bound run as passes (wave 1), or all steps as
-    sweeps (wave 2, those that pass it thrown away). And the sweeps do run."""
+    with the sweeps forecast to pass the list's bound run as passes (wave 1 on one thread, 2
+    in the region), or all steps as sweeps (wave 3, those that pass it thrown away). And the
+    sweeps do run, and wave 1 leaves the region's steps alone."""
     import numba
 
     from gelgrain._config import num_threads
@@ -595,7 +596,8 @@ def test_fire_wavefront_sweeps_are_bitwise_the_plain_passes(variant):
     pot = Harmonic()
     kmat, kamat, rcmat = pot.matrices(p.types)
     two = numba.config.NUMBA_NUM_THREADS >= 2
-    cases = [(1, 0, 0), (1, 0, 1), (1, 0, 2)] + ([(2, 2, 1), (2, 2, 2)] if two else [])
+    cases = [(1, 0, 0), (1, 0, 1), (1, 0, 3)] + ([(2, 2, 2), (2, 2, 3), (2, 2, 1)] if two
+                                                 else [])
     outs = []
     for threads, team, wave in cases:
         pos, img, vel = p.positions.copy(), p.images.copy(), np.zeros((p.n, 3))
@@ -608,8 +610,11 @@ def test_fire_wavefront_sweeps_are_bitwise_the_plain_passes(variant):
         outs.append((pos, vel, out))
     pos0, vel0, out0 = outs[0]
     assert out0[0] == 300 and out0[4] >= 2 and out0[5] > 5 and out0[9] == 0
-    for (_, _team, wave), (pos, vel, out) in zip(cases[1:], outs[1:], strict=True):
+    for (_, team, wave), (pos, vel, out) in zip(cases[1:], outs[1:], strict=True):
         assert np.array_equal(pos, pos0) and np.array_equal(vel, vel0) and out[:8] == out0[:8]
         plain = 300 - out[4] - out[5]  # steps without a list event, about
-        assert out[9] > (0.5 if wave == 1 else 0.9) * plain
-    assert outs[2][2][9] > outs[1][2][9]  # wave 2 sweeps before the list events too
+        if wave == 1 and team > 1:
+            assert out[9] == 0 and out[8] > 200
+        else:
+            assert out[9] > (0.9 if wave == 3 else 0.5) * plain
+    assert outs[2][2][9] > outs[1][2][9]  # wave 3 sweeps before the list events too

@@ -114,12 +114,13 @@ def team_threads() -> int:
 
 
 def wave_mode() -> int:
-    """FIRE's wavefront steps (:mod:`gelgrain._kernels.wavefront`): 1 (default) on, 0 off
-    (``GELGRAIN_WAVE=0``, for A/B runs; the results are the same either way), 2 also for the
-    steps expected to end at a list event (``GELGRAIN_WAVE=2``: tests)."""
+    """FIRE's wavefront steps (:mod:`gelgrain._kernels.wavefront`), from ``GELGRAIN_WAVE``:
+    1 (default) on one thread; 2 in the persistent 2+-thread region too (on this project's
+    2-core VM it gained nothing there: benchmarks/HISTORY.md); 0 off, for A/B runs; 3 also
+    the steps expected to end at a list event (tests). The results are the same whichever."""
     env = os.environ.get("GELGRAIN_WAVE", "1")
-    if env not in ("0", "1", "2"):
-        raise ValueError(f"GELGRAIN_WAVE = {env!r}; expected 0, 1 or 2")
+    if env not in ("0", "1", "2", "3"):
+        raise ValueError(f"GELGRAIN_WAVE = {env!r}; expected 0, 1, 2 or 3")
     return int(env)
 
 

@@ -590,10 +590,10 @@ def fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fact
     (:func:`gelgrain._config.team_threads`): the steps between list events run in one
     parallel region of that many threads (:func:`_team_steps`; the same results again); 0:
     a parallel region per pass. ``wave_mode`` (:func:`gelgrain._config.wave_mode`) 1: the
-    plain steps of the persistent region, or of one thread, run as wavefront sweeps (the
-    update and the forces in one sweep, module :mod:`gelgrain._kernels.wavefront`) unless
-    the step is expected to need a list event (the same results again); 0: never; 2: always,
-    even before a list event (tests: the sweep is then thrown away).
+    plain steps on one thread run as wavefront sweeps (the update and the forces in one
+    sweep, module :mod:`gelgrain._kernels.wavefront`) unless the step is expected to need a
+    list event (the same results again); 2: those of the persistent region too; 3: every
+    plain step, even before a list event (tests: the sweep is then thrown away); 0: never.
 
     ``variant`` 2 runs overdamped dynamics instead (module docstring): ``max_steps`` Euler
     steps of ``params[P_DT0]``, ``params[P_MASS]`` the drag gamma and ``vel`` the external
@@ -799,10 +799,11 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
     into ``f``, adds the side list's forces after it, as the driver does after the whole force
     pass (its energy in ``ech[nfc]``).
 
-    ``wave_mode`` 1: steps whose displacement bound is not expected to pass the list's run as
-    wavefront sweeps (:func:`_wave_chunk`; the prefixes ``ext`` of the member's chunks first,
-    then a barrier; ``wavefront`` module); 2: every step (tests); 0: none. ``fs[T_DISP2]`` in:
-    the driver's last displacement bound (0 after a list event)."""
+    ``wave_mode`` 1 (one member) or 2 (any team): the steps whose displacement bound is not
+    expected to pass the list's run as wavefront sweeps (:func:`_wave_chunk`; the prefixes
+    ``ext`` of the member's chunks first, then a barrier; ``wavefront`` module); 3: every
+    step (tests); 0, or 1 in a team of 2+: none. ``fs[T_DISP2]`` in: the driver's last
+    displacement bound (0 after a list event)."""
     if team > 1 and not team_join(sync, team, _JOIN_SPINS):
         if t == 0:
             fs[T_FAIL] = 1.0
@@ -851,8 +852,9 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
         elif not zero:
             a = mix_a
             b = mix_b
-        wave = wave_mode == 2 or (
-            wave_mode == 1 and s1 + _WAVE_AHEAD * max(s1 - s0, 0.0) <= lim
+        wave = wave_mode == 3 or (
+            (wave_mode == 2 or (wave_mode == 1 and team == 1))
+            and s1 + _WAVE_AHEAD * max(s1 - s0, 0.0) <= lim
             and (ne == 0 or q1 + _WAVE_AHEAD * max(q1 - q0, 0.0) <= sigma))
         if wave:
             best = 0.0
