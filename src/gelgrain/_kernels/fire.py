@@ -44,23 +44,19 @@ from .pair import (
     _serial_sum,
     chunk_bounds,
     chunk_reach,
+    force_chunk,
     force_range,
     forces_filter_acc,
     forces_filter_acc_serial,
+    forces_ranges_acc,
+    forces_ranges_acc_serial,
     ghost_positions,
     pair_ranges,
     uniform_repulsion,
     update_ghosts,
 )
 from .sync import SYNC_SIZE, barrier, team_join
-from .wavefront import (
-    block_needs,
-    block_pairs,
-    force_blocks,
-    forces_blocks,
-    forces_blocks_serial,
-    n_blocks,
-)
+from .wavefront import block_needs, block_pairs, n_blocks
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -429,9 +425,10 @@ def _dots_on(serial, v, f, fbuf, dt, inv_m, kick, gsrc, reach):
 @njit(**NJIT)
 def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku):
     if serial:
-        return forces_blocks_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp,
-                                    fbuf, f, ku)
-    return forces_blocks(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku)
+        return forces_ranges_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp,
+                                        fbuf, f, ku)
+    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f,
+                             ku)
 
 
 @njit(**NJIT)
@@ -756,7 +753,7 @@ def _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt, inv_m, a, b, halfback, m
     the end ``ext[k]`` of its prefix (updated before), the update of its particles up to
     ``need[k, q]`` before the pairs of each block q (``bp``), to its end ``bnd[k + 1]``
     after the last; returns (energy, best, second), the energy summed by block as
-    :func:`gelgrain._kernels.wavefront.force_blocks` sums it."""
+    :func:`gelgrain._kernels.pair.force_chunk` sums it."""
     u = ext[k]
     e = 0.0
     none = np.empty(0, rows.dtype)
@@ -901,7 +898,7 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
                 gen = _sync(sync, team, gen)
         else:
             for k in range(k0, k1):
-                ech[k] = force_blocks(k, xd, species, ns, tab, rows, nbr, bp, fbuf, f, ku)
+                ech[k] = force_chunk(k, xd, species, ns, tab, rows, nbr, bp, fbuf, f, ku)
                 if k == 0 and nsp > 0:
                     ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
             gen = _sync(sync, team, gen)

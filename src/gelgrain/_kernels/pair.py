@@ -441,15 +441,22 @@ def force_range(c, xd, species, ns, tab, rows, nbr, plo, phi, fbuf, f, k_uniform
 @njit(**NJIT)
 def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
     """Force chunk ``c`` of :func:`forces_ranges_acc` (``ns``, ``tab``: the species count
-    and :func:`_pair_table`); returns its energy."""
-    return force_range(c, xd, species, ns, tab, rows, nbr, ranges[c, 0], ranges[c, 1], fbuf,
-                       f, k_uniform, np.empty(0, rows.dtype), np.empty(0, np.uint8))
+    and :func:`_pair_table`), block by block; returns its energy, summed block by block."""
+    e = 0.0
+    none = np.empty(0, rows.dtype)
+    nomask = np.empty(0, np.uint8)
+    for k in range(ranges.shape[1] - 1):
+        e += force_range(c, xd, species, ns, tab, rows, nbr, ranges[c, k], ranges[c, k + 1],
+                         fbuf, f, k_uniform, none, nomask)
+    return e
 
 
 def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
                       k_uniform):
     """:func:`forces_sorted_acc` over explicit pair ranges: chunk c runs over the entries
-    ``ranges[c, 0]`` .. ``ranges[c, 1]`` of ``rows`` / ``nbr`` ((C, 2); the filtered inner
+    ``ranges[c, 0]`` .. ``ranges[c, -1]`` of ``rows`` / ``nbr`` ((C, 2), or (C, B + 1) for
+    blocks ``ranges[c, k]`` .. ``ranges[c, k + 1]`` whose energies are summed in turn, as
+    FIRE's wavefront step sums them: :mod:`gelgrain._kernels.wavefront`; the filtered inner
     list of FIRE keeps each chunk's pairs where they were, with gaps between the chunks,
     :func:`gelgrain._kernels.cells.filter_pairs`)."""
     nchunk = ranges.shape[0]

@@ -15,17 +15,16 @@ outer list (a superset of every inner list filtered from it), for each block the
 particles of its own chunk it needs, and for each chunk the prefix of its particles that
 other chunks' pairs touch: the prefixes are updated first (in a team, before a barrier), then
 each chunk sweeps on. The energy is summed block by block in every FIRE force pass
-(:func:`forces_blocks`), so the wavefront step and the plain passes give bitwise the same
-results.
+(:func:`gelgrain._kernels.pair.forces_ranges_acc` over :func:`block_pairs`), so the wavefront
+step and the plain passes give bitwise the same results.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .._config import NJIT, parallel_and_serial
-from .pair import _pair_table, _serial_sum, force_range
+from .._config import NJIT
 
 # rows per block: ~1000 pairs, ~20 KB of positions and forces
 BLOCK = 256
@@ -84,31 +83,3 @@ def block_pairs(rows, ranges, bounds, nb):
         for k in range(nb + 1):
             bp[c, k] = p0 + np.searchsorted(seg, min(bounds[c] + k * BLOCK, bounds[c + 1]))
     return bp
-
-
-@njit(**NJIT)
-def force_blocks(c, xd, species, ns, tab, rows, nbr, bp, fbuf, f, k_uniform):
-    """Force chunk ``c`` over its blocks ``bp[c]`` (:func:`block_pairs`), the energy summed
-    block by block (as the wavefront step sums it); returns the energy."""
-    e = 0.0
-    none = np.empty(0, rows.dtype)
-    nomask = np.empty(0, np.uint8)
-    for k in range(bp.shape[1] - 1):
-        e += force_range(c, xd, species, ns, tab, rows, nbr, bp[c, k], bp[c, k + 1], fbuf, f,
-                         k_uniform, none, nomask)
-    return e
-
-
-def forces_blocks(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, k_uniform):
-    """:func:`gelgrain._kernels.pair.forces_ranges_acc` with each chunk's energy summed block
-    by block (:func:`force_blocks`): FIRE's force pass."""
-    nchunk = bp.shape[0]
-    ech = np.zeros(nchunk)
-    tab = _pair_table(kmat, kamat, rcmat, shift)
-    ns = np.uint64(kmat.shape[0])
-    for c in prange(nchunk):
-        ech[c] = force_blocks(c, xd, species, ns, tab, rows, nbr, bp, fbuf, f, k_uniform)
-    return _serial_sum(ech)
-
-
-forces_blocks, forces_blocks_serial = parallel_and_serial(forces_blocks)
