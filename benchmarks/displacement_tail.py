@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         kfire.fire_minimize(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat,
                             False, h, 1.0, bf.SKIN, INNER_SKIN, 0.0, -np.inf, 1, par, 0,
                             st.velocities, st.scalars, force_chunks(q.n),
-                            get_num_threads() == 1, team_threads(), wave_mode())
+                            get_num_threads() == 1, team_threads(), wave_mode(q.n))
         u = -np.sort(-np.linalg.norm(q.positions + q.images @ h.T - x0, axis=1))
         for k in KS:
             if life[k] is None and u[k] + u[k + 1] > bf.SKIN:

@@ -85,7 +85,7 @@ def run_fire(fm, p, steps, variant=0, inner=INNER_SKIN):
     out = fm(q.positions, q.images, q.diameters, q.typeid, kmat, kamat, rcmat, False,
              q.box.to_matrix(), bf.POT.cutoff_factor(q), bf.SKIN, inner, 0.0, -np.inf, steps, par,
              variant, st.velocities, st.scalars, force_chunks(q.n), get_num_threads() == 1,
-             team_threads(), wave_mode())
+             team_threads(), wave_mode(q.n))
     return (time.perf_counter() - t0, *out), q
 
 

@@ -618,3 +618,24 @@ def test_fire_wavefront_sweeps_are_bitwise_the_plain_passes(variant):
         else:
             assert out[9] > (0.9 if wave == 3 else 0.5) * plain
     assert outs[2][2][9] > outs[1][2][9]  # wave 3 sweeps before the list events too
+
+
+def test_wave_mode_switch(monkeypatch):
+    """GELGRAIN_WAVE: unset, the sweeps from WAVE_MIN_N grains on; 0..3 as set; anything else
+    a clear error naming the variable. Through the API the runs agree bitwise either way."""
+    from gelgrain import _config
+
+    monkeypatch.delenv("GELGRAIN_WAVE", raising=False)
+    assert _config.wave_mode(_config.WAVE_MIN_N - 1) == 0
+    assert _config.wave_mode(_config.WAVE_MIN_N) == 1
+    runs = []
+    for v in ("0", "1", "2", "3"):
+        monkeypatch.setenv("GELGRAIN_WAVE", v)
+        assert _config.wave_mode(10) == int(v)
+        runs.append(fire(make_random(n=1500, phi=0.66, seed=3), Harmonic(), ftol=0.0,
+                         max_steps=120))
+    for q, r in runs[1:]:
+        assert np.array_equal(q.positions, runs[0][0].positions) and r == runs[0][1]
+    monkeypatch.setenv("GELGRAIN_WAVE", "yes")
+    with pytest.raises(ValueError, match="GELGRAIN_WAVE"):
+        _config.wave_mode(10)

@@ -113,12 +113,20 @@ def team_threads() -> int:
     return nthr if numba.threading_layer() in _TEAM_LAYERS else 0
 
 
-def wave_mode() -> int:
-    """FIRE's wavefront steps (:mod:`gelgrain._kernels.wavefront`), from ``GELGRAIN_WAVE``:
-    1 (default) on one thread; 2 in the persistent 2+-thread region too (on this project's
-    2-core VM it gained nothing there: benchmarks/HISTORY.md); 0 off, for A/B runs; 3 also
-    the steps expected to end at a list event (tests). The results are the same whichever."""
-    env = os.environ.get("GELGRAIN_WAVE", "1")
+# the wavefront sweeps pay once the engine's arrays (~300 bytes per grain) outgrow the L3: on
+# this project's VM (32 MB) -1.5% at N = 32768, +1% at 110592, +8-20% at 262144 (one thread)
+WAVE_MIN_N = 1 << 17
+
+
+def wave_mode(n: int) -> int:
+    """FIRE's wavefront steps (:mod:`gelgrain._kernels.wavefront`) for ``n`` grains, from
+    ``GELGRAIN_WAVE``: unset, 1 from ``WAVE_MIN_N`` grains on, else 0; 1 on one thread at any
+    N; 2 in the persistent 2+-thread region too (on this project's 2-core VM it gained
+    nothing there: benchmarks/HISTORY.md); 0 off, for A/B runs; 3 also the steps expected to
+    end at a list event (tests). The results are the same whichever."""
+    env = os.environ.get("GELGRAIN_WAVE")
+    if env is None:
+        return 1 if n >= WAVE_MIN_N else 0
     if env not in ("0", "1", "2", "3"):
         raise ValueError(f"GELGRAIN_WAVE = {env!r}; expected 0, 1, 2 or 3")
     return int(env)

@@ -58,6 +58,6 @@ def overdamped(system, potential: Harmonic | None = None, *, dt: float = 0.05, n
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), potential.cutoff_factor(p), skin, inner_skin, dt, gamma, n_steps,
         np.ascontiguousarray(ext), force_chunks(p.n), get_num_threads() == 1,
-        team_threads(), wave_mode())
+        team_threads(), wave_mode(p.n))
     raise_for_status(status, "overdamped")
     return p, float(e)

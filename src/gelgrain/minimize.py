@@ -195,7 +195,7 @@ def fire(system, potential: Harmonic | None = None, *, ftol: float = 1e-10,
         p.positions, p.images, p.diameters, p.typeid, kmat, kamat, rcmat, potential.shift_well,
         p.box.to_matrix(), factor, skin, inner_skin, ftol, float(etol), max_steps,
         params.to_array(), VARIANTS[variant], st.velocities, st.scalars, force_chunks(p.n),
-        get_num_threads() == 1, team_threads(), wave_mode())
+        get_num_threads() == 1, team_threads(), wave_mode(p.n))
     steps, reason, e, fmax, rebuilds, filters, status, escaped = out[:8]
     raise_for_status(status, "fire")
     res = MinimizeResult(reason != _kfire.REASON_MAX_STEPS, REASONS[int(reason)], int(steps),
