@@ -56,7 +56,7 @@ from .pair import (
     update_ghosts,
 )
 from .sync import SYNC_SIZE, barrier, team_join
-from .wavefront import block_needs, block_pairs, n_blocks
+from .wavefront import block_needs, block_pairs
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -710,6 +710,8 @@ def _fire_scalars(a):
     team's, which share indices S_DT..S_ZERO)."""
     return (a[S_DT], a[S_ALPHA], np.int64(a[S_NPOS]), a[S_MIXA], a[S_MIXB],
             a[S_ZERO] != 0.0)
+
+
 # spins a member of _team_steps waits for the others to start before it gives up (tens of
 # ms: waking OpenMP's threads takes microseconds)
 _JOIN_SPINS = 1 << 21
@@ -788,8 +790,8 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
                  ku, rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2, ftol2,
                  etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart,
                  dpart, ech, fs, need, ext, bnd, wpart, wave_mode):
-    """Member ``t`` of :func:`_team_steps` (or the only one, ``team`` = 1, of
-    :func:`_serial_steps`): FIRE's plain steps, its pass chunks and force chunks (contiguous
+    """Member ``t`` of :func:`_team_steps` (or the only one, ``team`` = 1, on one thread):
+    FIRE's plain steps, its pass chunks and force chunks (contiguous
     blocks of each, one block per member), a barrier after each pass. Every member takes the
     same decisions from the same chunk sums, in the driver's order (so the steps are bitwise
     those of the ordinary regions). The member of force chunk 0, the only one that writes
@@ -962,22 +964,6 @@ def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, 
 
 
 @njit(**NJIT)
-def _serial_steps(xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach, gsrc,
-                  gshift, params, variant, lim2, ftol2, etol, max_steps, done, elist, ne, xs,
-                  w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bnd, wave_mode):
-    """:func:`_team_steps` on the calling thread (numba on one thread): one member, no
-    region, no barrier; the same steps and results."""
-    n = v.shape[0]
-    x = xd.reshape(xd.shape[0] * 4)
-    vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart = _step_arrays(
-        v, f, fbuf, ref, reach, bp.shape[0], 1, n)
-    _team_member(0, 1, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab, ku,
-                 rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2, ftol2, etol,
-                 max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart, dpart,
-                 ech, fs, need, ext, bnd, wpart, wave_mode)
-
-
-@njit(**NJIT)
 def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, skin, inner,
                ftol, etol, max_steps, params, variant, v, state, pos_out, images_out, vel_out,
                nchunk, serial, team, wave_mode):
@@ -1007,7 +993,6 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     reach = chunk_reach(nbr_o, ranges, bounds, n)
     # the force chunks' row blocks (module wavefront): what each block needs updated, from the
     # outer list; the blocks' pair ranges in the list the forces run over
-    nb = n_blocks(bounds)
     need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
     ref_o = np.empty((0, 3))
     filters = 0
@@ -1019,7 +1004,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         nbr = nbr_i
         filters = 1
         ref_o = xd[:n, :3].copy()
-    bp = block_pairs(rows, ranges, bounds, nb)
+    bp = block_pairs(rows, ranges, bounds, need.shape[1])
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
@@ -1188,7 +1173,6 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ranges = pair_ranges(start_o, bounds)
                 reach = chunk_reach(nbr_o, ranges, bounds, n)
                 zero_reach(fbuf, reach, n)
-                nb = n_blocks(bounds)
                 need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
                 lim = skin
                 # the inner list again, unless the last outer list lasted only a few steps
@@ -1220,7 +1204,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                                      sigma, sa, sb, ssh)
             lim2 = lim * lim
             reset = full or refilter  # the displacements count from here
-            bp = block_pairs(rows, ranges, bounds, nb)
+            if not refilter:  # (a filtering's pairs get their blocks after it, below)
+                bp = block_pairs(rows, ranges, bounds, need.shape[1])
         if refilter:
             # the filtering and this step's forces in one pass over the outer list (without
             # the escaped particles' pairs, the side list's)
@@ -1228,7 +1213,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                                  pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
                                  rows_i, nbr_i, ranges, mask if ne > 0 else nomask)
             refilter = False
-            bp = block_pairs(rows, ranges, bounds, nb)
+            bp = block_pairs(rows, ranges, bounds, need.shape[1])
         else:
             e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf,
                           f, ku)
@@ -1247,16 +1232,12 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             fs = np.zeros(T_SIZE)
             _put_team_state(fs, dt, alpha, npos, mix_a, mix_b, zero, e, p, ff, vv, fmax2, step)
             fs[T_DISP2] = 0.0 if reset else disp2
-            if team > 1:
-                _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp,
-                            reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
-                            done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need, ext,
-                            bounds, wave_mode)
-            else:
-                _serial_steps(xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach,
-                              gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
-                              done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need,
-                              ext, bounds, wave_mode)
+            # (a team of one on one thread: no join, no barrier; the region's entry, ~2 us,
+            # comes once per list event)
+            _team_steps(max(team, 1), xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp,
+                        reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps, done,
+                        elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bounds,
+                        wave_mode)
             if fs[T_FAIL] != 0.0:
                 team = 0  # the threads did not run at once: the ordinary regions from now
             else:
