@@ -114,7 +114,8 @@ def team_threads() -> int:
 
 
 # the wavefront sweeps pay once the engine's arrays (~300 bytes per grain) outgrow the L3: on
-# this project's VM (32 MB) -1.5% at N = 32768, +1% at 110592, +8-20% at 262144 (one thread)
+# this project's VM (32 MB) -1.5% at N = 32768, +1% at 110592, +2-20% at 262144 (one thread;
+# the most when the memory is contended)
 WAVE_MIN_N = 1 << 17
 
 
