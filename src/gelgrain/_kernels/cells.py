@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4
+from .prefetch import PAIR_AHEAD, prefetch
 
 
 @njit(**NJIT)
@@ -744,7 +745,11 @@ def _filter_range(x, rows, nbr, factor, delta, plo, phi, rows2, nbr2):
     """Pairs plo..phi of :func:`filter_pairs`, compacted into rows2, nbr2 from plo on;
     returns their number."""
     q = np.uint64(plo)
+    last = np.uint64(phi - 1)
+    ahead = np.uint64(PAIR_AHEAD)
     for p in range(np.uint64(plo), np.uint64(phi)):
+        # the second particle of the pair PAIR_AHEAD entries on (see .prefetch)
+        prefetch(x, U4 * np.uint64(nbr[min(p + ahead, last)]))
         i = np.uint64(rows[p])
         j = np.uint64(nbr[p])
         a = U4 * i

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4, parallel_and_serial
+from .prefetch import PAIR_AHEAD, prefetch
 
 
 @njit(**NJIT)
@@ -361,7 +362,13 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     p = np.uint64(plo)
     q = np.uint64(plo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
+    last = np.uint64(phi - 1)
+    ahead = np.uint64(PAIR_AHEAD)
     while p < end2:
+        # the second particle of the pair PAIR_AHEAD entries on (positions and force row)
+        ja = np.uint64(nbr[min(p + ahead, last)])
+        prefetch(x, U4 * ja)
+        prefetch(g, U3 * ja)
         i0 = np.uint64(rows[p])
         j0 = np.uint64(nbr[p])
         i1 = np.uint64(rows[p + U1])
