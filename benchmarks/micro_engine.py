@@ -145,7 +145,9 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     ng = gsrc.shape[0]
     nch = force_chunks(n)
     b = kp.chunk_bounds(start, nch)
-    reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, n)
+    heads = kp.chunk_heads(start, nbr, b, n, ng)
+    hs_o = kp.head_splits(rows, kp.pair_ranges(start, b), heads)
+    reach = kp.chunk_reach(nbr, kfire._head_ranges(kp.pair_ranges(start, b), hs_o), b, n)
     f = np.zeros((n + ng, 3))
     fbuf = np.zeros((nch - 1, n + ng, 3))
     ref = xd[:n, :3].copy()
@@ -158,6 +160,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     rows_i, nbr_i = np.empty_like(rows), np.empty_like(nbr)
     ranges = np.empty((nch, 2), np.int64)
     kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i, nbr_i, ranges)
+    hs_i = kp.head_splits(rows_i, ranges, heads)
     ranges_o = kp.pair_ranges(start, b)
     xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
@@ -169,13 +172,13 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
                                                           rows, nbr, b, fbuf, f, -1.0),
             # the inner list's pairs, and its filtering from the outer list
             "force_inner": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows_i,
-                                                        nbr_i, ranges, fbuf, f, 1.0),
+                                                        nbr_i, ranges, hs_i, fbuf, f, 1.0),
             "filter": lambda: kc.filter_pairs(xd, start, rows, nbr, 1.0, inner, b, rows_i,
                                               nbr_i, ranges),
             # FIRE's filtering step: the filtering and the forces in one pass
             "filter_force": lambda: kp.forces_filter_acc(xd, spec, one, z, one, False, rows,
-                                                         nbr, ranges_o, fbuf, f, 1.0, 1.0,
-                                                         inner, rows_i, nbr_i, ranges,
+                                                         nbr, ranges_o, hs_o, fbuf, f, 1.0,
+                                                         1.0, inner, rows_i, nbr_i, ranges,
                                                          np.empty(0, np.uint8)),
             # on copies: the passes move the particles, which would change the pairs the
             # pieces timed after them see (the filter, the inner-list forces)

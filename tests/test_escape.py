@@ -148,13 +148,16 @@ def test_masked_filter_and_forces_leave_out_escaped_pairs():
     fb3 = np.zeros((1, xd.shape[0], 3))
     r3, n3 = np.empty_like(rows), np.empty_like(nbr)
     g3 = np.empty((2, 2), np.int64)
+    heads = kp.chunk_heads(start, nbr, b, n, gsrc.shape[0])
     e3 = kp.forces_filter_acc(xd, spec, kmat, kamat, rcmat, False, rows, nbr,
-                              kp.pair_ranges(start, b), fb3, f3, ku, factor, 0.05, r3, n3, g3,
-                              mask)
+                              kp.pair_ranges(start, b),
+                              kp.head_splits(rows, kp.pair_ranges(start, b), heads), fb3, f3, ku,
+                              factor, 0.05, r3, n3, g3, mask)
     assert pairs(r3, n3, g3) == kept
     f4 = np.zeros_like(f3)
     fb4 = np.zeros_like(fb3)
-    e4 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, r3, n3, g3, fb4, f4, ku)
+    e4 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, r3, n3, g3,
+                              kp.head_splits(r3, g3, heads), fb4, f4, ku)
     np.testing.assert_allclose(f3 + fb3[0], f4 + fb4[0], atol=1e-12)
     assert e3 == pytest.approx(e4, rel=1e-12)
     assert m > len(plain)

@@ -310,6 +310,47 @@ def test_chunk_reach_bounds_the_rows_each_chunk_writes():
                 assert reach[c, 2] == reach[c, 3]
 
 
+@pytest.mark.parametrize("nch", [2, 3, 5, 40])
+def test_chunk_heads_give_each_force_row_one_direct_writer(nch):
+    """chunk_heads: outside their heads (whose forces go to the chunks' buffers) the force
+    chunks add into disjoint rows of f, real and ghost rows alike, so they can run at once
+    with no race and a fixed order of sums; chunk 0 has no head, a head stays inside its
+    chunk, and chunks thinner than the pairs' reach (40 here) are all head."""
+    from gelgrain._kernels import cells as kc
+    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels import pair as kp
+
+    p = make_random(n=4000, phi=0.64, seed=5)
+    n = p.n
+    h = p.box.to_matrix()
+    nc = kc.cell_grid(h, 1.2 + 0.3)
+    xd = np.column_stack([p.positions, 0.5 * p.diameters])
+    xd, _, _, _, _, start, rows, nbr, gsrc, _, st = kf.resort_and_build(
+        xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
+        np.arange(n), h, nc, 1.0, 0.3, 0)
+    assert st == 0 and gsrc.shape[0] > 0
+    b = kp.chunk_bounds(start, nch)
+    heads = kp.chunk_heads(start, nbr, b, n, gsrc.shape[0])
+    assert heads[0] == b[0] and np.all(heads >= b[:-1]) and np.all(heads <= b[1:])
+    writer = np.full(n + gsrc.shape[0], -1)
+    for c in range(nch):
+        lo, hi = start[heads[c]], start[b[c + 1]]
+        for slots in (rows[lo:hi], nbr[lo:hi]):
+            w = writer[slots]
+            assert np.all((w == -1) | (w == c)), f"chunk {c} shares a row of f"
+            writer[slots] = c
+    thin = any(heads[c] < b[c + 1] for c in range(1, nch))
+    if nch == 40:
+        assert not thin and np.all(heads[1:] == b[2:])
+    else:
+        # the heads are short (about the pairs' reach, ~2 cell layers): with 2 or 3 chunks of
+        # this box most of every chunk's rows add into f directly
+        share = 0.5 if nch <= 3 else 0.9
+        assert thin and np.all(heads[1:] - b[1:-1] < share * np.diff(b)[1:])
+    hs = kp.head_splits(rows, kp.pair_ranges(start, b), heads)
+    assert np.array_equal(hs, start[heads])
+
+
 @pytest.mark.parametrize("frac_coated", [0.0, 0.5])
 @pytest.mark.parametrize("nch", [1, 3])
 def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch):
@@ -345,13 +386,16 @@ def test_fused_filter_and_force_pass_equals_filter_then_forces(frac_coated, nch)
 
     rows1, nbr1, rg1 = np.empty_like(rows), np.empty_like(nbr), np.empty((nch, 2), np.int64)
     kept = kc.filter_pairs(xd, start, rows, nbr, factor, inner, b, rows1, nbr1, rg1)
+    heads = kp.chunk_heads(start, nbr, b, n, gsrc.shape[0])
     f1, fb1 = buffers()
-    e1 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, rows1, nbr1, rg1, fb1, f1,
-                              ku)
+    e1 = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, False, rows1, nbr1, rg1,
+                              kp.head_splits(rows1, rg1, heads), fb1, f1, ku)
     rows2, nbr2, rg2 = np.empty_like(rows), np.empty_like(nbr), np.empty((nch, 2), np.int64)
     f2, fb2 = buffers()
     e2 = kp.forces_filter_acc(xd, spec, kmat, kamat, rcmat, False, rows, nbr,
-                              kp.pair_ranges(start, b), fb2, f2, ku, factor, inner, rows2,
+                              kp.pair_ranges(start, b),
+                              kp.head_splits(rows, kp.pair_ranges(start, b), heads), fb2, f2,
+                              ku, factor, inner, rows2,
                               nbr2, rg2, np.empty(0, np.uint8))
     assert 0.3 * m < kept < 0.9 * m  # the filter drops pairs, and keeps many
     assert np.array_equal(rg1, rg2)

@@ -43,6 +43,7 @@ from .pair import (
     _pair_table,
     _serial_sum,
     chunk_bounds,
+    chunk_heads,
     chunk_reach,
     force_chunk,
     force_range,
@@ -51,6 +52,7 @@ from .pair import (
     forces_ranges_acc,
     forces_ranges_acc_serial,
     ghost_positions,
+    head_splits,
     pair_ranges,
     uniform_repulsion,
     update_ghosts,
@@ -423,23 +425,33 @@ def _dots_on(serial, v, f, fbuf, dt, inv_m, kick, gsrc, reach):
 
 
 @njit(**NJIT)
-def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku):
+def _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, hs, fbuf, f, ku):
     if serial:
         return forces_ranges_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp,
-                                        fbuf, f, ku)
-    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f,
+                                        hs, fbuf, f, ku)
+    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, hs, fbuf, f,
                              ku)
 
 
 @njit(**NJIT)
-def _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                     f, ku, factor, delta, rows2, nbr2, ranges2, mask):
+def _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, hs,
+                     fbuf, f, ku, factor, delta, rows2, nbr2, ranges2, mask):
     if serial:
         return forces_filter_acc_serial(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
-                                        ranges, fbuf, f, ku, factor, delta, rows2, nbr2,
+                                        ranges, hs, fbuf, f, ku, factor, delta, rows2, nbr2,
                                         ranges2, mask)
-    return forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf,
-                             f, ku, factor, delta, rows2, nbr2, ranges2, mask)
+    return forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, hs,
+                             fbuf, f, ku, factor, delta, rows2, nbr2, ranges2, mask)
+
+
+@njit(**NJIT)
+def _head_ranges(ranges, hs):
+    """(C, 2) pair ranges of the force chunks' heads: ``ranges[c, 0]`` .. ``hs[c]``."""
+    hr = np.empty((ranges.shape[0], 2), np.int64)
+    for c in range(ranges.shape[0]):
+        hr[c, 0] = ranges[c, 0]
+        hr[c, 1] = max(hs[c], ranges[c, 0])
+    return hr
 
 
 @njit(**NJIT)
@@ -750,7 +762,7 @@ def _wave_update(x, vf, ff, rf, xd, gsrc, gshift, lo, hi, dt, inv_m, a, b, halfb
 
 @njit(**NJIT)
 def _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt, inv_m, a, b, halfback, mode, species,
-                ns, tab, ku, rows, nbr, bp, need, ext, bnd, fbuf, f, best, second):
+                ns, tab, ku, rows, nbr, bp, hs, need, ext, bnd, fbuf, f, best, second):
     """Force chunk ``k`` of a wavefront step (module :mod:`gelgrain._kernels.wavefront`): from
     the end ``ext[k]`` of its prefix (updated before), the update of its particles up to
     ``need[k, q]`` before the pairs of each block q (``bp``), to its end ``bnd[k + 1]``
@@ -767,8 +779,8 @@ def _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt, inv_m, a, b, halfback, m
             best, second = _wave_update(x, vf, ff, rf, xd, gsrc, gshift, u, nd, dt, inv_m, a,
                                         b, halfback, mode, best, second)
             u = nd
-        e += force_range(k, xd, species, ns, tab, rows, nbr, bp[k, q], bp[k, q + 1], fbuf, f,
-                         ku, none, nomask)
+        e += force_range(k, xd, species, ns, tab, rows, nbr, bp[k, q], bp[k, q + 1], hs[k],
+                         fbuf, f, ku, none, nomask)
     best, second = _wave_update(x, vf, ff, rf, xd, gsrc, gshift, u, bnd[k + 1], dt, inv_m, a, b,
                                 halfback, mode, best, second)
     return e, best, second
@@ -787,16 +799,16 @@ def _unforce(t, team, f, fbuf, reach, n, ng, bnd, k0, k1):
 
 @njit(**NJIT)
 def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab,
-                 ku, rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2, ftol2,
+                 ku, rows, nbr, bp, hs, reach, gsrc, gshift, params, variant, lim2, ftol2,
                  etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart,
                  dpart, ech, fs, need, ext, bnd, wpart, wave_mode):
     """Member ``t`` of :func:`_team_steps` (or the only one, ``team`` = 1, on one thread):
     FIRE's plain steps, its pass chunks and force chunks (contiguous
     blocks of each, one block per member), a barrier after each pass. Every member takes the
     same decisions from the same chunk sums, in the driver's order (so the steps are bitwise
-    those of the ordinary regions). The member of force chunk 0, the only one that writes
-    into ``f``, adds the side list's forces after it, as the driver does after the whole force
-    pass (its energy in ``ech[nfc]``).
+    those of the ordinary regions). The member of force chunk 0 adds the side list's forces
+    once every chunk has added into ``f`` (after a barrier), as the driver does after the
+    whole force pass (its energy in ``ech[nfc]``).
 
     ``wave_mode`` 1 (one member) or 2 (any team): the steps whose displacement bound is not
     expected to pass the list's run as wavefront sweeps (:func:`_wave_chunk`; the prefixes
@@ -865,8 +877,8 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
             for k in range(k0, k1):
                 ech[k], best, second = _wave_chunk(k, x, vf, ff, rf, xd, gsrc, gshift, dt,
                                                    inv_m, a, b, halfback, mode, species, ns,
-                                                   tab, ku, rows, nbr, bp, need, ext, bnd,
-                                                   fbuf, f, best, second)
+                                                   tab, ku, rows, nbr, bp, hs, need, ext,
+                                                   bnd, fbuf, f, best, second)
             wpart[t, 0] = best
             wpart[t, 1] = second
             gen = _sync(sync, team, gen)
@@ -900,10 +912,12 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
                 gen = _sync(sync, team, gen)
         else:
             for k in range(k0, k1):
-                ech[k] = force_chunk(k, xd, species, ns, tab, rows, nbr, bp, fbuf, f, ku)
-                if k == 0 and nsp > 0:
-                    ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
+                ech[k] = force_chunk(k, xd, species, ns, tab, rows, nbr, bp, hs, fbuf, f, ku)
             gen = _sync(sync, team, gen)
+            if nsp > 0:  # once every chunk has added into f (as in the sweep above)
+                if k0 == 0 and k1 > 0:
+                    ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
+                gen = _sync(sync, team, gen)
         for c in range(c0, c1):
             _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, 0.5 * dt * inv_m,
                        variant == 0, gsrc, reach, dpart)
@@ -940,7 +954,7 @@ def _step_arrays(v, f, fbuf, ref, reach, nfc, team, n):
 
 
 @njit(**NJIT_PAR)
-def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, reach, gsrc,
+def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, hs, reach, gsrc,
                 gshift, params, variant, lim2, ftol2, etol, max_steps, done, elist, ne, xs,
                 w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bnd, wave_mode):
     """FIRE's plain steps (no list event: no rebuild, filtering or side-list build) in one
@@ -958,7 +972,7 @@ def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, 
         v, f, fbuf, ref, reach, bp.shape[0], team, n)
     for t in prange(team):
         _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns,
-                     tab, ku, rows, nbr, bp, reach, gsrc, gshift, params, variant, lim2,
+                     tab, ku, rows, nbr, bp, hs, reach, gsrc, gshift, params, variant, lim2,
                      ftol2, etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh,
                      nsp, upart, dpart, ech, fs, need, ext, bnd, wpart, wave_mode)
 
@@ -990,7 +1004,11 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     nbr_i = nbr_o
     bounds = chunk_bounds(start_o, nchunk)
     ranges = pair_ranges(start_o, bounds)
-    reach = chunk_reach(nbr_o, ranges, bounds, n)
+    # each chunk's head rows (their forces go to its buffer, the others' into f; pair.py),
+    # the buffers' reach (the heads' pairs), the first pair past each head in the outer list
+    heads = chunk_heads(start_o, nbr_o, bounds, n, gsrc.shape[0])
+    hs_o = head_splits(rows_o, ranges, heads)
+    reach = chunk_reach(nbr_o, _head_ranges(ranges, hs_o), bounds, n)
     # the force chunks' row blocks (module wavefront): what each block needs updated, from the
     # outer list; the blocks' pair ranges in the list the forces run over
     need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
@@ -1005,6 +1023,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         filters = 1
         ref_o = xd[:n, :3].copy()
     bp = block_pairs(rows, ranges, bounds, need.shape[1])
+    hs = head_splits(rows, ranges, heads)  # ... in the list in use
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
@@ -1048,7 +1067,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     escaped = 0  # particles escaped, all builds together
     team_steps = 0  # steps run by _team_steps
     wave_steps = 0  # steps run as wavefront sweeps
-    e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf, f, ku)
+    e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, hs, fbuf, f, ku)
     dt = params[P_DT0]
     alpha0 = params[P_ALPHA0]
     inv_m = 1.0 / params[P_MASS]
@@ -1171,7 +1190,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 nbr = nbr_o
                 bounds = chunk_bounds(start_o, nchunk)
                 ranges = pair_ranges(start_o, bounds)
-                reach = chunk_reach(nbr_o, ranges, bounds, n)
+                heads = chunk_heads(start_o, nbr_o, bounds, n, ng)
+                hs_o = head_splits(rows_o, ranges, heads)
+                reach = chunk_reach(nbr_o, _head_ranges(ranges, hs_o), bounds, n)
                 zero_reach(fbuf, reach, n)
                 need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
                 lim = skin
@@ -1206,17 +1227,19 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             reset = full or refilter  # the displacements count from here
             if not refilter:  # (a filtering's pairs get their blocks after it, below)
                 bp = block_pairs(rows, ranges, bounds, need.shape[1])
+                hs = head_splits(rows, ranges, heads)
         if refilter:
             # the filtering and this step's forces in one pass over the outer list (without
             # the escaped particles' pairs, the side list's)
             e = _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows_o, nbr_o,
-                                 pair_ranges(start_o, bounds), fbuf, f, ku, factor, inner,
+                                 pair_ranges(start_o, bounds), hs_o, fbuf, f, ku, factor, inner,
                                  rows_i, nbr_i, ranges, mask if ne > 0 else nomask)
             refilter = False
             bp = block_pairs(rows, ranges, bounds, need.shape[1])
+            hs = head_splits(rows, ranges, heads)
         else:
-            e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, fbuf,
-                          f, ku)
+            e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, hs,
+                          fbuf, f, ku)
         if nsp > 0:
             e += side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
         p, ff, vv, fmax2 = _dots_on(serial, v, f, fbuf, dt, inv_m, variant == 0, gsrc,
@@ -1235,9 +1258,9 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             # (a team of one on one thread: no join, no barrier; the region's entry, ~2 us,
             # comes once per list event)
             _team_steps(max(team, 1), xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp,
-                        reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps, done,
-                        elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need, ext, bounds,
-                        wave_mode)
+                        hs, reach, gsrc, gshift, params, variant, lim2, ftol2, etol, max_steps,
+                        done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, fs, need, ext,
+                        bounds, wave_mode)
             if fs[T_FAIL] != 0.0:
                 team = 0  # the threads did not run at once: the ordinary regions from now
             else:

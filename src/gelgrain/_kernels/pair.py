@@ -218,9 +218,84 @@ def uniform_repulsion(kmat, kamat, species):
 # in numba and brings back the negative-index wrap-around code) and the arrays are flat views,
 # which removes wrap-around and stride multiplications from the loop.
 #
-# Chunk 0 adds into ``f``, chunks c = 1.. into ``fbuf[c - 1]`` (rows and second particles, all
-# inside the chunk's reach, :func:`chunk_reach`). All are added to ``f`` in a fixed order, so
-# results do not depend on the thread count.
+# Force chunk c adds the forces of its head rows bounds[c]..heads[c] (:func:`chunk_heads`;
+# chunk 0 has none) into its buffer ``fbuf[c - 1]`` (rows and second particles, all inside the
+# chunk's reach, :func:`chunk_reach`), those of its other rows into ``f`` directly. The heads
+# are chosen so that no row of ``f`` is written directly by two chunks: a chunk's head holds
+# the rows whose own forces the previous chunk's pairs also add into, and the rows whose
+# ghosts an earlier chunk writes. The buffers are added to ``f`` in a fixed order, so results
+# do not depend on the thread count. (Until the fifteenth session every row of a chunk c >= 1
+# went to its buffer, half the particles on 2 chunks; on one thread at N = 262144 that cost
+# 7% of a FIRE step.)
+
+
+@njit(**NJIT)
+def chunk_heads(start, nbr, bounds, n, ng):
+    """(C,) end row ``heads[c]`` of each force chunk's head (rows ``bounds[c]``..``heads[c]``,
+    whose forces go to the chunk's buffer; the other rows add into ``f`` directly) of the
+    list ``start`` / ``nbr`` (CSR, ghost rows: entry j >= n is ghost row n + j - n; ``ng``
+    ghosts). Chunk 0 has no head; chunk c's holds the rows up to the last particle of chunk c
+    that chunk c - 1's pairs reach, and on to the last row with a ghost that an earlier
+    chunk's other rows write. So each row of ``f``, ghosts too, gets direct additions from one
+    chunk only, and every list filtered from this one keeps that. If a chunk's pairs reach
+    past the next chunk (chunks thinner than the pairs' reach) every chunk c >= 1 is all head
+    (the buffers take all their forces)."""
+    nchunk = bounds.shape[0] - 1
+    heads = bounds[:nchunk].copy()
+    if nchunk == 1:
+        return heads
+    far = np.empty(nchunk, np.int64)  # one past the largest real second particle per chunk
+    for c in range(nchunk):
+        m = bounds[c]
+        for p in range(start[bounds[c]], start[bounds[c + 1]]):
+            j = np.int64(nbr[p])
+            if j < n:
+                m = max(m, j + 1)
+        far[c] = m
+    reach2 = np.int64(0)  # furthest reach of the chunks before the previous one
+    for c in range(1, nchunk):
+        if c >= 2:
+            reach2 = max(reach2, far[c - 2])
+        if reach2 > bounds[c] or far[c - 1] > bounds[c + 1]:
+            for k in range(1, nchunk):
+                heads[k] = bounds[k + 1]
+            return heads
+        heads[c] = max(bounds[c], far[c - 1])
+    owner = np.full(max(ng, 1), -1, np.int64)  # the chunk writing each ghost directly
+    for c in range(nchunk):
+        h = heads[c]
+        for i in range(h, bounds[c + 1]):
+            for p in range(start[i], start[i + 1]):
+                j = np.int64(nbr[p])
+                if j >= n and owner[j - n] >= 0:
+                    h = i + 1
+                    break
+        heads[c] = h
+        for i in range(h, bounds[c + 1]):
+            for p in range(start[i], start[i + 1]):
+                j = np.int64(nbr[p])
+                if j >= n and owner[j - n] < 0:
+                    owner[j - n] = c
+    return heads
+
+
+@njit(**NJIT)
+def head_splits(rows, ranges, heads):
+    """(C,) first entry of each force chunk's pairs (``ranges[c, 0]``..``ranges[c, -1]`` of a
+    list sorted by row, ``rows``) whose row is past its head (:func:`chunk_heads`)."""
+    nchunk = ranges.shape[0]
+    sp = np.empty(nchunk, np.int64)
+    for c in range(nchunk):
+        lo = ranges[c, 0]
+        hi = ranges[c, ranges.shape[1] - 1]
+        while lo < hi:  # binary search
+            mid = (lo + hi) // 2
+            if rows[mid] < heads[c]:
+                lo = mid + 1
+            else:
+                hi = mid
+        sp[c] = lo
+    return sp
 
 
 @njit(**NJIT_NP)
@@ -336,14 +411,14 @@ def _one_pair(general, filt, masked, mask, x, g, i, j, species, ns, tab, k, rows
 
 @njit(**NJIT_NP)
 def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, factor,
-               delta, rows2, nbr2, masked, mask):
+               delta, rows2, nbr2, qlo, masked, mask):
     """Pairs plo..phi (sorted by first particle): both particles' forces added into ``fb``
     (N + G, 3); returns the energy and the end slot of the filtered pairs. ``general`` (a
     literal True / False at every call, so numba compiles one loop per value and prunes the
     other branch) selects :func:`_mix_coef` (``ns`` species, table ``tab`` of
     :func:`_pair_table`) or the plain repulsion :func:`_rep_coef` of stiffness ``k``. ``filt``
     (a literal too) also writes the pairs closer than factor (r_i + r_j) + ``delta`` into
-    ``rows2`` / ``nbr2`` from slot plo on, compacted (:func:`_kept`), in the same pass;
+    ``rows2`` / ``nbr2`` from slot ``qlo`` (<= plo) on, compacted (:func:`_kept`), in the same pass;
     ``masked`` (a literal, with ``filt``) leaves out the pairs with a particle flagged in
     ``mask`` (N + G,), forces and all (FIRE's escaped particles,
     :mod:`gelgrain._kernels.escape`).
@@ -358,9 +433,9 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     g = fb.reshape(fb.shape[0] * 3)
     e = 0.0
     if phi <= plo:
-        return 0.0, np.int64(plo)
+        return 0.0, np.int64(qlo)
     p = np.uint64(plo)
-    q = np.uint64(plo)
+    q = np.uint64(qlo)
     end2 = np.uint64(plo + ((phi - plo) // 2) * 2)
     last = np.uint64(phi - 1)
     ahead = np.uint64(PAIR_AHEAD)
@@ -429,24 +504,37 @@ def update_ghosts(xd, n, gsrc, gshift):
 
 
 @njit(**NJIT)
-def force_range(c, xd, species, ns, tab, rows, nbr, plo, phi, fbuf, f, k_uniform, none,
+def force_range(c, xd, species, ns, tab, rows, nbr, plo, phi, split, fbuf, f, k_uniform, none,
                 nomask):
-    """Pairs ``plo``..``phi`` of force chunk ``c`` (forces into ``f`` for chunk 0, else into
-    ``fbuf[c - 1]``; ``ns``, ``tab``: the species count and :func:`_pair_table`); returns
-    their energy. ``none`` / ``nomask``: empty arrays of the types of ``rows`` and uint8 (the
-    unused filter and mask arguments of :func:`_pair_loop`; made once by the caller, not at
-    every call)."""
-    fb = f if c == 0 else fbuf[c - 1]
-    # literal flags at every call: one branch-free loop each (see _pair_loop)
-    if k_uniform > 0.0:
-        return _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
-                          fb, 1.0, 0.0, none, none, False, nomask)[0]
-    return _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb, 1.0,
-                      0.0, none, none, False, nomask)[0]
+    """Pairs ``plo``..``phi`` of force chunk ``c`` (forces of the head's pairs, before entry
+    ``split`` (:func:`head_splits`), into its buffer ``fbuf[c - 1]``, the others into ``f``;
+    ``ns``, ``tab``: the species count and :func:`_pair_table`); returns their energy (head
+    part, then the rest). ``none`` / ``nomask``: empty arrays of the types of ``rows`` and
+    uint8 (the unused filter and mask arguments of :func:`_pair_loop`; made once by the
+    caller, not at every call)."""
+    e = 0.0
+    mid = min(max(split, plo), phi)
+    if c > 0 and mid > plo:
+        e += _range_into(xd, species, ns, tab, rows, nbr, plo, mid, fbuf[c - 1], k_uniform,
+                         none, nomask)
+    if phi > mid:
+        e += _range_into(xd, species, ns, tab, rows, nbr, mid, phi, f, k_uniform, none, nomask)
+    return e
 
 
 @njit(**NJIT)
-def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
+def _range_into(xd, species, ns, tab, rows, nbr, plo, phi, fb, k_uniform, none, nomask):
+    """Pairs plo..phi into the force rows ``fb`` (see :func:`force_range`)."""
+    # literal flags at every call: one branch-free loop each (see _pair_loop)
+    if k_uniform > 0.0:
+        return _pair_loop(False, False, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                          fb, 1.0, 0.0, none, none, plo, False, nomask)[0]
+    return _pair_loop(True, False, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb, 1.0,
+                      0.0, none, none, plo, False, nomask)[0]
+
+
+@njit(**NJIT)
+def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, splits, fbuf, f, k_uniform):
     """Force chunk ``c`` of :func:`forces_ranges_acc` (``ns``, ``tab``: the species count
     and :func:`_pair_table`), block by block; returns its energy, summed block by block."""
     e = 0.0
@@ -454,13 +542,14 @@ def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform):
     nomask = np.empty(0, np.uint8)
     for k in range(ranges.shape[1] - 1):
         e += force_range(c, xd, species, ns, tab, rows, nbr, ranges[c, k], ranges[c, k + 1],
-                         fbuf, f, k_uniform, none, nomask)
+                         splits[c], fbuf, f, k_uniform, none, nomask)
     return e
 
 
-def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
-                      k_uniform):
-    """:func:`forces_sorted_acc` over explicit pair ranges: chunk c runs over the entries
+def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, splits, fbuf,
+                      f, k_uniform):
+    """:func:`forces_sorted_acc` over explicit pair ranges (``splits`` (C,): each chunk's
+    first pair past its head, :func:`head_splits`): chunk c runs over the entries
     ``ranges[c, 0]`` .. ``ranges[c, -1]`` of ``rows`` / ``nbr`` ((C, 2), or (C, B + 1) for
     blocks ``ranges[c, k]`` .. ``ranges[c, k + 1]`` whose energies are summed in turn, as
     FIRE's wavefront step sums them: :mod:`gelgrain._kernels.wavefront`; the filtered inner
@@ -471,15 +560,16 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
     for c in prange(nchunk):
-        ech[c] = force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, fbuf, f, k_uniform)
+        ech[c] = force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, splits, fbuf, f,
+                             k_uniform)
     return _serial_sum(ech)
 
 
 forces_ranges_acc, forces_ranges_acc_serial = parallel_and_serial(forces_ranges_acc)
 
 
-def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, fbuf, f,
-                      k_uniform, factor, delta, rows2, nbr2, ranges2, mask):
+def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, splits, fbuf,
+                      f, k_uniform, factor, delta, rows2, nbr2, ranges2, mask):
     """:func:`forces_ranges_acc` that also filters the pairs it runs over, as
     :func:`gelgrain._kernels.cells.filter_pairs` would from the same positions: chunk c keeps
     its pairs closer than factor (r_i + r_j) + ``delta`` into ``rows2`` / ``nbr2`` from
@@ -495,30 +585,41 @@ def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     ns = np.uint64(kmat.shape[0])
     masked = mask.shape[0] > 0
     for c in prange(nchunk):
-        fb = f if c == 0 else fbuf[c - 1]
         plo = ranges[c, 0]
         phi = ranges[c, 1]
-        # literal flags at every call (see _pair_loop)
-        if k_uniform > 0.0:
-            if masked:
-                e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                                  phi, fb, factor, delta, rows2, nbr2, True, mask)
-            else:
-                e, q = _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo,
-                                  phi, fb, factor, delta, rows2, nbr2, False, mask)
-        elif masked:
-            e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                              factor, delta, rows2, nbr2, True, mask)
-        else:
-            e, q = _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
-                              factor, delta, rows2, nbr2, False, mask)
-        ech[c] = e
+        mid = min(max(splits[c], plo), phi) if c > 0 else plo
+        # the head's pairs into the chunk's buffer, then the others into f (force_range)
+        e, q = _filter_into(xd, species, ns, tab, rows, nbr, plo, mid,
+                            fbuf[c - 1] if c > 0 else f, k_uniform, factor, delta, rows2,
+                            nbr2, plo, masked, mask)
+        e2, q = _filter_into(xd, species, ns, tab, rows, nbr, mid, phi, f, k_uniform, factor,
+                             delta, rows2, nbr2, q, masked, mask)
+        ech[c] = e + e2
         ranges2[c, 0] = ranges[c, 0]
         ranges2[c, 1] = q
     return _serial_sum(ech)
 
 
 forces_filter_acc, forces_filter_acc_serial = parallel_and_serial(forces_filter_acc)
+
+
+@njit(**NJIT)
+def _filter_into(xd, species, ns, tab, rows, nbr, plo, phi, fb, k_uniform, factor, delta, rows2,
+                 nbr2, qlo, masked, mask):
+    """Pairs plo..phi of :func:`forces_filter_acc` into the force rows ``fb``, the kept ones
+    written from slot ``qlo`` on; returns (energy, end slot)."""
+    # literal flags at every call (see _pair_loop)
+    if k_uniform > 0.0:
+        if masked:
+            return _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                              fb, factor, delta, rows2, nbr2, qlo, True, mask)
+        return _pair_loop(False, True, xd, k_uniform, species, ns, tab, rows, nbr, plo, phi,
+                          fb, factor, delta, rows2, nbr2, qlo, False, mask)
+    if masked:
+        return _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb,
+                          factor, delta, rows2, nbr2, qlo, True, mask)
+    return _pair_loop(True, True, xd, 1.0, species, ns, tab, rows, nbr, plo, phi, fb, factor,
+                      delta, rows2, nbr2, qlo, False, mask)
 
 
 @njit(**NJIT_PAR)
@@ -573,12 +674,16 @@ def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, 
     ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
     in step by :func:`update_ghosts`); ``start`` (N + 1,), ``rows`` and ``nbr`` (M,) are the
     list (row offsets, first and second particle of each pair); ``bounds`` (C + 1,) splits the
-    rows into C chunks (:func:`chunk_bounds`). Chunk 0 adds its pairs' forces (on both
-    particles) into ``f`` (N + G, 3), chunk c > 0 into ``fbuf[c - 1]`` (``fbuf`` is (C - 1,
-    N + G, 3)). All must be zero on entry (the chunk buffers in their reach), and the caller
-    reduces them (FIRE in its dot pass, folding the ghosts into their sources and reading each
-    chunk buffer only in its reach, :func:`chunk_reach`). ``k_uniform`` > 0 selects the
-    repulsion-only loop (one stiffness, no species look-ups).
+    rows into C chunks (:func:`chunk_bounds`). Chunk c adds its pairs' forces (on both
+    particles) into ``f`` (N + G, 3), those of its head rows (:func:`chunk_heads`) into
+    ``fbuf[c - 1]`` (``fbuf`` is (C - 1, N + G, 3)). All must be zero on entry (the chunk
+    buffers in their reach), and the caller reduces them (FIRE in its dot pass, folding the
+    ghosts into their sources and reading each chunk buffer only in its reach,
+    :func:`chunk_reach`). ``k_uniform`` > 0 selects the repulsion-only loop (one stiffness,
+    no species look-ups).
     """
-    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr,
-                             pair_ranges(start, bounds), fbuf, f, k_uniform)
+    n = start.shape[0] - 1
+    ranges = pair_ranges(start, bounds)
+    heads = chunk_heads(start, nbr, bounds, n, f.shape[0] - n)
+    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
+                             head_splits(rows, ranges, heads), fbuf, f, k_uniform)
