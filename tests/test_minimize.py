@@ -279,22 +279,29 @@ def test_fire_dot_pass_sums_force_buffers_and_ghosts(nch):
     assert fm == pytest.approx(np.max(np.sum(ft**2, axis=1)))
 
 
-def test_chunk_reach_bounds_the_rows_each_chunk_writes():
-    """chunk_reach: every second particle of a chunk's pairs lies in its real-row range or
-    its ghost range, and the ranges are tight (their ends are reached)."""
+def _engine_list(n, seed):
+    """FIRE's cell-sorted ghost-row half list (skin 0.3) of a random packing of ``n``
+    grains: (n, start, rows, nbr, gsrc)."""
     from gelgrain._kernels import cells as kc
     from gelgrain._kernels import fire as kf
-    from gelgrain._kernels import pair as kp
 
-    p = make_random(n=3000, phi=0.64, seed=8)
-    n = p.n
+    p = make_random(n=n, phi=0.64, seed=seed)
     h = p.box.to_matrix()
     nc = kc.cell_grid(h, 1.2 + 0.3)
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    xd, _, _, _, _, start, _, nbr, gsrc, _, st = kf.resort_and_build(
+    xd, _, _, _, _, start, rows, nbr, gsrc, _, st = kf.resort_and_build(
         xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
         np.arange(n), h, nc, 1.0, 0.3, 0)
     assert st == 0 and gsrc.shape[0] > 0
+    return n, start, rows, nbr, gsrc
+
+
+def test_chunk_reach_bounds_the_rows_each_chunk_writes():
+    """chunk_reach: every second particle of a chunk's pairs lies in its real-row range or
+    its ghost range, and the ranges are tight (their ends are reached)."""
+    from gelgrain._kernels import pair as kp
+
+    n, start, _, nbr, _ = _engine_list(3000, 8)
     for nch in (1, 3, 7):
         b = kp.chunk_bounds(start, nch)
         rg = kp.pair_ranges(start, b)
@@ -316,19 +323,9 @@ def test_chunk_heads_give_each_force_row_one_direct_writer(nch):
     chunks add into disjoint rows of f, real and ghost rows alike, so they can run at once
     with no race and a fixed order of sums; chunk 0 has no head, a head stays inside its
     chunk, and chunks thinner than the pairs' reach (40 here) are all head."""
-    from gelgrain._kernels import cells as kc
-    from gelgrain._kernels import fire as kf
     from gelgrain._kernels import pair as kp
 
-    p = make_random(n=4000, phi=0.64, seed=5)
-    n = p.n
-    h = p.box.to_matrix()
-    nc = kc.cell_grid(h, 1.2 + 0.3)
-    xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    xd, _, _, _, _, start, rows, nbr, gsrc, _, st = kf.resort_and_build(
-        xd, n, np.zeros((n, 3), np.int64), np.zeros(n, np.int64), np.zeros((n, 3)),
-        np.arange(n), h, nc, 1.0, 0.3, 0)
-    assert st == 0 and gsrc.shape[0] > 0
+    n, start, rows, nbr, gsrc = _engine_list(4000, 5)
     b = kp.chunk_bounds(start, nch)
     heads = kp.chunk_heads(start, nbr, b, n, gsrc.shape[0])
     assert heads[0] == b[0] and np.all(heads >= b[:-1]) and np.all(heads <= b[1:])
