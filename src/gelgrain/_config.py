@@ -37,13 +37,14 @@ def force_chunks(n: int) -> int:
 
     ``GELGRAIN_FORCE_CHUNKS`` if set, else as many as the machine has CPUs (``os.cpu_count()``,
     at most 64), but no more than 0.5 n^(1/3), about the number of cell layers across the box
-    at phi ~ 0.65 (the chunks are slabs of cell layers; a chunk's force buffer spans its own
-    rows plus the layer its pairs reach into, so thinner chunks would mostly reduce their
-    overlap: 16 chunks at N = 32768 made FIRE's reduction pass 1.6x, 64 chunks 2x, the cost of
-    2). It depends on the machine and on N, never on the thread count, so results are bitwise
-    identical for any number of threads on one machine (and differ at rounding level between
-    machines with different CPU counts, as they do between CPU models). On this project's
-    2-core machine it is 2 for every N >= 2."""
+    at phi ~ 0.65 (the chunks are slabs of cell layers; a chunk's head, the rows whose forces
+    go to its buffer, spans about the layer the previous chunk's pairs reach into,
+    :func:`gelgrain._kernels.pair.chunk_heads`, so thinner chunks would be mostly head: 16
+    chunks at N = 32768 cost 7% of a 1-thread FIRE step over 2). It depends on the machine
+    and on N, never on the thread count, so results are bitwise identical for any number of
+    threads on one machine (and differ at rounding level between machines with different CPU
+    counts, as they do between CPU models). On this project's 2-core machine it is 2 for
+    every N >= 2."""
     env = os.environ.get("GELGRAIN_FORCE_CHUNKS")
     if env is not None:
         return max(1, int(env))
