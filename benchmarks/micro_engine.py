@@ -165,11 +165,13 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
         fns = {
-            "force": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start, rows, nbr,
-                                                  b, fbuf, f, 1.0),
+            # the outer list's pairs, as FIRE runs them (chunk heads found at the build, not
+            # here: forces_sorted_acc would find them at every call)
+            "force": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows, nbr,
+                                                  ranges_o, hs_o, fbuf, f, 1.0),
             # the general loop (species table, attractive well) on the same pairs
-            "force_general": lambda: kp.forces_sorted_acc(xd, spec, one, z, one, False, start,
-                                                          rows, nbr, b, fbuf, f, -1.0),
+            "force_general": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows,
+                                                          nbr, ranges_o, hs_o, fbuf, f, -1.0),
             # the inner list's pairs, and its filtering from the outer list
             "force_inner": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows_i,
                                                         nbr_i, ranges, hs_i, fbuf, f, 1.0),
