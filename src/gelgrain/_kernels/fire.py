@@ -1027,7 +1027,8 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
-    # (``reach``, from the outer list; the inner list reaches no further): real rows of f
+    # (``reach``, of the heads' pairs in the outer list; the inner list reaches no further;
+    # outside the heads the chunks add into f directly, pair.chunk_heads): real rows of f
     # are zeroed by _update once used, the rest by _half_kick_dots (which sums them and
     # folds the ghost rows into their sources); zero_reach zeroes a new reach at each build.
     # The buffers are allocated empty: rows out of reach are never written nor read, so

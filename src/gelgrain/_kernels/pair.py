@@ -233,7 +233,7 @@ def uniform_repulsion(kmat, kamat, species):
 def chunk_heads(start, nbr, bounds, n, ng):
     """(C,) end row ``heads[c]`` of each force chunk's head (rows ``bounds[c]``..``heads[c]``,
     whose forces go to the chunk's buffer; the other rows add into ``f`` directly) of the
-    list ``start`` / ``nbr`` (CSR, ghost rows: entry j >= n is ghost row n + j - n; ``ng``
+    list ``start`` / ``nbr`` (CSR, ghost rows: an entry j >= n is ghost j - n; ``ng``
     ghosts). Chunk 0 has no head; chunk c's holds the rows up to the last particle of chunk c
     that chunk c - 1's pairs reach, and on to the last row with a ghost that an earlier
     chunk's other rows write. So each row of ``f``, ghosts too, gets direct additions from one
@@ -244,14 +244,8 @@ def chunk_heads(start, nbr, bounds, n, ng):
     heads = bounds[:nchunk].copy()
     if nchunk == 1:
         return heads
-    far = np.empty(nchunk, np.int64)  # one past the largest real second particle per chunk
-    for c in range(nchunk):
-        m = bounds[c]
-        for p in range(start[bounds[c]], start[bounds[c + 1]]):
-            j = np.int64(nbr[p])
-            if j < n:
-                m = max(m, j + 1)
-        far[c] = m
+    # one past the largest real second particle of each chunk (at least its first row)
+    far = chunk_reach(nbr, pair_ranges(start, bounds), bounds, n)[:, 1]
     reach2 = np.int64(0)  # furthest reach of the chunks before the previous one
     for c in range(1, nchunk):
         if c >= 2:
@@ -513,13 +507,22 @@ def force_range(c, xd, species, ns, tab, rows, nbr, plo, phi, split, fbuf, f, k_
     uint8 (the unused filter and mask arguments of :func:`_pair_loop`; made once by the
     caller, not at every call)."""
     e = 0.0
-    mid = min(max(split, plo), phi)
-    if c > 0 and mid > plo:
+    mid = _head_end(c, split, plo, phi)
+    if mid > plo:
         e += _range_into(xd, species, ns, tab, rows, nbr, plo, mid, fbuf[c - 1], k_uniform,
                          none, nomask)
     if phi > mid:
         e += _range_into(xd, species, ns, tab, rows, nbr, mid, phi, f, k_uniform, none, nomask)
     return e
+
+
+@njit(**NJIT)
+def _head_end(c, split, plo, phi):
+    """End of the head's part of pairs plo..phi of force chunk ``c`` (the pairs before entry
+    ``split``, :func:`head_splits`; none for chunk 0, which has no buffer)."""
+    if c == 0:
+        return plo
+    return min(max(split, plo), phi)
 
 
 @njit(**NJIT)
@@ -587,7 +590,7 @@ def forces_filter_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     for c in prange(nchunk):
         plo = ranges[c, 0]
         phi = ranges[c, 1]
-        mid = min(max(splits[c], plo), phi) if c > 0 else plo
+        mid = _head_end(c, splits[c], plo, phi)
         # the head's pairs into the chunk's buffer, then the others into f (force_range)
         e, q = _filter_into(xd, species, ns, tab, rows, nbr, plo, mid,
                             fbuf[c - 1] if c > 0 else f, k_uniform, factor, delta, rows2,
@@ -628,10 +631,11 @@ def chunk_reach(nbr, ranges, bounds, n):
     ``ranges[c, 0]..ranges[c, 1]`` of ``nbr``, first particles ``bounds[c]..bounds[c + 1]``),
     real rows ``reach[c, 0]..reach[c, 1]`` (from its first row, or its smallest second
     particle if lower, to its largest + 1) and ghosts ``reach[c, 2]..reach[c, 3]`` (ghost
-    numbers, rows n + g; an empty range if none). Chunk c > 0 adds its second particles'
-    forces into its own buffer only there (:func:`forces_ranges_acc`): FIRE keeps only those
-    rows zeroed and reads only those, so the chunks' buffers cost O(N) per step in all, not
-    O(C N), and their other pages are never touched."""
+    numbers, rows n + g; an empty range if none). FIRE passes each chunk's head pairs
+    (:func:`chunk_heads`, ``fire._head_ranges``): chunk c > 0 adds its head's forces into its
+    own buffer only there (:func:`forces_ranges_acc`), and FIRE keeps only those rows zeroed
+    and reads only those, so the buffers cost O(N^(2/3)) per chunk and step, not O(C N), and
+    their other pages are never touched."""
     nchunk = ranges.shape[0]
     reach = np.empty((nchunk, 4), np.int64)
     for c in prange(nchunk):
