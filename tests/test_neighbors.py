@@ -100,6 +100,27 @@ def test_sorted_half_shell_list_matches_naive(tilt, cap_hint):
     assert np.allclose(vec, ref)
 
 
+@pytest.mark.parametrize("tilt", [(0, 0, 0), (0.25, -0.1, 0.2)], ids=["ortho", "triclinic"])
+@pytest.mark.parametrize("factor,skin", [(1.0, 0.3), (1.05, 0.05), (1.0, 1.0)])
+def test_half_pairs_estimate_is_the_ideal_gas_count(tilt, factor, skin):
+    """The first build's capacity hint, N/2 rho (4 pi/3) <s^3> with s = factor (r_i + r_j) +
+    skin over independent radii, is the expected number of pairs of uniform random positions
+    (ideal gas): against the exact count of the naive search, mean over 8 configurations within
+    2% (the spread of one count is about 1.5%; a missing factor 2 or a wrong moment is off by
+    10% or more); polydisperse radii 0.4..0.6, box with aspect and tilt."""
+    from gelgrain._kernels import cells as kc
+
+    ratio = []
+    for seed in range(8):
+        p = make_random(n=1500, phi=0.4, seed=seed, tilt=tilt, aspect=(1.0, 1.2, 0.9))
+        xd = np.column_stack([p.positions, 0.5 * p.diameters])
+        est = kc.half_pairs_estimate(xd, p.n, p.box.to_matrix(), factor, skin)
+        i, j, v = all_pairs(p.positions, p.box.to_matrix())
+        cut = factor * 0.5 * (p.diameters[i] + p.diameters[j]) + skin
+        ratio.append(np.count_nonzero(np.linalg.norm(v, axis=1) < cut) / est)
+    assert abs(np.mean(ratio) - 1.0) < 0.02, ratio
+
+
 def test_split_rows_of_small_box_list():
     """Boxes with < 3 cells use build_list + split_rows: same pairs, unshifted first."""
     from gelgrain._kernels import cells as kc

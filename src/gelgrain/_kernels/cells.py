@@ -31,6 +31,42 @@ def perpendicular_widths(h):
 
 
 @njit(**NJIT)
+def half_pairs_estimate(xd, n, h, factor, skin):
+    """The expected length of the half list of rows 0..n of ``xd`` (N, 4: positions, radii)
+    in the box ``h`` (3, 3): N/2 rho (4 pi / 3) <s^3>, s = factor (r_i + r_j) + skin the pair
+    cutoff [length] and rho = N / V the number density [1 / length^3], <s^3> over
+    independent pairs of radii (from the radii's first three moments). That is the count of
+    an ideal gas, and within a few per cent of a relaxed packing's (whose shell out to
+    s ~ 1.3 diameters holds on average as many grains as the bulk density gives: 5.8 half
+    pairs per grain at phi = 0.66, the list's 5.82). A capacity hint for the first build
+    (:func:`build_sorted_half` makes a counting pass when its hint is too small)."""
+    if n < 2:
+        return 0
+    m1 = 0.0
+    m2 = 0.0
+    m3 = 0.0
+    for i in range(n):
+        r = xd[i, 3]
+        m1 += r
+        m2 += r * r
+        m3 += r * r * r
+    m1 /= n
+    m2 /= n
+    m3 /= n
+    # (a + b) of two independent radii: moments 1, 2, 3
+    s1 = 2.0 * m1
+    s2 = 2.0 * m2 + 2.0 * m1 * m1
+    s3 = 2.0 * m3 + 6.0 * m1 * m2
+    c = skin
+    f = factor
+    es3 = c ** 3 + 3.0 * c * c * f * s1 + 3.0 * c * f * f * s2 + f ** 3 * s3
+    vol = abs(h[0, 0] * (h[1, 1] * h[2, 2] - h[1, 2] * h[2, 1])
+              - h[0, 1] * (h[1, 0] * h[2, 2] - h[1, 2] * h[2, 0])
+              + h[0, 2] * (h[1, 0] * h[2, 1] - h[1, 1] * h[2, 0]))
+    return np.int64(0.5 * n * (n / vol) * (4.0 * np.pi / 3.0) * es3)
+
+
+@njit(**NJIT)
 def shift_table(h):
     """The 27 image shift vectors h @ (ix, iy, iz), indexed by the image code, shape (27, 3)."""
     t = np.empty((27, 3))

@@ -30,6 +30,7 @@ from .cells import (
     cell_index,
     filter_pairs,
     ghost_rows,
+    half_pairs_estimate,
     pair_bound2,
     pair_displacement_bound2,
     pair_rows,
@@ -986,8 +987,13 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     if state[S_DT] <= 0.0 and variant != VARIANT_OVERDAMPED:
         v[:, :] = 0.0
     cut_max = factor * 2.0 * np.max(xd[:, 3])
+    # the first build in one pass: room for 25% more pairs than an ideal gas's (a relaxed
+    # packing has 8% more; a counting pass first would double the build's cost, 9 instead of
+    # 4 ms at N = 32768 on 2 threads)
+    est = half_pairs_estimate(xd, n, h, factor, skin)
     xd, images, species, v, perm, start, rows, nbr, gsrc, gshift, status, cstart = (
-        _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin, 0))
+        _resort_build(xd, n, images, species, v, perm, h, nc, factor, skin,
+                      est + est // 4 + 1024))
     if status != 0:
         return 0, 0, np.nan, np.nan, 0, 0, status, 0, 0, 0
     # two-level list (see fire_minimize): the force kernel runs over the pair ranges
