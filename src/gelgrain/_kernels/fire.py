@@ -58,6 +58,7 @@ from .pair import (
     uniform_repulsion,
     update_ghosts,
 )
+from .prefetch import GHOST_AHEAD, ROW_AHEAD, prefetch_write
 from .sync import SYNC_SIZE, barrier, team_join
 from .wavefront import block_needs, block_pairs
 
@@ -137,6 +138,7 @@ def _update_verlet(x, v, f, ref, lo, hi, dt, inv_m, a, b):
     for i in range(np.uint64(lo), np.uint64(hi)):
         p = U4 * i
         q = U3 * i
+        prefetch_write(x, p + U4 * ROW_AHEAD)
         f0, f1, f2 = _get3(f, q)
         w0, w1, w2 = _get3(v, q)
         v0 = a * w0 + b * f0
@@ -161,6 +163,7 @@ def _update_euler(x, v, f, ref, lo, hi, dt, inv_m, a, b, halfback):
     for i in range(np.uint64(lo), np.uint64(hi)):
         p = U4 * i
         q = U3 * i
+        prefetch_write(x, p + U4 * ROW_AHEAD)
         f0, f1, f2 = _get3(f, q)
         w0, w1, w2 = _get3(v, q)
         v0 = a * (keep * w0 + dk * f0) + b * f0
@@ -182,6 +185,7 @@ def _update_overdamped(x, v, f, ref, lo, hi, dt, inv_m):
     for i in range(np.uint64(lo), np.uint64(hi)):
         p = U4 * i
         q = U3 * i
+        prefetch_write(x, p + U4 * ROW_AHEAD)
         best, second = _moved(x, f, ref, p, q, x[p] + dk * (f[q] + v[q]),
                               x[p + U1] + dk * (f[q + U1] + v[q + U1]),
                               x[p + U2] + dk * (f[q + U2] + v[q + U2]), best, second)
@@ -315,9 +319,11 @@ def _fold_chunk(f, fbuf, n, gsrc, lo, hi, reach):
     """Fold ghosts lo..hi into their sources: f[gsrc[g]] += f[n + g], then the chunk buffers
     b = 0, 1, ..., C - 2 over the ghosts in their reach ``reach[b + 1, 2:4]`` (fixed order;
     the rows read are zeroed)."""
+    fw = f.reshape(f.shape[0] * 3)
     for g in range(lo, hi):
         q = n + g
         j = gsrc[g]
+        prefetch_write(fw, U3 * np.uint64(q + GHOST_AHEAD))
         for d in range(3):
             f[j, d] += f[q, d]
             f[q, d] = 0.0

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._config import NJIT, NJIT_NP, NJIT_PAR, U1, U2, U3, U4, parallel_and_serial
-from .prefetch import PAIR_AHEAD, prefetch
+from .prefetch import GHOST_AHEAD, PAIR_AHEAD, prefetch, prefetch_write
 
 
 @njit(**NJIT)
@@ -471,9 +471,11 @@ _GHOST_PARALLEL = 32768
 
 @njit(**NJIT)
 def ghost_positions(xd, n, gsrc, gshift, lo, hi):
+    xw = xd.reshape(xd.shape[0] * 4)
     for g in range(lo, hi):
         j = gsrc[g]
         q = n + g
+        prefetch_write(xw, U4 * np.uint64(q + GHOST_AHEAD))
         xd[q, 0] = xd[j, 0] + gshift[g, 0]
         xd[q, 1] = xd[j, 1] + gshift[g, 1]
         xd[q, 2] = xd[j, 2] + gshift[g, 2]

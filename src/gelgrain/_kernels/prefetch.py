@@ -8,6 +8,17 @@ of the first one in the cell order. Past the L3 those gathers are misses the har
 prefetchers do not foresee (they follow the list's streams, not the indices in it), and the
 loop waits for them. The list holds them ahead of time: prefetching the pair ``D`` entries
 ahead (:data:`PAIR_AHEAD`) hides that wait.
+
+``prefetch_write(a, k)`` asks for the line to write it. In a team of threads (FIRE's, module
+fire) some rows are shared: chunk c's pairs read the positions of chunk c + 1's first rows
+(and of the ghost rows, copies of particles near the box faces), so those lines sit in the
+other core's cache too. A store to them waits for the other copy to be invalidated, and in a
+sequential pass those waits add up (the hardware prefetchers bring lines in to read, not to
+own). The update pass and the ghost updates ask for the rows they are about to write
+:data:`ROW_AHEAD` / :data:`GHOST_AHEAD` rows ahead. Measured on 2 threads at N = 32768 (AMD
+EPYC, Zen 3): the update of the 2048 rows after the force chunks' boundary cost 3.5 times
+that of other rows, and the member that updated them took 280 instead of 207 thousand cycles
+a step (both now about 207); the first pass chunks' ghost rows cost 35% less.
 """
 
 from __future__ import annotations
@@ -21,14 +32,14 @@ from numba.extending import intrinsic
 # inner list at N = 262144, one thread, AMD EPYC (Zen 3): 8 / 16 / 32 / 64 / 128 ahead gave
 # 4 / 9 / 13 / 15 / 15% less time per pair than none; at N = 32768 (in the L3) no change.
 PAIR_AHEAD = 64
+# rows ahead of the row in use that the update pass (positions) and the ghost updates and
+# folds (ghost positions, ghost forces) prefetch for writing; on 1 thread no change
+ROW_AHEAD = 32
+GHOST_AHEAD = 16
 
 
-@intrinsic
-def prefetch(typingctx, arr, idx):
-    """Prefetch hint for ``arr[idx]`` (see the module docstring)."""
-    if not isinstance(arr, types.Array) or arr.ndim != 1 or not isinstance(idx, types.Integer):
-        return None
-    sig = types.void(arr, idx)
+def _prefetch_codegen(rw):
+    """Code generator of ``llvm.prefetch`` (``rw`` 0 read, 1 write) for ``arr[idx]``."""
 
     def codegen(context, builder, signature, args):
         aryty = signature.args[0]
@@ -43,8 +54,30 @@ def prefetch(typingctx, arr, idx):
             name = "llvm.prefetch.p0i8"
         fnty = ir.FunctionType(ir.VoidType(), [ptr.type, i32, i32, i32])
         fn = cgutils.get_or_insert_function(builder.module, fnty, name)
-        # read (0), highest temporal locality (3), data cache (1)
-        builder.call(fn, [ptr, i32(0), i32(3), i32(1)])
+        # read (0) or write (1), highest temporal locality (3), data cache (1)
+        builder.call(fn, [ptr, i32(rw), i32(3), i32(1)])
         return context.get_dummy_value()
 
-    return sig, codegen
+    return codegen
+
+
+def _prefetch_signature(arr, idx):
+    if not isinstance(arr, types.Array) or arr.ndim != 1 or not isinstance(idx, types.Integer):
+        return None
+    return types.void(arr, idx)
+
+
+@intrinsic
+def prefetch(typingctx, arr, idx):
+    """Prefetch hint for reading ``arr[idx]`` (see the module docstring)."""
+    sig = _prefetch_signature(arr, idx)
+    return None if sig is None else (sig, _prefetch_codegen(0))
+
+
+@intrinsic
+def prefetch_write(typingctx, arr, idx):
+    """Prefetch hint for writing ``arr[idx]``: the line comes in owned (x86 ``prefetchw``), so
+    a store to a line that another core holds does not wait for the other copies to be
+    invalidated (see the module docstring)."""
+    sig = _prefetch_signature(arr, idx)
+    return None if sig is None else (sig, _prefetch_codegen(1))
