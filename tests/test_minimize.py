@@ -317,6 +317,37 @@ def test_chunk_reach_bounds_the_rows_each_chunk_writes():
                 assert reach[c, 2] == reach[c, 3]
 
 
+@pytest.mark.parametrize("team", [1, 2, 3, 16, 70])
+def test_dots_split_gives_members_contiguous_blocks_of_equal_cost(team):
+    """The team's dots pass blocks (fire._dots_split): every pass chunk to exactly one member,
+    in order, each member a chunk while there are enough; with no buffer or ghost rows, equal
+    rows per member to within a chunk; with a buffer's reach (and ghosts) in the second half,
+    the first member's block grows, each block's cost (rows + 2 x merged rows + 2 x ghosts)
+    within one chunk's cost of the mean."""
+    from gelgrain._kernels import fire as kf
+
+    n, nch = 32768, 32
+    none = np.zeros((2, 4), np.int64)
+    ghosts0 = np.empty(0, np.int64)
+    reach = np.array([[0, 0, 0, 0], [16000, 20500, 0, 0]], np.int64)
+    gsrc = np.sort(np.concatenate([np.arange(0, 1300), np.arange(17000, 33000, 9) % n]))
+    for rch, gs in ((none, ghosts0), (reach, gsrc)):
+        split = kf._dots_split(n, nch, team, gs, rch)
+        assert split.shape == (team + 1,) and split[0] == 0 and split[-1] == nch
+        assert np.all(np.diff(split) >= (1 if nch >= team else 0))
+        lo = np.arange(nch) * n // nch
+        hi = np.arange(1, nch + 1) * n // nch
+        cost = (hi - lo).astype(float)
+        cost += 2.0 * np.clip(np.minimum(hi, rch[1, 1]) - np.maximum(lo, rch[1, 0]), 0, None)
+        cost += 2.0 * (np.searchsorted(gs, hi) - np.searchsorted(gs, lo))
+        block = np.add.reduceat(cost, split[:-1]) if team <= nch else None
+        if team <= nch:
+            assert np.all(np.abs(block - cost.sum() / team) <= cost.max()), (split, block)
+    if team == 2:
+        assert kf._dots_split(n, nch, 2, ghosts0, none)[1] == 16
+        assert kf._dots_split(n, nch, 2, gsrc, reach)[1] > 16
+
+
 @pytest.mark.parametrize("nch", [2, 3, 5, 40])
 def test_chunk_heads_give_each_force_row_one_direct_writer(nch):
     """chunk_heads: outside their heads (whose forces go to the chunks' buffers) the force

@@ -808,10 +808,11 @@ def _unforce(t, team, f, fbuf, reach, n, ng, bnd, k0, k1):
 def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns, tab,
                  ku, rows, nbr, bp, hs, reach, gsrc, gshift, params, variant, lim2, ftol2,
                  etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh, nsp, upart,
-                 dpart, ech, fs, need, ext, bnd, wpart, wave_mode):
+                 dpart, ech, fs, need, ext, bnd, wpart, dsplit, wave_mode):
     """Member ``t`` of :func:`_team_steps` (or the only one, ``team`` = 1, on one thread):
     FIRE's plain steps, its pass chunks and force chunks (contiguous
-    blocks of each, one block per member), a barrier after each pass. Every member takes the
+    blocks of each, one block per member; the dots pass's blocks ``dsplit`` of equal cost,
+    :func:`_dots_split`), a barrier after each pass. Every member takes the
     same decisions from the same chunk sums, in the driver's order (so the steps are bitwise
     those of the ordinary regions). The member of force chunk 0 adds the side list's forces
     once every chunk has added into ``f`` (after a barrier), as the driver does after the
@@ -925,7 +926,7 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
                 if k0 == 0 and k1 > 0:
                     ech[nfc] = side_forces(xd, f, sa, sb, ssh, nsp, species, ns, tab, ku)
                 gen = _sync(sync, team, gen)
-        for c in range(c0, c1):
+        for c in range(dsplit[t], dsplit[t + 1]):
             _dots_pass(c, nch, vf, ff, f, fb, fbuf, ga, alo, ahi, 0.5 * dt * inv_m,
                        variant == 0, gsrc, reach, dpart)
         gen = _sync(sync, team, gen)
@@ -945,7 +946,45 @@ def _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, sp
 
 
 @njit(**NJIT)
-def _step_arrays(v, f, fbuf, ref, reach, nfc, team, n):
+def _dots_split(n, nch, team, gsrc, reach):
+    """(team + 1,) first pass chunk of each member in the dots pass of a team (the last entry
+    ``nch``): contiguous blocks of equal cost, a pass chunk's cost being its rows, plus twice
+    its rows in the force buffers' reach (merged into f) and twice its ghosts (folded into
+    their sources). Which member runs a chunk does not change the results. Measured on 2
+    threads, N = 32768: the member whose chunks hold the merge (the rows after the force
+    chunks' boundary) took 143 thousand cycles a step against the other's 115 with an even
+    split in rows."""
+    cost = np.empty(nch)
+    for c in range(nch):
+        lo = c * n // nch
+        hi = (c + 1) * n // nch
+        w = np.float64(hi - lo)
+        for b in range(1, reach.shape[0]):
+            w += 2.0 * max(0, min(hi, reach[b, 1]) - max(lo, reach[b, 0]))
+        glo, ghi = _ghost_span(gsrc, lo, hi)
+        cost[c] = w + 2.0 * (ghi - glo)
+    cum = np.zeros(nch + 1)
+    for c in range(nch):
+        cum[c + 1] = cum[c] + cost[c]
+    split = np.empty(team + 1, np.int64)
+    split[0] = 0
+    split[team] = nch
+    for t in range(1, team):
+        # the chunk boundary nearest an equal share, leaving each member a chunk if there
+        # are enough
+        lo = min(split[t - 1] + 1, nch) if nch >= team else split[t - 1]
+        hi = max(nch - (team - t), lo) if nch >= team else nch
+        goal = cum[nch] * t / team
+        best = lo
+        for c in range(lo, hi + 1):
+            if abs(cum[c] - goal) < abs(cum[best] - goal):
+                best = c
+        split[t] = best
+    return split
+
+
+@njit(**NJIT)
+def _step_arrays(v, f, fbuf, ref, reach, gsrc, nfc, team, n):
     """Flat views and the members' shared arrays of :func:`_team_member`."""
     vf = v.reshape(n * 3)
     ff = f.reshape(f.shape[0] * 3)
@@ -957,7 +996,8 @@ def _step_arrays(v, f, fbuf, ref, reach, nfc, team, n):
     ech = np.zeros(nfc + 1)
     sync = np.zeros(SYNC_SIZE, np.int64)
     wpart = np.zeros((team, 2))
-    return vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart
+    dsplit = _dots_split(n, upart.shape[0], team, gsrc, reach)
+    return vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart, dsplit
 
 
 @njit(**NJIT_PAR)
@@ -975,13 +1015,13 @@ def _team_steps(team, xd, v, f, fbuf, ref, species, ns, tab, ku, rows, nbr, bp, 
     turn), nothing was done."""
     n = v.shape[0]
     x = xd.reshape(xd.shape[0] * 4)
-    vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart = _step_arrays(
-        v, f, fbuf, ref, reach, bp.shape[0], team, n)
+    vf, ff, rf, fb, ga, alo, ahi, upart, dpart, ech, sync, wpart, dsplit = _step_arrays(
+        v, f, fbuf, ref, reach, gsrc, bp.shape[0], team, n)
     for t in prange(team):
         _team_member(t, team, sync, xd, x, vf, ff, f, rf, fb, fbuf, ga, alo, ahi, species, ns,
                      tab, ku, rows, nbr, bp, hs, reach, gsrc, gshift, params, variant, lim2,
                      ftol2, etol, max_steps, done, elist, ne, xs, w_side, sigma, sa, sb, ssh,
-                     nsp, upart, dpart, ech, fs, need, ext, bnd, wpart, wave_mode)
+                     nsp, upart, dpart, ech, fs, need, ext, bnd, wpart, dsplit, wave_mode)
 
 
 @njit(**NJIT)
