@@ -461,20 +461,37 @@ def _head_ranges(ranges, hs):
     return hr
 
 
-@njit(**NJIT)
+@njit(**NJIT_PAR)
 def _wrap_and_bin(xd, n, images, h, nc, counts):
     """Wrap rows 0..n of ``xd`` into the box in place (crossings added to ``images``) and
     return each particle's cell (x-major, as :func:`gelgrain._kernels.cells.cell_sort`),
-    counting them into ``counts[c + 1]``: one pass over the particles, from the fractional
-    coordinates the wrap computes anyway."""
+    counting them into ``counts[c + 1]``: one parallel pass over the particles (each its own
+    row; the cell from the fractional coordinates the wrap computes anyway), then the count.
+    Serial, the wrap took 15 ms of a 190 ms rebuild at N = 884736 on 2 threads."""
     cell = np.empty(n, np.int64)
     n0, n1, n2 = nc[0], nc[1], nc[2]
-    for i in range(n):
+    for i in prange(n):
         sx, sy, sz = wrap_one(xd, images, h, i)
-        c = cell_index(sx, sy, sz, n0, n1, n2)
-        cell[i] = c
-        counts[c + 1] += 1
+        cell[i] = cell_index(sx, sy, sz, n0, n1, n2)
+    for i in range(n):
+        counts[cell[i] + 1] += 1
     return cell
+
+
+@njit(**NJIT_PAR)
+def _permute_rows(order, xd, images, species, extra, perm, xs, ss, im2, ex2, pm2):
+    """Row q of (xs, im2, ss, ex2, pm2) <- row order[q] of (xd, images, species, extra,
+    perm), in parallel (each q its own rows). Serial, this gather took 39 ms of a 190 ms
+    rebuild at N = 884736 on 2 threads."""
+    for q in prange(order.shape[0]):
+        i = order[q]
+        for a in range(4):
+            xs[q, a] = xd[i, a]
+        for a in range(3):
+            im2[q, a] = images[i, a]
+            ex2[q, a] = extra[i, a]
+        ss[q] = species[i]
+        pm2[q] = perm[i]
 
 
 @njit(**NJIT)
@@ -498,15 +515,7 @@ def _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_
         im2 = np.empty_like(images)
         ex2 = np.empty_like(extra)
         pm2 = np.empty_like(perm)
-        for q in range(n):
-            i = order[q]
-            for a in range(4):
-                xs[q, a] = xd[i, a]
-            for a in range(3):
-                im2[q, a] = images[i, a]
-                ex2[q, a] = extra[i, a]
-            ss[q] = species[i]
-            pm2[q] = perm[i]
+        _permute_rows(order, xd, images, species, extra, perm, xs, ss, im2, ex2, pm2)
         images = im2
         extra = ex2
         perm = pm2
@@ -550,9 +559,10 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     direction: :func:`build_list` + :func:`split_rows`, no renumbering). status 2: the cutoff
     exceeds half a box width.
 
-    Few new pages per rebuild: the wrap and the cell binning are one pass, the permutation
-    one loop, and the sorted positions and species get room for the ghosts up front (pages
-    never written cost nothing), so the ghost rows need no second copy.
+    Few new pages per rebuild: the wrap and the cell binning are one (parallel) pass, the
+    permutation one (parallel) loop, and the sorted positions and species get room for the
+    ghosts up front (pages never written cost nothing), so the ghost rows need no second
+    copy.
     """
     # Python, not a cached kernel of its own, and numba's threading layer started first. As
     # a cached serial kernel compiled against _resort_build loaded from the cache (a serial
