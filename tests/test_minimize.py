@@ -340,8 +340,8 @@ def test_dots_split_gives_members_contiguous_blocks_of_equal_cost(team):
         cost = (hi - lo).astype(float)
         cost += 2.0 * np.clip(np.minimum(hi, rch[1, 1]) - np.maximum(lo, rch[1, 0]), 0, None)
         cost += 2.0 * (np.searchsorted(gs, hi) - np.searchsorted(gs, lo))
-        block = np.add.reduceat(cost, split[:-1]) if team <= nch else None
         if team <= nch:
+            block = np.add.reduceat(cost, split[:-1])
             assert np.all(np.abs(block - cost.sum() / team) <= cost.max()), (split, block)
     if team == 2:
         assert kf._dots_split(n, nch, 2, ghosts0, none)[1] == 16

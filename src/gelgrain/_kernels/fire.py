@@ -44,8 +44,7 @@ from .pair import (
     _pair_table,
     _serial_sum,
     chunk_bounds,
-    chunk_heads,
-    chunk_reach,
+    chunk_layout,
     force_chunk,
     force_range,
     forces_filter_acc,
@@ -452,13 +451,12 @@ def _filter_force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, 
 
 
 @njit(**NJIT)
-def _head_ranges(ranges, hs):
-    """(C, 2) pair ranges of the force chunks' heads: ``ranges[c, 0]`` .. ``hs[c]``."""
-    hr = np.empty((ranges.shape[0], 2), np.int64)
-    for c in range(ranges.shape[0]):
-        hr[c, 0] = ranges[c, 0]
-        hr[c, 1] = max(hs[c], ranges[c, 0])
-    return hr
+def _list_blocks(rows, ranges, bounds, need, heads):
+    """(bp, hs) of the list the forces run over (its chunks' pair ranges ``ranges`` of
+    ``rows``): the first pair of each row block (:func:`gelgrain._kernels.wavefront.
+    block_pairs`, ``need`` of :func:`gelgrain._kernels.wavefront.block_needs`) and each
+    chunk's first pair past its head ``heads`` (:func:`gelgrain._kernels.pair.head_splits`)."""
+    return block_pairs(rows, ranges, bounds, need.shape[1]), head_splits(rows, ranges, heads)
 
 
 @njit(**NJIT_PAR)
@@ -1068,9 +1066,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     ranges = pair_ranges(start_o, bounds)
     # each chunk's head rows (their forces go to its buffer, the others' into f; pair.py),
     # the buffers' reach (the heads' pairs), the first pair past each head in the outer list
-    heads = chunk_heads(start_o, nbr_o, bounds, n, gsrc.shape[0])
-    hs_o = head_splits(rows_o, ranges, heads)
-    reach = chunk_reach(nbr_o, _head_ranges(ranges, hs_o), bounds, n)
+    heads, hs_o, reach = chunk_layout(start_o, rows_o, nbr_o, bounds, n, gsrc.shape[0])
     # the force chunks' row blocks (module wavefront): what each block needs updated, from the
     # outer list; the blocks' pair ranges in the list the forces run over
     need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
@@ -1084,8 +1080,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
         nbr = nbr_i
         filters = 1
         ref_o = xd[:n, :3].copy()
-    bp = block_pairs(rows, ranges, bounds, need.shape[1])
-    hs = head_splits(rows, ranges, heads)  # ... in the list in use
+    bp, hs = _list_blocks(rows, ranges, bounds, need, heads)  # ... in the list in use
     last_list = 0  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
@@ -1253,9 +1248,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 nbr = nbr_o
                 bounds = chunk_bounds(start_o, nchunk)
                 ranges = pair_ranges(start_o, bounds)
-                heads = chunk_heads(start_o, nbr_o, bounds, n, ng)
-                hs_o = head_splits(rows_o, ranges, heads)
-                reach = chunk_reach(nbr_o, _head_ranges(ranges, hs_o), bounds, n)
+                heads, hs_o, reach = chunk_layout(start_o, rows_o, nbr_o, bounds, n, ng)
                 zero_reach(fbuf, reach, n)
                 need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
                 lim = skin
@@ -1289,8 +1282,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
             lim2 = lim * lim
             reset = full or refilter  # the displacements count from here
             if not refilter:  # (a filtering's pairs get their blocks after it, below)
-                bp = block_pairs(rows, ranges, bounds, need.shape[1])
-                hs = head_splits(rows, ranges, heads)
+                bp, hs = _list_blocks(rows, ranges, bounds, need, heads)
         if refilter:
             # the filtering and this step's forces in one pass over the outer list (without
             # the escaped particles' pairs, the side list's)
@@ -1298,8 +1290,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                                  pair_ranges(start_o, bounds), hs_o, fbuf, f, ku, factor, inner,
                                  rows_i, nbr_i, ranges, mask if ne > 0 else nomask)
             refilter = False
-            bp = block_pairs(rows, ranges, bounds, need.shape[1])
-            hs = head_splits(rows, ranges, heads)
+            bp, hs = _list_blocks(rows, ranges, bounds, need, heads)
         else:
             e = _force_on(serial, xd, species, kmat, kamat, rcmat, shift, rows, nbr, bp, hs,
                           fbuf, f, ku)

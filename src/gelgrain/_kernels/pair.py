@@ -281,15 +281,30 @@ def head_splits(rows, ranges, heads):
     sp = np.empty(nchunk, np.int64)
     for c in range(nchunk):
         lo = ranges[c, 0]
-        hi = ranges[c, ranges.shape[1] - 1]
-        while lo < hi:  # binary search
-            mid = (lo + hi) // 2
-            if rows[mid] < heads[c]:
-                lo = mid + 1
-            else:
-                hi = mid
-        sp[c] = lo
+        sp[c] = lo + np.searchsorted(rows[lo:ranges[c, ranges.shape[1] - 1]], heads[c])
     return sp
+
+
+@njit(**NJIT)
+def head_ranges(ranges, splits):
+    """(C, 2) pair ranges of the force chunks' heads: ``ranges[c, 0]`` .. ``splits[c]``."""
+    hr = np.empty((ranges.shape[0], 2), np.int64)
+    for c in range(ranges.shape[0]):
+        hr[c, 0] = ranges[c, 0]
+        hr[c, 1] = max(splits[c], ranges[c, 0])
+    return hr
+
+
+@njit(**NJIT)
+def chunk_layout(start, rows, nbr, bounds, n, ng):
+    """(heads, splits, reach) of the force chunks ``bounds`` of the list ``start`` / ``rows``
+    / ``nbr`` (``ng`` ghosts): each chunk's head (:func:`chunk_heads`), its first pair past
+    the head (:func:`head_splits`) and the rows its head's pairs reach, which its buffer
+    covers (:func:`chunk_reach`)."""
+    ranges = pair_ranges(start, bounds)
+    heads = chunk_heads(start, nbr, bounds, n, ng)
+    splits = head_splits(rows, ranges, heads)
+    return heads, splits, chunk_reach(nbr, head_ranges(ranges, splits), bounds, n)
 
 
 @njit(**NJIT_NP)
@@ -634,7 +649,7 @@ def chunk_reach(nbr, ranges, bounds, n):
     real rows ``reach[c, 0]..reach[c, 1]`` (from its first row, or its smallest second
     particle if lower, to its largest + 1) and ghosts ``reach[c, 2]..reach[c, 3]`` (ghost
     numbers, rows n + g; an empty range if none). FIRE passes each chunk's head pairs
-    (:func:`chunk_heads`, ``fire._head_ranges``): chunk c > 0 adds its head's forces into its
+    (:func:`chunk_heads`, :func:`head_ranges`): chunk c > 0 adds its head's forces into its
     own buffer only there (:func:`forces_ranges_acc`), and FIRE keeps only those rows zeroed
     and reads only those, so the buffers cost O(N^(2/3)) per chunk and step, not O(C N), and
     their other pages are never touched."""
