@@ -253,22 +253,25 @@ def bench_size(n, args, work, rows, log):
             if not have("lammps"):
                 add("LAMMPS gran/hooke", tt, {"error": "not installed"}, pp)
             elif t == 1:
-                add("LAMMPS gran/hooke", "1", run_peer(
-                    [*lmp_base, "--style", "gran", "--json", str(work / "r.json")],
-                    venv_env(1), tmo), pp)
-                add("LAMMPS lepton/sphere", "1", run_peer(
-                    [*lmp_base, "--style", "lepton", "--json", str(work / "r.json")],
-                    venv_env(1), tmo), gp)
+                if "gran" in args.lammps_runs:
+                    add("LAMMPS gran/hooke", "1", run_peer(
+                        [*lmp_base, "--style", "gran", "--json", str(work / "r.json")],
+                        venv_env(1), tmo), pp)
+                if "lepton" in args.lammps_runs:
+                    add("LAMMPS lepton/sphere", "1", run_peer(
+                        [*lmp_base, "--style", "lepton", "--json", str(work / "r.json")],
+                        venv_env(1), tmo), gp)
             else:
-                add("LAMMPS gran/hooke", f"omp {t}", run_peer(
-                    [*lmp_base, "--style", "gran", "--omp", tt, "--json", str(work / "r.json")],
-                    venv_env(t), tmo), pp)
+                if "omp" in args.lammps_runs:
+                    add("LAMMPS gran/hooke", f"omp {t}", run_peer(
+                        [*lmp_base, "--style", "gran", "--omp", tt, "--json",
+                         str(work / "r.json")], venv_env(t), tmo), pp)
                 mpi = mpiexec()
-                if mpi and have("mpi4py"):
+                if "mpi" in args.lammps_runs and mpi and have("mpi4py"):
                     add("LAMMPS gran/hooke", f"mpi {t}", run_peer(
                         [mpi, "-n", tt, *lmp_base, "--style", "gran", "--mpi",
                          "--json", str(work / "r.json")], venv_env(1), tmo), pp)
-                else:
+                elif "mpi" in args.lammps_runs:
                     add("LAMMPS gran/hooke", f"mpi {t}", {"error": "mpiexec/mpi4py missing"}, pp)
         if "jaxmd" in args.peers:
             if not (have("jax") and have("jax_md")):
@@ -371,6 +374,18 @@ def csv_ints(s: str) -> list[int]:
     return [int(x) for x in s.split(",") if x.strip()]
 
 
+LAMMPS_RUNS = ("gran", "lepton", "omp", "mpi")
+
+
+def csv_set(s: str) -> set[str]:
+    """``--lammps-runs``: a comma-separated subset of LAMMPS_RUNS."""
+    got = {x.strip() for x in s.split(",") if x.strip()}
+    if not got <= set(LAMMPS_RUNS):
+        raise argparse.ArgumentTypeError(
+            f"got {sorted(got - set(LAMMPS_RUNS))}; expected a subset of {list(LAMMPS_RUNS)}")
+    return got
+
+
 def parse(argv=None):
     ap = argparse.ArgumentParser(description="FIRE benchmark: gelgrain vs LAMMPS vs JAX MD.")
     ap.add_argument("--sizes", type=csv_ints, default=None,
@@ -378,6 +393,9 @@ def parse(argv=None):
     ap.add_argument("--threads", type=csv_ints, default=[1, 2], help="thread counts (1,2)")
     ap.add_argument("--peers", default="gelgrain,lammps,jaxmd",
                     help="comma-separated subset of gelgrain,lammps,jaxmd")
+    ap.add_argument("--lammps-runs", type=csv_set, default=set(LAMMPS_RUNS),
+                    help="LAMMPS runs among gran (gran/hooke, 1 thread), lepton (lepton/sphere, "
+                         "1 thread), omp and mpi (gran/hooke on 2+ threads); default all")
     ap.add_argument("--variants", default="fire,fire2",
                     help="gelgrain FIRE variants to time (fire,fire2)")
     ap.add_argument("--inner", default=f"{INNER_SKIN},0",

@@ -357,6 +357,11 @@ def test_chunk_heads_give_each_force_row_one_direct_writer(nch):
     from gelgrain._kernels import pair as kp
 
     n, start, rows, nbr, gsrc = _engine_list(4000, 5)
+    # chunk_heads reads each row's ghost entries from its end: they must come last
+    ghost = nbr >= n
+    same_row = rows[1:] == rows[:-1]
+    assert ghost.any() and not np.any(same_row & ghost[:-1] & ~ghost[1:])
+    assert np.array_equal(rows, np.repeat(np.arange(n), np.diff(start)))
     b = kp.chunk_bounds(start, nch)
     heads = kp.chunk_heads(start, nbr, b, n, gsrc.shape[0])
     assert heads[0] == b[0] and np.all(heads >= b[:-1]) and np.all(heads <= b[1:])

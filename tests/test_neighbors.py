@@ -206,3 +206,21 @@ def test_filtered_inner_list_matches_naive(factor, nchunk):
     i, j, v = all_pairs(pos, h)
     near = np.linalg.norm(v, axis=1) < factor * 0.5 * (p.diameters[i] + p.diameters[j]) + inner
     assert got == set(zip(i[near].tolist(), j[near].tolist(), strict=True))
+
+
+@pytest.mark.parametrize("n", [1, 5, 63, 64, 200, 3000])
+def test_pair_rows_is_the_row_of_every_entry(n):
+    """pair_rows (a prefix sum of row-start marks): rows[p] = i for the entries
+    start[i]..start[i + 1] of a CSR list, with empty rows anywhere (first, last, runs of
+    them, all)."""
+    from gelgrain._kernels.cells import pair_rows
+
+    rng = np.random.default_rng(n)
+    for p_empty in (0.0, 0.5, 0.95, 1.0):
+        counts = np.where(rng.random(n) < p_empty, 0, rng.integers(1, 9, n))
+        if n > 2:
+            counts[[0, -1]] = 0
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        rows = pair_rows(start)
+        assert rows.dtype == np.int32
+        assert np.array_equal(rows, np.repeat(np.arange(n), counts))

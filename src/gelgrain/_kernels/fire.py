@@ -59,7 +59,7 @@ from .pair import (
 )
 from .prefetch import GHOST_AHEAD, ROW_AHEAD, prefetch_write
 from .sync import SYNC_SIZE, barrier, team_join
-from .wavefront import block_needs, block_pairs
+from .wavefront import block_needs, block_pairs, n_blocks
 
 REASON_FORCE = 1
 REASON_ENERGY = 2
@@ -457,6 +457,22 @@ def _list_blocks(rows, ranges, bounds, need, heads):
     block_pairs`, ``need`` of :func:`gelgrain._kernels.wavefront.block_needs`) and each
     chunk's first pair past its head ``heads`` (:func:`gelgrain._kernels.pair.head_splits`)."""
     return block_pairs(rows, ranges, bounds, need.shape[1]), head_splits(rows, ranges, heads)
+
+
+@njit(**NJIT)
+def _block_needs_if(waves, start, nbr, bounds, n, gsrc):
+    """(need, ext) of :func:`gelgrain._kernels.wavefront.block_needs` when the run may make
+    wavefront sweeps (``waves``; a serial pass over the list, 7.5 ms of a 2-thread rebuild
+    at N = 884736, where the sweeps are off by default), else the same shapes filled with
+    each chunk's end: a sweep would then update a chunk whole before its pairs, correct
+    still, only without the overlap (the force passes use only the number of blocks)."""
+    if waves:
+        return block_needs(start, nbr, bounds, n, gsrc)
+    nfc = bounds.shape[0] - 1
+    need = np.empty((nfc, n_blocks(bounds)), np.int64)
+    for c in range(nfc):
+        need[c, :] = bounds[c + 1]
+    return need, bounds[1:].copy()
 
 
 @njit(**NJIT_PAR)
@@ -1068,8 +1084,11 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
     # the buffers' reach (the heads' pairs), the first pair past each head in the outer list
     heads, hs_o, reach = chunk_layout(start_o, rows_o, nbr_o, bounds, n, gsrc.shape[0])
     # the force chunks' row blocks (module wavefront): what each block needs updated, from the
-    # outer list; the blocks' pair ranges in the list the forces run over
-    need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
+    # outer list (if this run may sweep: a team only with wave_mode >= 2; on one thread, a
+    # team of one, with 1 too, also after a team that failed to start); the blocks' pair
+    # ranges in the list the forces run over
+    may_sweep = wave_mode >= 2 or (wave_mode == 1 and serial)
+    need, ext = _block_needs_if(may_sweep, start_o, nbr_o, bounds, n, gsrc)
     ref_o = np.empty((0, 3))
     filters = 0
     if two:
@@ -1250,7 +1269,7 @@ def _fire_core(xd, images, species, perm, kmat, kamat, rcmat, shift, h, factor, 
                 ranges = pair_ranges(start_o, bounds)
                 heads, hs_o, reach = chunk_layout(start_o, rows_o, nbr_o, bounds, n, ng)
                 zero_reach(fbuf, reach, n)
-                need, ext = block_needs(start_o, nbr_o, bounds, n, gsrc)
+                need, ext = _block_needs_if(may_sweep, start_o, nbr_o, bounds, n, gsrc)
                 lim = skin
                 # the inner list again, unless the last outer list lasted only a few steps
                 on = two and (on or step - last_list >= 2 * _FAST_STEPS)
