@@ -17,12 +17,21 @@ from .prefetch import PAIR_AHEAD, prefetch
 
 
 @njit(**NJIT)
+def box_volume(h):
+    """Volume of the box ``h`` (3, 3; box vectors as columns) [length^3]."""
+    a1 = np.ascontiguousarray(h[:, 0])
+    a2 = np.ascontiguousarray(h[:, 1])
+    a3 = np.ascontiguousarray(h[:, 2])
+    return abs(np.dot(a1, np.cross(a2, a3)))
+
+
+@njit(**NJIT)
 def perpendicular_widths(h):
     """Distances between opposite faces of the box ``h`` (3, 3), as an array (3,)."""
     a1 = np.ascontiguousarray(h[:, 0])
     a2 = np.ascontiguousarray(h[:, 1])
     a3 = np.ascontiguousarray(h[:, 2])
-    vol = abs(np.dot(a1, np.cross(a2, a3)))
+    vol = box_volume(h)
     w = np.empty(3)
     w[0] = vol / np.linalg.norm(np.cross(a2, a3))
     w[1] = vol / np.linalg.norm(np.cross(a3, a1))
@@ -60,10 +69,7 @@ def half_pairs_estimate(xd, n, h, factor, skin):
     c = skin
     f = factor
     es3 = c ** 3 + 3.0 * c * c * f * s1 + 3.0 * c * f * f * s2 + f ** 3 * s3
-    vol = abs(h[0, 0] * (h[1, 1] * h[2, 2] - h[1, 2] * h[2, 1])
-              - h[0, 1] * (h[1, 0] * h[2, 2] - h[1, 2] * h[2, 0])
-              + h[0, 2] * (h[1, 0] * h[2, 1] - h[1, 1] * h[2, 0]))
-    return np.int64(0.5 * n * (n / vol) * (4.0 * np.pi / 3.0) * es3)
+    return np.int64(0.5 * n * (n / box_volume(h)) * (4.0 * np.pi / 3.0) * es3)
 
 
 @njit(**NJIT)
