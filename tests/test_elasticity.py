@@ -271,8 +271,9 @@ def test_solvers_and_rattler_handling_agree(jammed, jammed_el):
 
 def _linear_strain_responses(packing, pot, amp=1e-6):
     """The 6 Voigt strains of amplitude ``amp`` applied to the box and relaxed with FIRE (ftol
-    1e-12): measured -d(stress)/amp columns, and whether each kept the contact network."""
-    c0 = contact_counts(packing, pot)[0]
+    1e-12): measured -d(stress)/amp columns, and whether each kept every pair on its side of
+    the potential's kinks (the per-grain counts of overlaps r < s and of bonds r < r_c s)."""
+    c0 = contact_counts(packing, pot)
     p0 = stress(packing, pot)
     cols, same = [], []
     for col in range(6):
@@ -281,7 +282,8 @@ def _linear_strain_responses(packing, pot, amp=1e-6):
         r = strain_and_relax(packing, e, pot, ftol=1e-12)
         assert r.result.converged
         cols.append(-tensor_to_voigt(r.stress - p0) / amp)
-        same.append(bool(np.array_equal(contact_counts(r.packing, pot)[0], c0)))
+        c1 = contact_counts(r.packing, pot)
+        same.append(all(np.array_equal(a, b) for a, b in zip(c0, c1, strict=True)))
     return np.array(cols).T, same
 
 
@@ -316,25 +318,40 @@ def test_finite_strain_with_fire_matches_linear_response(jammed, jammed_el):
 
 
 def test_finite_strain_with_attraction_matches_linear_response(jammed):
-    """Half the grains coated (k_att = 0.1, r_c = 1.05): tensile bonds in the well give
-    prestress of both signs; the FIRE strain test still matches B e to < 1e-3."""
-    rng = np.random.default_rng(0)
-    p = jammed.replace(typeid=(rng.random(jammed.n) < 0.5).astype(np.int64))
+    """Half the backbone grains coated (k_att = 0.1, r_c = 1.05): tensile bonds in the well
+    give prestress of both signs; the FIRE strain test still matches B e to < 1e-3.
+
+    A pair's stiffness jumps at r = s (k inside, k_att in the well) and at r = r_c s, and
+    linear response exists only for pairs off those kinks. A coated rattler of the jammed
+    packing bonded to one coated neighbour relaxes to the bottom of that bond, r = s to
+    rounding: there the responses to +e and -e differ at any amplitude (2e-3 and 2e-2 for
+    e_xx with rattlers coated), and which side a strain puts it on depends on the CPU's
+    rounding. So only grains with >= 4 contacts in the jammed packing are coated, and the
+    check runs on the first coating draw whose contacts and bonds all six strains keep."""
     pot = Harmonic(k_att=0.1, rc=1.05, shift_well=True)
-    q, res = fire(p, pot, ftol=1e-13)
-    assert res.converged
-    el = Elasticity(potential=pot).compute(q)
-    assert el.info["n_pairs"] > Elasticity(potential=Harmonic(k_att=0.0)).compute(q).info[
-        "n_pairs"]
-    b = el.stiffness_tensor
-    p0 = stress(q, pot)
-    for col in (0, 5):
-        e = np.zeros(6)
-        e[col] = 1e-6
-        r = strain_and_relax(q, e, pot, ftol=1e-12)
-        meas = -tensor_to_voigt(r.stress - p0) / 1e-6
-        err = np.abs(meas - b[:, col]).max() / np.abs(b[:, col]).max()
-        assert err < 1e-3, (col, err)
+    backbone = contact_counts(jammed, Harmonic(k_att=0.0))[0] >= 4
+    assert 0.9 * jammed.n < backbone.sum() < jammed.n
+    for draw in range(5):
+        rng = np.random.default_rng(draw)
+        coated = (rng.random(jammed.n) < 0.5) & backbone
+        p = jammed.replace(typeid=coated.astype(np.int64))
+        q, res = fire(p, pot, ftol=1e-13)
+        assert res.converged
+        el = Elasticity(potential=pot).compute(q)
+        assert el.info["n_pairs"] > Elasticity(potential=Harmonic(k_att=0.0)).compute(
+            q).info["n_pairs"]
+        b = el.stiffness_tensor
+        meas, same = _linear_strain_responses(q, pot)
+        err = np.abs(meas - b).max(axis=0) / np.abs(b).max(axis=0)
+        for col in range(6):
+            if same[col]:
+                assert err[col] < 1e-3, (draw, col, err[col])
+        if all(same):
+            break
+    else:
+        pytest.fail("no coating draw among 0-4 kept its contacts and bonds under all strains")
+    # tensile bonds carry prestress: some pair of the relaxed packing sits in the well
+    assert (contact_counts(q, pot)[1] > contact_counts(q, pot)[0]).any()
 
 
 def test_newton_relax_polishes_a_fire_state():
