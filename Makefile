@@ -5,21 +5,26 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 TSTAMP  = $(VENV)/.installed-test
 SRC     = pyproject.toml
+# the tested versions (make lock refreshes them); make test-latest tries the newest instead
+LOCK   ?= requirements/lock.txt
+PIPC    = $(if $(LOCK),-c $(LOCK))
+PIPFLAGS ?=
+UV      = uv==0.13.15
 KSTAMP  = $(VENV)/.kernels-cache
 KERNELS = $(wildcard src/gelgrain/_kernels/*.py) src/gelgrain/_config.py
 
-.PHONY: run test lint bench clean clean-cache install
+.PHONY: run test test-latest lock lint bench clean clean-cache install
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 
-$(STAMP): $(VENV)/bin/python $(SRC)
-	$(PY) -m pip install -e .
+$(STAMP): $(VENV)/bin/python $(SRC) $(LOCK)
+	$(PY) -m pip install $(PIPFLAGS) $(PIPC) -e .
 	touch $@
 
 $(TSTAMP): $(STAMP)
-	$(PY) -m pip install -e ".[test]"
+	$(PY) -m pip install $(PIPFLAGS) $(PIPC) -e ".[test]"
 	touch $@
 
 install: $(STAMP)
@@ -40,6 +45,17 @@ test: $(TSTAMP) $(KSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(PY) -m pytest -q
 
+## make test-latest: the same suite in .venv-latest with the newest releases pip finds (no lock)
+test-latest:
+	rm -f .venv-latest/.installed .venv-latest/.installed-test
+	$(MAKE) test VENV=.venv-latest LOCK= PIPFLAGS="--upgrade --upgrade-strategy eager"
+
+## make lock: re-resolve requirements/lock.txt to the newest releases (then run make test)
+lock: $(VENV)/bin/python
+	$(PY) -m pip install -q $(UV)
+	$(VENV)/bin/uv pip compile pyproject.toml --extra test --universal --python-version 3.11 \
+		--upgrade -o $(LOCK)
+
 lint: $(TSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 
@@ -52,4 +68,4 @@ clean-cache:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 
 clean: clean-cache
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) .venv-latest results .pytest_cache
