@@ -52,3 +52,22 @@ def test_resort_and_build_from_cache_in_fresh_processes(tmp_path):
         outs.append(r.stdout.strip().splitlines()[-1])
     assert outs[0].startswith("status 0 pairs ")
     assert outs[0] == outs[1] == outs[2]
+
+
+def test_kernel_cached_follows_numbas_cache_and_the_cli_says_it_compiles(tmp_path):
+    """kernel_cached is False for a cache=True kernel never compiled into this cache directory
+    and True once its first call wrote it; a CLI command on an empty cache says that it is
+    compiling before any work."""
+    mod = tmp_path / "tiny_kernel.py"
+    mod.write_text("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import tiny_kernel as t; "
+            "from gelgrain._config import kernel_cached as k; "
+            "a = k(t.f); t.f(1); print(a, k(t.f))")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True"]
+    r = subprocess.run([sys.executable, "-m", "gelgrain.cli", "pack", "--n", "-5"], env=env,
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "Compiling gelgrain's numba kernels: first run" in r.stderr
