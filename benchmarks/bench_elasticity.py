@@ -32,6 +32,7 @@ import gelgrain
 from gelgrain import Packing
 from gelgrain.analysis.elasticity import Elasticity
 from gelgrain.io.atomic import atomic_write
+from gelgrain.io.gsd import read_packing, write_packing
 from gelgrain.minimize import fire
 from gelgrain.protocols import diameters, random_packing
 
@@ -42,7 +43,7 @@ def packing(n: int, phi: float, seed: int, cache: Path) -> tuple[Packing, float]
     """The relaxed packing (from the cache when present) and the seconds spent making it."""
     path = cache / f"jammed_n{n}_phi{phi}_seed{seed}.gsd"
     if path.exists():
-        return Packing.load(path), 0.0
+        return read_packing(path), 0.0
     t0 = time.perf_counter()
     p = random_packing(diameters(n, "gaussian", 0.2, seed), phi, seed)
     for ftol in (1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
@@ -52,7 +53,7 @@ def packing(n: int, phi: float, seed: int, cache: Path) -> tuple[Packing, float]
         if not res.converged:
             raise RuntimeError(f"FIRE did not converge: {res}")
     cache.mkdir(parents=True, exist_ok=True)
-    p.save(path)
+    write_packing(path, p)
     return p, time.perf_counter() - t0
 
 

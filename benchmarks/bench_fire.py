@@ -55,6 +55,7 @@ import numpy as np
 
 import gelgrain
 from gelgrain import potentials
+from gelgrain.io.gsd import read_packing
 from gelgrain.minimize import INNER_SKIN, fire
 from gelgrain.neighbors import NeighborList
 
@@ -335,7 +336,7 @@ def bench_protocols(args, log) -> list[dict]:
                        "threads": str(len(os.sched_getaffinity(0))), "time_s": dt,
                        "target_s": PACK_TARGET_S.get(n)}
                 if r.returncode == 0:
-                    m = gelgrain.Packing.load(f"{tmp}/p{n}.gsd").metadata
+                    m = read_packing(f"{tmp}/p{n}.gsd").metadata
                     row.update(steps=m.get("steps"), stages=m.get("stages"), phi=m.get("phi"),
                                energy=m.get("energy"))
                 else:

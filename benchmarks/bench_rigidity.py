@@ -28,6 +28,7 @@ import numpy as np
 from gelgrain import __version__
 from gelgrain.analysis.rigidity import PebbleGame
 from gelgrain.box import Box
+from gelgrain.io.gsd import read_packing, write_packing
 from gelgrain.packing import Packing
 from gelgrain.protocols import paper_protocol
 
@@ -35,7 +36,7 @@ from gelgrain.protocols import paper_protocol
 def cached_packing(n: int, tile: bool) -> Packing:
     path = Path(f"/tmp/gelgrain_bench_rigidity_{n}.gsd")
     if path.exists():
-        return Packing.load(path)
+        return read_packing(path)
     if tile and n > 10000:
         base = cached_packing(10000, tile=False)
         k = int(np.ceil(n / base.n))
@@ -52,7 +53,7 @@ def cached_packing(n: int, tile: bool) -> Packing:
                     metadata={"protocol": "tiled paper", "tiles": [rx, ry, rz]})
     else:
         p = paper_protocol(n, seed=1)
-    p.save(path)
+    write_packing(path, p)
     return p
 
 
@@ -69,7 +70,7 @@ def main(argv=None):
     print(f"# gelgrain {__version__}, bench_rigidity, r_c = 1.05, coated network")
     print(f"{'N':>8} {'alpha':>5} {'kind':>10} {'bonds':>8} {'floppy':>8} {'beta_r':>7} "
           f"{'wrap':>4} {'time_s':>8}")
-    packs = [Packing.load(f) for f in args.gsd] if args.gsd else \
+    packs = [read_packing(f) for f in args.gsd] if args.gsd else \
         [cached_packing(n, args.tile) for n in args.n]
     table = {}
     for p in packs:

@@ -6,6 +6,7 @@ import pytest
 
 from gelgrain import Box, Packing, __version__
 from gelgrain.cli import main
+from gelgrain.io.gsd import read_packing, write_packing
 
 
 def test_help_and_version(capsys):
@@ -28,7 +29,7 @@ def test_pack_writes_gsd_with_metadata(tmp_path, capsys):
     out = tmp_path / "p.gsd"
     assert main(["pack", "--n", "300", "--seed", "2", "--out", str(out), "--quiet"]) == 0
     assert "phi =" in capsys.readouterr().out
-    p = Packing.load(out)
+    p = read_packing(out)
     m = p.metadata
     assert p.n == 300 and m["energy"] < 1e-3 and m["seed"] == 2
     assert m["gelgrain_version"] == __version__ and m["parameters"]["phi0"] == 0.645
@@ -43,7 +44,7 @@ def test_rigidity_command_on_fully_coated_fcc(tmp_path, capsys):
     pos = ((cells[:, None, :] + base[None]).reshape(-1, 3) * a) - m * a / 2 + 0.01
     pk = Packing(Box.cube(m * a), pos, np.ones(len(pos)), typeid=np.ones(len(pos), int))
     f = tmp_path / "fcc.gsd"
-    pk.save(f)
+    write_packing(f, pk)
     assert main(["rigidity", str(f)]) == 0
     summary = json.loads((tmp_path / "fcc_rigidity.json").read_text())
     for kind in ("proxy", "central", "frictional"):
@@ -52,6 +53,6 @@ def test_rigidity_command_on_fully_coated_fcc(tmp_path, capsys):
     with gsd.hoomd.open(tmp_path / "fcc_rigidity.gsd") as t:
         assert np.all(t[0].log["particles/rigid_central_id"] >= 0)
     none = tmp_path / "plain.gsd"
-    pk.replace(typeid=np.zeros(len(pos), int)).save(none)
+    write_packing(none, pk.replace(typeid=np.zeros(len(pos), int)))
     assert main(["rigidity", str(none)]) == 1
     assert "no coated grains" in capsys.readouterr().err

@@ -464,9 +464,10 @@ def test_cli_elasticity_writes_moduli(tmp_path, jammed, jammed_el):
     import json
 
     from gelgrain.cli import main
+    from gelgrain.io.gsd import write_packing
 
     src = tmp_path / "p.gsd"
-    jammed.save(src)
+    write_packing(src, jammed)
     out = tmp_path / "el.json"
     assert main(["elasticity", str(src), "--k-att", "0", "--out", str(out)]) == 0
     data = json.loads(out.read_text())

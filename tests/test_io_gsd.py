@@ -12,8 +12,8 @@ def test_roundtrip_exact(tmp_path):
     p = make_random(n=100, seed=1, tilt=(0.1, 0.0, -0.05))
     p.metadata.update({"protocol": "test", "seed": 3, "phi": p.phi})
     f = tmp_path / "p.gsd"
-    p.save(f)
-    q = Packing.load(f)
+    write_packing(f, p)
+    q = read_packing(f)
     assert np.array_equal(q.positions, p.positions)
     assert np.array_equal(q.diameters, p.diameters)
     assert np.array_equal(q.typeid, p.typeid)

@@ -11,6 +11,7 @@ import pytest
 
 from gelgrain import Box, Packing
 from gelgrain.cli import main
+from gelgrain.io.gsd import write_packing
 from gelgrain.io.lammps import data_file_text, export_lammps, lammps_box, pair_expression
 from gelgrain.potentials import Harmonic, energy_and_forces
 
@@ -158,7 +159,7 @@ def test_minimize_deck_runs_with_mpi_lmp(tmp_path):
 
 def test_cli_export(tmp_path, capsys):
     p = make_random(n=30, seed=1)
-    p.save(tmp_path / "p.gsd")
+    write_packing(tmp_path / "p.gsd", p)
     rc = main(["export-lammps", str(tmp_path / "p.gsd"), str(tmp_path / "out"), "--k-att", "0.2",
                "--rc", "1.1", "--ftol", "1e-7"])
     assert rc == 0

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from gelgrain import Box, Packing, sweep
+from gelgrain.io.gsd import write_packing
 from gelgrain.sweep import Grid, GridError, ResultStore, StoreError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -449,7 +450,7 @@ def test_checkpoint_errors(tmp_path):
         ck.save(4, p, {"bad": object()})
     with pytest.raises(ValueError, match="every"):
         sweep.Checkpoint(tmp_path / "x.gsd", every=0)
-    p.save(tmp_path / "plain.gsd")
+    write_packing(tmp_path / "plain.gsd", p)
     with pytest.raises(ValueError, match="without checkpoint state"):
         sweep.Checkpoint(tmp_path / "plain.gsd").load()
     (tmp_path / "junk.gsd").write_text("not gsd")

@@ -3,7 +3,7 @@
 A packing holds positions [length], diameters [length], a periodic :class:`~gelgrain.box.Box`,
 per-particle type ids with type names (``"uncoated"``, ``"coated"`` by default), integer images
 for unwrapping, and a metadata dict (protocol, parameters, seed, gelgrain version, phi, energy,
-pressure...). It saves to and loads from GSD (:mod:`gelgrain.io.gsd`).
+pressure...). :mod:`gelgrain.io.gsd` writes and reads it as GSD.
 """
 
 from __future__ import annotations
@@ -123,20 +123,6 @@ class Packing:
         kw.update(changes)
         return Packing(**kw)
 
-    # ------------------------------------------------------------------ I/O
-    def save(self, path, mode: str = "w") -> None:
-        """Write to a GSD file (see :func:`gelgrain.io.gsd.write_packing`)."""
-        from .io.gsd import write_packing
-
-        write_packing(path, self, mode=mode)
-
-    @classmethod
-    def load(cls, path, frame: int = -1) -> Packing:
-        """Read a packing from a GSD file (see :func:`gelgrain.io.gsd.read_packing`)."""
-        from .io.gsd import read_packing
-
-        return read_packing(path, frame=frame)
-
     def __repr__(self) -> str:
         return (f"Packing(n={self.n}, box={self.box!r}, phi={self.phi:.6f}, types={self.types}, "
                 f"protocol={self.metadata.get('protocol')!r})")
@@ -145,8 +131,9 @@ class Packing:
 def from_system(system) -> Packing:
     """Turn a ``system`` into a :class:`Packing`.
 
-    Accepts a Packing, a ``gsd.hoomd.Frame`` (diameters from ``particles.diameter``), or a tuple
-    ``(box, positions[, diameters])`` (diameters default to 1).
+    Accepts a Packing or a tuple ``(box, positions[, diameters])`` (diameters default to 1).
+    Files and ``gsd.hoomd.Frame`` objects are read by :mod:`gelgrain.io.gsd`
+    (``read_packing``, ``frame_to_packing``), which builds on this module.
     """
     if isinstance(system, Packing):
         return system
@@ -158,10 +145,9 @@ def from_system(system) -> Packing:
         if len(system) == 3:
             return Packing(*system)
     if hasattr(system, "particles") and hasattr(system, "configuration"):
-        from .io.gsd import frame_to_packing
-
-        return frame_to_packing(system)
+        raise TypeError("system: got a gsd.hoomd.Frame; convert it with "
+                        "gelgrain.io.gsd.frame_to_packing")
     raise TypeError(
-        f"system: got {type(system).__name__}; expected a Packing, a gsd.hoomd.Frame or a tuple "
+        f"system: got {type(system).__name__}; expected a Packing or a tuple "
         "(box, positions[, diameters])"
     )

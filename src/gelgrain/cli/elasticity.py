@@ -27,10 +27,10 @@ def add_parser(sub):
 def run(args) -> int:
     from ..analysis.elasticity import Elasticity
     from ..io.atomic import atomic_write
-    from ..packing import Packing
+    from ..io.gsd import read_packing
     from ..potentials import Harmonic
 
-    pk = Packing.load(args.packing, frame=args.frame)
+    pk = read_packing(args.packing, frame=args.frame)
     pot = Harmonic(k_att=args.k_att, rc=args.rc)
     el = Elasticity(args.mode, pot, bonds=args.bonds, stiffness=args.stiffness,
                     solver=args.solver).compute(pk)

@@ -37,11 +37,11 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    from ..io.gsd import read_packing
     from ..io.lammps import export_lammps
-    from ..packing import Packing
     from ..potentials import Harmonic
 
-    pk = Packing.load(args.packing, frame=args.frame)
+    pk = read_packing(args.packing, frame=args.frame)
     pot = Harmonic(k=args.k, k_att=args.k_att, rc=args.rc, shift_well=args.shift_well)
     paths = export_lammps(pk, args.directory, pot, ftol=args.ftol, maxiter=args.maxiter,
                           skin=args.skin)

@@ -32,6 +32,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    from ..io.gsd import write_packing
     from ..protocols import bisection_protocol, paper_protocol
 
     t0 = time.perf_counter()
@@ -51,7 +52,7 @@ def run(args) -> int:
                                 variant=args.variant, progress=progress)
     pk.metadata["command"] = "gelgrain pack"
     pk.metadata["total_time_s"] = time.perf_counter() - t0
-    pk.save(args.out)
+    write_packing(args.out, pk)
     m = pk.metadata
     summary = {k: m[k] for k in ("phi", "energy", "pressure", "z_mean", "z_backbone",
                                  "rattler_fraction", "steps", "wall_time_s") if k in m}

@@ -59,10 +59,9 @@ def rigidity_summary(packing, rc=1.05, threshold=6, kinds=("proxy", "central", "
 def run(args) -> int:
     from .._version import __version__
     from ..io.atomic import atomic_write
-    from ..io.gsd import write_packing
-    from ..packing import Packing
+    from ..io.gsd import read_packing, write_packing
 
-    pk = Packing.load(args.packing, frame=args.frame)
+    pk = read_packing(args.packing, frame=args.frame)
     if pk.coated.sum() == 0:
         raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first, "
                          "e.g. with gelgrain.mixture.coat")
