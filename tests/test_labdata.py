@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from gelgrain._version import __version__
+from gelgrain.analysis.loading_rate import branch_moduli, fit_transition
 from gelgrain.cli import main
-from gelgrain.experiment import (
+from gelgrain.labdata import (
     ManifestError,
     RecordingError,
     mass_fraction_from_number,
@@ -17,10 +18,9 @@ from gelgrain.experiment import (
     read_manifest,
     read_recording,
 )
-from gelgrain.experiment.analysis import branch_moduli, fit_transition
-from gelgrain.experiment.plots import plot_lab_vs_simulation
-from gelgrain.experiment.report import MODULI_COLUMNS, SUMMARY_COLUMNS
-from gelgrain.experiment.synthetic import make_dataset, sigmoid_modulus, synthetic_recording
+from gelgrain.labdata.plots import plot_lab_vs_simulation
+from gelgrain.labdata.report import MODULI_COLUMNS, SUMMARY_COLUMNS
+from gelgrain.labdata.synthetic import make_dataset, sigmoid_modulus, synthetic_recording
 
 # ---------------------------------------------------------------- reader
 
@@ -251,7 +251,7 @@ def lab_run(tmp_path_factory):
     info = make_dataset(root / "data", alphas=(0.3, 0.4, 0.5, 0.6, 1.0),
                         speeds=(0.01, 0.05, 0.1, 0.2, 0.4, 1.0), n_trials=2, n_samples=300,
                         width=0.15, seed=3)
-    rc = main(["lab", str(root / "data"), "--manifest", str(info["manifest"]), "--out",
+    rc = main(["labdata", str(root / "data"), "--manifest", str(info["manifest"]), "--out",
                str(root / "out"), "--quiet", "--grain-size", "0.2"])
     assert rc == 0
     return root, info
@@ -317,11 +317,11 @@ def test_cli_bad_file_stops_or_is_skipped(lab_run, tmp_path, capsys):
     man = tmp_path / "m.csv"
     man.write_text("file,alpha,v,trial\n" + "".join(
         f"{r['file']},{r['alpha']},{r['v']},{r['trial']}\n" for r in info["files"][:12]))
-    rc = main(["lab", str(tmp_path / "data"), "--manifest", str(man), "--out",
+    rc = main(["labdata", str(tmp_path / "data"), "--manifest", str(man), "--out",
                str(tmp_path / "o1"), "--quiet", "--no-figures"])
     err = capsys.readouterr().err
     assert rc == 1 and bad in err and "line 11" in err and "non-numeric" in err
-    rc = main(["lab", str(tmp_path / "data"), "--manifest", str(man), "--out",
+    rc = main(["labdata", str(tmp_path / "data"), "--manifest", str(man), "--out",
                str(tmp_path / "o2"), "--quiet", "--no-figures", "--skip-bad"])
     assert rc == 0
     mod = _read_csv(tmp_path / "o2" / "moduli.csv")
@@ -349,8 +349,8 @@ def test_overlay_plot_returns_axes():
 
 
 def test_cli_overlay_with_simulation_table(lab_run, tmp_path):
-    """`gelgrain lab --simulation compress.csv` overlays the simulated E(alpha)."""
-    from gelgrain.cli.lab import read_simulation_table
+    """`gelgrain labdata --simulation compress.csv` overlays the simulated E(alpha)."""
+    from gelgrain.cli.labdata import read_simulation_table
 
     root, info = lab_run
     sim = tmp_path / "compress.csv"
@@ -358,7 +358,7 @@ def test_cli_overlay_with_simulation_table(lab_run, tmp_path):
                    "0.6,600,0.03,0.001\n1.0,600,0.045,0.002\n")
     a, E, err = read_simulation_table(sim)
     assert list(a) == [0.4, 0.6, 1.0] and list(E) == [0.02, 0.03, 0.045] and err[2] == 0.002
-    rc = main(["lab", str(root / "data"), "--manifest", str(info["manifest"]), "--out",
+    rc = main(["labdata", str(root / "data"), "--manifest", str(info["manifest"]), "--out",
                str(tmp_path / "o"), "--quiet", "--simulation", str(sim),
                "--overlay-speed", "0.1"])
     assert rc == 0 and (tmp_path / "o" / "lab_vs_simulation.png").stat().st_size > 1000

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from gelgrain.analysis.stress_strain import fit_modulus, noise_level, stress_strain_curve
-from gelgrain.experiment.manifest import Geometry
-from gelgrain.experiment.synthetic import model_stress, synthetic_recording
+from gelgrain.labdata.manifest import Geometry
+from gelgrain.labdata.synthetic import model_stress, synthetic_recording
 
 GEO = Geometry()  # the paper's 74.0 x 42.0 mm cylinder
 

@@ -89,7 +89,7 @@ class FireState:
         return int(self.scalars[_kfire.S_STEPS])
 
     def to_dict(self) -> dict:
-        """Arrays for :class:`gelgrain.sweep.checkpoint.Checkpoint` state dicts."""
+        """Arrays for :class:`gelgrain.io.checkpoint.Checkpoint` state dicts."""
         return {"fire_velocities": self.velocities, "fire_scalars": self.scalars}
 
     @classmethod

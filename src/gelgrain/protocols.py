@@ -133,7 +133,7 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         typeid: optional (N,) type indices carried through the protocol (species drawn before
             packing); the protocol itself is purely repulsive.
         types (tuple): type names for ``typeid``.
-        checkpoint: path of a GSD checkpoint file (:class:`gelgrain.sweep.checkpoint.
+        checkpoint: path of a GSD checkpoint file (:class:`gelgrain.io.checkpoint.
             Checkpoint`). Each stage runs in continued FIRE calls of ``checkpoint_every`` steps
             and the state (packing, stage, FIRE velocities and scalars) is saved after each; a
             call with an existing checkpoint of the same parameters resumes from it and gives
@@ -167,7 +167,7 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
     ckpt = None
     ck_params = None
     if checkpoint is not None:
-        from .sweep.checkpoint import Checkpoint
+        from .io.checkpoint import Checkpoint
 
         chunk = check_int(5000 if checkpoint_every is None else checkpoint_every,
                           "checkpoint_every", low=1)

@@ -1,6 +1,6 @@
 """Stress-strain curves and Young's modulus from the initial linear region.
 
-The same code serves laboratory force-gauge recordings (:mod:`gelgrain.experiment`) and the
+The same code serves laboratory force-gauge recordings (:mod:`gelgrain.labdata`) and the
 simulated compression tests, so both are fitted on the same footing.
 
 Pipeline for a force-displacement recording (:func:`stress_strain_curve`):
@@ -108,7 +108,7 @@ def stress_strain_curve(displacement, force, area: float, height: float, *,
     """Contact point, baseline subtraction, stress and strain of a compression recording.
 
     ``displacement`` must increase (compression positive) and ``force`` be positive in
-    compression; :func:`gelgrain.experiment.reader.read_recording` takes care of the signs.
+    compression; :func:`gelgrain.labdata.reader.read_recording` takes care of the signs.
 
     Args:
         displacement ((N,) float): plate displacement [m], non-decreasing.

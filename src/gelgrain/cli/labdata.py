@@ -1,4 +1,5 @@
-"""``gelgrain lab``: laboratory force-displacement recordings -> Young's moduli and v_t."""
+"""``gelgrain labdata``: recorded laboratory force-displacement curves -> Young's moduli and v_t
+(real measurements; the simulated tests are ``slump``, ``compress``, ``shear`` and ``rate``)."""
 
 from __future__ import annotations
 
@@ -17,13 +18,15 @@ def _pair(text):
 
 def add_parser(sub):
     p = sub.add_parser(
-        "lab", help="Young's moduli, E1/E2 and v_t from laboratory compression recordings",
-        description="Fit the initial Young's modulus of every recording listed in a manifest, "
-                    "aggregate per coated fraction and speed, and fit the transition speed.")
+        "labdata", help="Young's moduli, E1/E2 and v_t from recorded laboratory compression "
+                        "tests (real lab data)",
+        description="Fit the initial Young's modulus of every laboratory recording listed in a "
+                    "manifest, aggregate per coated fraction and speed, and fit the transition "
+                    "speed. For simulated tests see slump, compress, shear and rate.")
     p.add_argument("folder", help="folder with the recordings (CSV or whitespace text)")
     p.add_argument("--manifest", default=None,
                    help="TOML or CSV manifest (default FOLDER/manifest.toml or manifest.csv)")
-    p.add_argument("--out", default="lab_out", help="output folder (default lab_out)")
+    p.add_argument("--out", default="labdata_out", help="output folder (default labdata_out)")
     p.add_argument("--e1-range", default="0.4,0.5", help="alpha range of E1 (default 0.4,0.5)")
     p.add_argument("--e2-range", default="0.6,1.0", help="alpha range of E2 (default 0.6,1.0)")
     p.add_argument("--alpha-basis", choices=["mass", "number"], default="mass",
@@ -53,9 +56,9 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..experiment.analysis import LabParams, analyze
-    from ..experiment.manifest import read_manifest
-    from ..experiment.report import write_outputs
+    from ..labdata.analysis import LabParams, analyze
+    from ..labdata.manifest import read_manifest
+    from ..labdata.report import write_outputs
 
     folder = Path(args.folder)
     if not folder.is_dir():
@@ -129,8 +132,8 @@ def _overlay(result, sim_path, speed, out):
     """Draw lab E(alpha) at one speed against the simulated E(alpha); returns the PNG path."""
     import numpy as np
 
-    from ..experiment.plots import plot_lab_vs_simulation
     from ..io.atomic import atomic_write
+    from ..labdata.plots import plot_lab_vs_simulation
 
     sa, sE, serr = read_simulation_table(sim_path)
     speeds = sorted({r["v"] for r in result.summary})

@@ -2,5 +2,6 @@
 
 from .atomic import atomic_write
 from .gsd import read_packing, write_packing
+from .tables import write_csv
 
-__all__ = ["atomic_write", "read_packing", "write_packing"]
+__all__ = ["atomic_write", "read_packing", "write_csv", "write_packing"]

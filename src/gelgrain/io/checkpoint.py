@@ -38,9 +38,9 @@ import numpy as np
 
 from .._validate import check_int
 from .._version import __version__
-from ..io.atomic import atomic_write
-from ..io.gsd import frame_to_packing, packing_to_frame
 from ..packing import Packing, from_system
+from .atomic import atomic_write
+from .gsd import frame_to_packing, packing_to_frame
 
 _STATE = "gelgrain/checkpoint_json"
 _ARR = "gelgrain/checkpoint/"

@@ -133,3 +133,13 @@ def read_packing(path, frame: int = -1) -> Packing:
     except (RuntimeError, OSError) as exc:
         raise ValueError(f"{path}: not a readable GSD file ({exc})") from exc
     return frame_to_packing(fr)
+
+
+def write_trajectory(path, frames) -> Path:
+    """All ``frames`` (Packings) into one GSD file, written to a temporary name then renamed."""
+    path = Path(path)
+    with atomic_write(path) as tmp:
+        write_packing(tmp, frames[0], mode="w")
+        for f in frames[1:]:
+            write_packing(tmp, f, mode="a")
+    return path

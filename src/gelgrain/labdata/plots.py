@@ -79,7 +79,7 @@ def plot_modulus_vs_alpha(summary, ax=None, branches=None, e1_range=(0.4, 0.5),
     """E against alpha for each speed, min/max error bars (paper's figure 2c).
 
     Args:
-        summary (list of dict): :func:`gelgrain.experiment.analysis.aggregate` rows.
+        summary (list of dict): :func:`gelgrain.labdata.analysis.aggregate` rows.
         ax: Axes or None.
         branches (list of dict or None): :func:`branch_moduli` rows; E1 and E2 drawn as
             horizontal segments over their alpha ranges.

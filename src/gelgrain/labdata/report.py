@@ -1,4 +1,4 @@
-"""Write the results of :func:`gelgrain.experiment.analysis.analyze` to a folder.
+"""Write the results of :func:`gelgrain.labdata.analysis.analyze` to a folder.
 
 Files (all written atomically): ``moduli.csv`` (one row per recording), ``summary.csv`` (per
 alpha and v), ``speeds.csv`` (E1, E2 per v), ``lab.json`` (parameters, gelgrain version, units
@@ -81,7 +81,7 @@ def write_outputs(result, out_dir, *, folder=None, command=None, figures: bool =
     """Write every output file of a laboratory analysis.
 
     Args:
-        result (LabResult): from :func:`gelgrain.experiment.analysis.analyze`.
+        result (LabResult): from :func:`gelgrain.labdata.analysis.analyze`.
         out_dir: output folder (created).
         folder: data folder (recorded).
         command (str or None): command line (recorded).

@@ -164,7 +164,7 @@ def make_dataset(folder, *, alphas=(0.3, 0.4, 0.45, 0.5, 0.6, 0.8, 1.0),
                 k += 1
     if manifest == "toml":
         mpath = folder / "manifest.toml"
-        lines = ["# synthetic dataset (gelgrain.experiment.synthetic.make_dataset)",
+        lines = ["# synthetic dataset (gelgrain.labdata.synthetic.make_dataset)",
                  "[defaults]", 'alpha_kind = "mass"', 'geometry = "cylinder"', ""]
         for r in rows:
             lines += ["[[file]]", f'name = "{r["file"]}"', f"alpha = {r['alpha']}",

@@ -13,7 +13,7 @@ Bulging: at every chunk the outer radius of the grains in a band at mid-height (
 the half-widths sqrt(3 <x^2>), sqrt(3 <y^2>), averaged); ``bulge = R_mid / R_base``.
 
 E1 and E2 (means over alpha in [0.4, 0.5] and [0.6, 1.0]) use
-:func:`gelgrain.experiment.analysis.branch_moduli`.
+:func:`gelgrain.analysis.loading_rate.branch_moduli`.
 """
 
 from __future__ import annotations
@@ -24,9 +24,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import check_int, check_real
+from ..analysis.loading_rate import branch_moduli as _branch_moduli
 from ..analysis.stress_strain import ModulusFit, fit_modulus, stress_strain_curve
-from .samples import MIN_GRAINS, Sample
-from .simulation import MechanicsParams, Simulation, open_checkpoint
+from .samples import MIN_GRAINS, Sample, central_height
+from .simulation import (
+    MechanicsParams,
+    Simulation,
+    frames_from_state,
+    frames_to_state,
+    open_checkpoint,
+)
 
 __all__ = ["CompressResult", "branch_moduli", "compress", "radius_profile"]
 
@@ -83,28 +90,6 @@ class CompressResult:
     creep_speed: float = 0.0
 
 
-def _frames_to_state(frames, key: str = "strain") -> dict:
-    """Snapshots as stacked arrays (positions, images) plus their ``key`` metadata and steps,
-    for checkpoints."""
-    return {"frames_pos": np.concatenate([f.positions for f in frames]),
-            "frames_img": np.concatenate([f.images for f in frames]).astype(np.int64),
-            "frames_value": np.asarray([f.metadata.get(key, 0.0) for f in frames], float),
-            "frames_step": np.asarray([f.metadata.get("step", 0) for f in frames], np.int64)}
-
-
-def _frames_from_state(sim, st, test: str = "compress", key: str = "strain") -> list:
-    n = sim.n
-    pos, img = np.asarray(st["frames_pos"]), np.asarray(st["frames_img"])
-    out = []
-    for k, (e, step) in enumerate(zip(st["frames_value"], st["frames_step"], strict=True)):
-        p = sim.packing(test=test, **{key: float(e)})
-        p = p.replace(positions=pos[k * n:(k + 1) * n].copy(),
-                      images=img[k * n:(k + 1) * n].copy())
-        p.metadata["step"] = int(step)
-        out.append(p)
-    return out
-
-
 def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float = 1e-3,
              max_strain: float = 0.2, settle_steps: int = 50000, settle_chunk: int = 2500,
              creep_tol: float = 0.05, relax_steps: int = 5000, relax_ftol: float = 1e-5,
@@ -135,7 +120,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             so the relative tolerance floor sets the linearity test) [dimensionless].
         mobile ((N,) bool): grains free to move (default all).
         progress: optional callable(done_chunks, n_chunks).
-        checkpoint: path of a GSD checkpoint (:class:`gelgrain.sweep.checkpoint.Checkpoint`):
+        checkpoint: path of a GSD checkpoint (:class:`gelgrain.io.checkpoint.Checkpoint`):
             the loading is saved at the first chunk end after every ``checkpoint_every``
             steps (and once when it starts); a run given an existing checkpoint of the same
             test resumes from it and gives the bit-identical result. The file is removed when
@@ -174,8 +159,6 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         return float(np.max(x[:, 2] + 0.5 * sim.diam))
 
     def central():
-        from .slump import central_height
-
         return central_height(sim.positions(), sim.diam, sample)
 
     if restart is None:
@@ -215,7 +198,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         c0 = int(st["chunk"])
         rows = [np.asarray(st["rec"]).reshape(-1, 6)] if c0 else []
         bs, bl = list(map(float, st["bs"])), list(map(float, st["bl"]))
-        frames = _frames_from_state(sim, st)
+        frames = frames_from_state(sim, st)
     A0 = sample.area
     n_total = max(math.ceil(max_strain * H0 / (v * params.dt)), n_records)
     rec_every = max(n_total // n_records, 1)
@@ -229,7 +212,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
                    "settle_ratio": settle_ratio, "creep": creep, "settled": settled, "chunk": c,
                    "rec": np.concatenate(rows) if rows else np.zeros((0, 6)),
                    "bs": np.asarray(bs, float), "bl": np.asarray(bl, float)})
-        st.update(_frames_to_state(frames))
+        st.update(frames_to_state(frames))
         ckpt.save(sim.step, sim.packing(test="compress", checkpoint=True), st)
 
     if ckpt is not None and restart is None:
@@ -290,14 +273,12 @@ def branch_moduli(alphas, E, v: float = 1.0, E_err=None, e1_range=(0.4, 0.5),
                   e2_range=(0.6, 1.0)) -> dict:
     """E1 and E2 of simulated moduli ``E`` at coated fractions ``alphas`` (one speed).
 
-    Wraps :func:`gelgrain.experiment.analysis.branch_moduli` (same ranges and averaging as
+    Wraps :func:`gelgrain.analysis.loading_rate.branch_moduli` (same ranges and averaging as
     the laboratory analysis); several moduli at one alpha are averaged first.
 
     Returns:
         dict with ``v``, ``E1``, ``E1_err``, ``E2``, ``E2_err`` ... (NaN where empty).
     """
-    from ..experiment.analysis import branch_moduli as _bm
-
     alphas = np.asarray(alphas, float)
     E = np.asarray(E, float)
     err = np.full(E.shape, math.nan) if E_err is None else np.asarray(E_err, float)
@@ -309,4 +290,4 @@ def branch_moduli(alphas, E, v: float = 1.0, E_err=None, e1_range=(0.4, 0.5),
         sem = float(E[sel].std(ddof=1) / math.sqrt(k)) if k > 1 else \
             (float(err[sel][0]) if k else math.nan)
         rows.append({"alpha": float(a), "v": v, "n_fitted": k, "E_mean": m, "E_sem": sem})
-    return _bm(rows, e1_range, e2_range)[0]
+    return _branch_moduli(rows, e1_range, e2_range)[0]

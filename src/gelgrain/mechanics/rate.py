@@ -2,8 +2,8 @@
 a finite bond lifetime tau.
 
 For every (tau, v, alpha) one compression (:func:`gelgrain.mechanics.compress.compress`) gives E;
-E1 and E2 per speed follow :func:`gelgrain.experiment.analysis.branch_moduli` and the transition
-speed v_t the laboratory sigmoid fit :func:`gelgrain.experiment.analysis.fit_transition` (which
+E1 and E2 per speed follow :func:`gelgrain.analysis.loading_rate.branch_moduli` and the transition
+speed v_t the laboratory sigmoid fit :func:`gelgrain.analysis.loading_rate.fit_transition` (which
 needs at least 4 speeds). The estimate ``tau_est = <d> / v_t`` (with <d> = 1, reduced units) is
 compared with the tau put in.
 """
@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 from .._validate import check_real
+from ..analysis.loading_rate import fit_transition
 from .compress import branch_moduli, compress
 from .samples import Sample
 from .simulation import MechanicsParams
@@ -92,11 +93,9 @@ def rate_analysis(rows, akey: str = "alpha") -> tuple[dict, dict]:
 
     Returns:
         (branches, transitions): ``{tau_label: [branch row per v]}`` and
-        ``{tau_label: TransitionFit}`` (:func:`gelgrain.experiment.analysis.fit_transition`
+        ``{tau_label: TransitionFit}`` (:func:`gelgrain.analysis.loading_rate.fit_transition`
         with <d> = 1, so ``TransitionFit.tau = <d> / v_t`` in reduced units).
     """
-    from ..experiment.analysis import fit_transition
-
     branches, transitions = {}, {}
     labels = list(dict.fromkeys(r["tau"] for r in rows))
     for lab in labels:

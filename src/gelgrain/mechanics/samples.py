@@ -26,7 +26,7 @@ from ..box import Box
 from ..packing import Packing
 
 __all__ = ["BLOCK_MM", "CYLINDER_ASPECT", "CYLINDER_MM", "SHAPES", "Sample", "carve",
-           "make_sample", "sample_dimensions"]
+           "central_height", "make_sample", "sample_dimensions"]
 
 CYLINDER_MM = (74.0, 42.0)  # diameter, height
 BLOCK_MM = (67.8, 67.8, 42.5)  # x, y, height
@@ -180,3 +180,18 @@ def make_sample(n: int = 2000, shape: str = "cylinder", alpha: float = 0.5, *, s
     s.packing.metadata.update({"sample": s.info})
     s.info["alpha"] = alpha
     return s
+
+
+def central_height(pos, diam, sample: Sample) -> float:
+    """Height of the central column of the sample [length] (the 95th percentile of the
+    grain tops in the central column; see :mod:`gelgrain.mechanics.slump`)."""
+    x, y = pos[:, 0], pos[:, 1]
+    if sample.shape == "block":
+        lx, ly = sample.width[:2]
+        sel = (np.abs(x) < 0.25 * lx) & (np.abs(y) < 0.25 * ly)
+    else:
+        r0 = 0.5 * sample.width[0]
+        sel = x * x + y * y < (0.5 * r0) ** 2
+    if np.count_nonzero(sel) < 5:
+        sel = np.ones(pos.shape[0], bool)
+    return float(np.quantile(pos[sel, 2] + 0.5 * diam[sel], 0.95))

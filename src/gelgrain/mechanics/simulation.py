@@ -197,7 +197,7 @@ class Simulation:
         self.bond = np.isin(key, want).astype(np.int8)
 
     def state(self) -> dict:
-        """JSON/array state for :class:`gelgrain.sweep.checkpoint.Checkpoint`."""
+        """JSON/array state for :class:`gelgrain.io.checkpoint.Checkpoint`."""
         return {"sim_step": self.step, "bonded": self.bonded_pairs(),
                 "mobile": self.mobile.astype(np.int64)}
 
@@ -306,10 +306,32 @@ def open_checkpoint(path, every: int, test: str):
     ``(None, None)`` when ``path`` is None; a checkpoint written by another test is refused."""
     if path is None:
         return None, None
-    from ..sweep.checkpoint import Checkpoint
+    from ..io.checkpoint import Checkpoint
 
     ckpt = Checkpoint(path, every=every)
     restart = ckpt.load()
     if restart is not None and restart.state.get("test") != test:
         raise ValueError(f"checkpoint: {path} is not a {test} checkpoint")
     return ckpt, restart
+
+
+def frames_to_state(frames, key: str = "strain") -> dict:
+    """Snapshots as stacked arrays (positions, images) plus their ``key`` metadata and steps,
+    for checkpoints."""
+    return {"frames_pos": np.concatenate([f.positions for f in frames]),
+            "frames_img": np.concatenate([f.images for f in frames]).astype(np.int64),
+            "frames_value": np.asarray([f.metadata.get(key, 0.0) for f in frames], float),
+            "frames_step": np.asarray([f.metadata.get("step", 0) for f in frames], np.int64)}
+
+
+def frames_from_state(sim, st, test: str = "compress", key: str = "strain") -> list:
+    n = sim.n
+    pos, img = np.asarray(st["frames_pos"]), np.asarray(st["frames_img"])
+    out = []
+    for k, (e, step) in enumerate(zip(st["frames_value"], st["frames_step"], strict=True)):
+        p = sim.packing(test=test, **{key: float(e)})
+        p = p.replace(positions=pos[k * n:(k + 1) * n].copy(),
+                      images=img[k * n:(k + 1) * n].copy())
+        p.metadata["step"] = int(step)
+        out.append(p)
+    return out

@@ -20,8 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import check_int, check_real
-from .samples import MIN_GRAINS, Sample
-from .simulation import MechanicsParams, Simulation, open_checkpoint
+from .samples import MIN_GRAINS, Sample, central_height
+from .simulation import (
+    MechanicsParams,
+    Simulation,
+    frames_from_state,
+    frames_to_state,
+    open_checkpoint,
+)
 from .walls import max_attractive_force
 
 __all__ = ["SlumpResult", "central_height", "gravity_time", "slump", "verdict"]
@@ -32,20 +38,6 @@ def verdict(ratio: float, keep: float = 0.9, collapse: float = 0.5) -> str:
     if ratio >= keep:
         return "keeps shape"
     return "partial" if ratio >= collapse else "collapsed"
-
-
-def central_height(pos, diam, sample: Sample) -> float:
-    """Height of the central column of the sample [length] (see the module docstring)."""
-    x, y = pos[:, 0], pos[:, 1]
-    if sample.shape == "block":
-        lx, ly = sample.width[:2]
-        sel = (np.abs(x) < 0.25 * lx) & (np.abs(y) < 0.25 * ly)
-    else:
-        r0 = 0.5 * sample.width[0]
-        sel = x * x + y * y < (0.5 * r0) ** 2
-    if np.count_nonzero(sel) < 5:
-        sel = np.ones(pos.shape[0], bool)
-    return float(np.quantile(pos[sel, 2] + 0.5 * diam[sel], 0.95))
 
 
 def gravity_time(params: MechanicsParams) -> float:
@@ -104,7 +96,7 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
         relax_ftol (float): relaxation stops when max |F| < relax_ftol [force].
         keep, collapse (float): verdict thresholds on H/H0.
         progress: optional callable(done_records, n_records).
-        checkpoint: path of a GSD checkpoint (:class:`gelgrain.sweep.checkpoint.Checkpoint`),
+        checkpoint: path of a GSD checkpoint (:class:`gelgrain.io.checkpoint.Checkpoint`),
             saved at the first record after every ``checkpoint_every`` steps; an existing one
             is resumed (bit-identical result) and the file is removed at the end.
         checkpoint_every (int): steps between checkpoints, >= 1.
@@ -144,24 +136,20 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
         frames = [sim.packing(test="slump", time=0.0)]
         k0 = 0
     else:
-        from .compress import _frames_from_state
-
         st = restart.state
         sim.params.tau = tau
         sim.restore_exact(st)
         t, hc, hm = (list(map(float, st[key])) for key in ("t", "hc", "hm"))
         nb = [int(x) for x in st["nb"]]
-        frames = _frames_from_state(sim, st, test="slump", key="time")
+        frames = frames_from_state(sim, st, test="slump", key="time")
         k0 = int(st["record"])
     last_save = sim.step
 
     def save(k):
-        from .compress import _frames_to_state
-
         st = sim.exact_state()
         st.update({"test": "slump", "record": k, "t": np.asarray(t), "hc": np.asarray(hc),
                    "hm": np.asarray(hm), "nb": np.asarray(nb, np.int64)})
-        st.update(_frames_to_state(frames, key="time"))
+        st.update(frames_to_state(frames, key="time"))
         ckpt.save(sim.step, sim.packing(test="slump", checkpoint=True), st)
 
     for k in range(k0, n_records):

@@ -30,7 +30,7 @@ dask-jobqueue's ``SLURMCluster``/``PBSCluster``) and pass ``scheduler="tcp://hos
 scheduler file; the store directory must be writable by the process calling :func:`run`.
 """
 
-from .checkpoint import Checkpoint, Restart
+from ..io.checkpoint import Checkpoint, Restart
 from .grid import (
     Grid,
     GridError,
