@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from gelgrain.cli import main
-from gelgrain.io.gsd import read_packing
+from gelgrain.io.gsd import read_packing, write_packing
 from gelgrain.mechanics import MechanicsParams, compress, make_sample, slump
-from gelgrain.mechanics.lab import alpha_columns, lab_sample
 from gelgrain.mixture import get_mixture, preset
 from gelgrain.protocols import paper_protocol
+from gelgrain.studies.mechanical_tests import alpha_columns, bulk_packing, coated_sample
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -52,7 +52,7 @@ def bulk():
 @pytest.fixture(scope="module")
 def bulk_file(bulk, tmp_path_factory):
     p = tmp_path_factory.mktemp("bulk") / "bulk.gsd"
-    bulk.save(p)
+    write_packing(p, bulk)
     return p
 
 
@@ -150,7 +150,7 @@ def test_experiment_mixture_species_drawn(tmp_path):
     fraction follows Mixture.convert (binomial tolerance) and the coated grains are smaller."""
     opts = {"test": "compress", "n": 150, "shape": "cylinder", "seed": 2, "bulk": None,
             "params": {}, "mixture": "experiment", "fraction": "mass", "out": str(tmp_path)}
-    s, cols = lab_sample(opts, 0.6)
+    s, cols = coated_sample(opts, 0.6)
     x = preset("experiment").convert(0.6, "mass", "number")
     assert cols["alpha_number"] == pytest.approx(x) and cols["alpha_mass"] == 0.6
     k = int(s.packing.coated.sum())
@@ -159,8 +159,39 @@ def test_experiment_mixture_species_drawn(tmp_path):
     d = s.packing.diameters
     assert d[s.packing.coated].mean() < d[~s.packing.coated].mean()
     assert list((tmp_path / "bulk").glob("*.gsd"))  # cached for the other tasks
-    s2, cols2 = lab_sample(opts, 0.6)  # from the cache: identical
+    s2, cols2 = coated_sample(opts, 0.6)  # from the cache: identical
     assert np.array_equal(s2.packing.positions, s.packing.positions) and cols2 == cols
+
+
+def test_bulk_cache_keyed_by_every_parameter(tmp_path):
+    """The bulk cache of the simulated tests: the same parameters hit it (one file, the same
+    bits), a changed protocol parameter misses it (a second file, made with that parameter),
+    and a file under the expected name whose metadata records other parameters is remade."""
+    opts = {"test": "compress", "n": 120, "shape": "cylinder", "seed": 4, "bulk": None,
+            "params": {}, "mixture": "equal", "fraction": "number", "out": str(tmp_path)}
+    mix = get_mixture("equal")
+    a, reused = bulk_packing(opts, 0.5, mix)
+    assert not reused
+    (first,) = (tmp_path / "bulk").glob("*.gsd")
+    b, reused = bulk_packing(opts, 0.7, mix)  # equal sizes: one bulk for every alpha
+    assert reused and np.array_equal(a.positions, b.positions)
+    other = {**opts, "protocol": {"phi0": 0.62}}
+    c, reused = bulk_packing(other, 0.5, mix)
+    assert not reused
+    files = sorted((tmp_path / "bulk").glob("*.gsd"))
+    assert len(files) == 2
+    assert c.metadata["parameters"]["phi0"] == 0.62
+    assert a.metadata["parameters"]["phi0"] == pytest.approx(0.645)
+    assert not np.array_equal(a.positions, c.positions)
+    assert bulk_packing(other, 0.5, mix)[1]  # and the new one is reused in turn
+    # the first file overwritten by a bulk of other settings: its metadata does not match
+    (second,) = [f for f in files if f != first]
+    first.write_bytes(second.read_bytes())
+    with pytest.warns(UserWarning, match="does not match"):
+        d, reused = bulk_packing(opts, 0.5, mix)
+    assert not reused and np.array_equal(d.positions, a.positions)
+    with pytest.raises(ValueError, match="protocol"):
+        bulk_packing({**opts, "protocol": {"shrink": 0.01}}, 0.5, mix)
 
 
 def test_slump_cli_mass_fraction_toml(tmp_path, bulk_file):
@@ -316,7 +347,8 @@ def test_sweep_local_cluster_same_table(tmp_path, bulk_file):
 
 def test_cli_modules_do_not_import_matplotlib():
     code = ("import sys; import gelgrain.cli.slump, gelgrain.cli.compress, gelgrain.cli.shear, "
-            "gelgrain.cli.rate, gelgrain.mechanics.lab, gelgrain.mechanics.output; "
+            "gelgrain.cli.rate, gelgrain.studies.mechanical_tests, "
+            "gelgrain.cli._mechanics_options; "
             "from gelgrain.cli import build_parser; build_parser(); "
             "assert 'matplotlib' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gelgrain.experiment.manifest import mass_fraction_from_number, number_fraction_from_mass
+from gelgrain.labdata.manifest import mass_fraction_from_number, number_fraction_from_mass
 from gelgrain.mixture import (
     Gaussian,
     LogNormal,
@@ -23,7 +23,7 @@ from gelgrain.mixture import (
     preset,
 )
 from gelgrain.protocols import diameters
-from gelgrain.reproduce import StudyParams, run_config
+from gelgrain.studies.percolation import StudyParams, run_config
 
 
 def _mix(dc, du, rc=2.26, ru=2.62):

@@ -14,17 +14,17 @@ import pytest
 from gelgrain import __version__
 from gelgrain.cli import main
 from gelgrain.cli.reproduce import parse_alphas
-from gelgrain.reproduce import (
+from gelgrain.studies.percolation import (
     CSV_COLUMNS,
     StudyParams,
-    _packing_matches,
     aggregate,
-    crossing,
     get_packing,
     packing_path,
     packing_seed,
     run_config,
 )
+from gelgrain.studies.percolation.packings import _packing_matches
+from gelgrain.studies.thresholds import crossing
 
 TINY = {"n": 300, "n_configs": 1, "n_replacements": 2, "alphas": [0.2, 0.4, 0.6],
         "rcs": [1.05, 1.1], "rigidity": False}  # rigidity study: test_reproduce_rigidity.py

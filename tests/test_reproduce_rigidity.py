@@ -13,8 +13,8 @@ import pytest
 
 from gelgrain import __version__
 from gelgrain.cli import main
-from gelgrain.reproduce import StudyParams, get_packing, run_config
-from gelgrain.rigidity_study import (
+from gelgrain.studies.percolation import StudyParams, get_packing, run_config
+from gelgrain.studies.rigidity import (
     SAMPLE_COLUMNS,
     TABLE_COLUMNS,
     aggregate_rigidity,
@@ -147,7 +147,7 @@ def test_unconverged_relaxation_gets_no_moduli(cache):
     """A relaxation stopped by its step cap is not an equilibrium: NaN relaxed moduli, the
     rest of the sample (games, network moduli) as with a converged one."""
     from gelgrain.mixture import replacement_order
-    from gelgrain.rigidity_study import rigidity_sample
+    from gelgrain.studies.rigidity import rigidity_sample
 
     p, _ = get_packing(0, STUDY, SEED, cache)
     order = replacement_order(p.n, seed=1)

@@ -1,48 +1,12 @@
-"""Output helpers of the mechanics CLI commands: CSV tables, GSD trajectories, common options."""
+"""Options shared by the commands of the simulated tests (slump, compress, shear, rate): the
+argparse options, their validation into the options dict of
+:mod:`gelgrain.studies.mechanical_tests`, and running a command's points."""
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 
-from .._version import __version__
-from ..io.atomic import atomic_write
-
-__all__ = ["add_common", "expand", "header", "lab_options", "params_from_args", "parse_floats",
-           "summary", "write_csv", "write_json", "write_trajectory"]
-
-
-def write_csv(path, rows: list, header: dict | None = None) -> Path:
-    """Write dict rows as CSV (atomic), with ``# key: value`` comment lines for ``header``."""
-    path = Path(path)
-    keys = list(rows[0]) if rows else []
-    with atomic_write(path) as tmp, open(tmp, "w", newline="") as fh:
-        for k, v in {"gelgrain_version": __version__, **(header or {})}.items():
-            fh.write(f"# {k}: {json.dumps(v, default=str)}\n")
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow(r)
-    return path
-
-
-def write_json(path, obj) -> Path:
-    with atomic_write(path) as tmp, open(tmp, "w") as fh:
-        json.dump(obj, fh, indent=1, default=str)
-    return Path(path)
-
-
-def write_trajectory(path, frames) -> Path:
-    """All ``frames`` (Packings) into one GSD file, written to a temporary name then renamed."""
-    from ..io.gsd import write_packing
-
-    path = Path(path)
-    with atomic_write(path) as tmp:
-        write_packing(tmp, frames[0], mode="w")
-        for f in frames[1:]:
-            write_packing(tmp, f, mode="a")
-    return path
+__all__ = ["add_common", "params_from_args", "parse_floats", "run_tests", "test_options"]
 
 
 def add_common(p, n_default: int, shape_default: str = "cylinder", alphas: str = "",
@@ -106,7 +70,8 @@ def parse_floats(text: str, name: str) -> list[float]:
 
 
 def params_from_args(args, **override):
-    from .simulation import MechanicsParams
+    """The :class:`gelgrain.mechanics.MechanicsParams` of the parsed options."""
+    from ..mechanics.simulation import MechanicsParams
 
     kw = {"k_att": args.k_att, "rc": args.rc, "k_wall": args.k_wall, "gravity": args.gravity,
           "tau": args.tau, "dt": args.dt, "seed": args.seed}
@@ -114,11 +79,11 @@ def params_from_args(args, **override):
     return MechanicsParams(**kw)
 
 
-def lab_options(args, test: str, command: str, **settings) -> dict:
-    """The JSON options dict of :mod:`gelgrain.mechanics.lab` from parsed CLI arguments
-    (validated here, so bad input fails before anything runs)."""
+def test_options(args, test: str, command: str, **settings) -> dict:
+    """The JSON options dict of :mod:`gelgrain.studies.mechanical_tests` from parsed CLI
+    arguments (validated here, so bad input fails before anything runs)."""
+    from ..mechanics.samples import MIN_GRAINS
     from ..mixture import check_fraction_kind, get_mixture
-    from .samples import MIN_GRAINS
 
     if args.n < MIN_GRAINS:
         raise ValueError(f"--n: {args.n} grains; expected at least {MIN_GRAINS}")
@@ -133,56 +98,13 @@ def lab_options(args, test: str, command: str, **settings) -> dict:
     return opts
 
 
-def header(opts: dict, **extra) -> dict:
-    """``# key: value`` header of every table: command, parameters, seed, mixture, fraction."""
-    h = {"command": f"gelgrain {opts['command']}", "params": opts["params"], "n": opts["n"],
-         "shape": opts["shape"], "seed": opts["seed"], "mixture": opts["mixture_name"],
-         "fraction": opts["fraction"],
-         "alpha_columns": f"alpha_{opts['fraction']} = the coated fraction requested "
-                          f"({opts['fraction']} fraction); alpha_number = its number fraction "
-                          "(Mixture.convert); n_coated = round(alpha_number N) coated grains "
-                          "(replacement) or the carved count (species drawn before packing); "
-                          "realised_* = fractions of the sample's grains"}
-    h.update(extra)
-    return h
-
-
-def alpha_label(fraction: str) -> str:
-    return f"alpha ({fraction} fraction)"
-
-
-def expand(rows: list, akey: str, columns: tuple, keep=("alpha",)) -> list:
-    """Long table of the list columns ``columns`` of ``rows`` (one line per record), each line
-    carrying the row's ``akey`` (and the point keys in ``keep`` when present)."""
-    out = []
-    for r in rows:
-        base = {akey: r[akey], "alpha_number": r["alpha_number"],
-                **{k: r[k] for k in keep if k in r and k != "alpha"}}
-        for vals in zip(*(r[c] for c in columns), strict=True):
-            out.append({**base, **dict(zip(columns, vals, strict=True))})
-    return out
-
-
-def summary(rows: list, drop: tuple) -> list:
-    """Rows without the list columns ``drop`` (and without the internal ``alpha`` point key)."""
-    return [{k: v for k, v in r.items() if k not in drop and k != "alpha"} for r in rows]
-
-
-def run_lab(args, test: str, command: str, points: list, **settings) -> tuple:
+def run_tests(args, test: str, command: str, points: list, **settings) -> tuple:
     """Validate the options, run the points (in process or as sweep tasks) and make the output
     folder; returns ``(opts, rows, akey)`` with ``akey`` the alpha column name."""
-    from . import lab
+    from ..studies.mechanical_tests import tasks
 
-    opts = lab_options(args, test, command, **settings)
+    opts = test_options(args, test, command, **settings)
     Path(opts["out"]).mkdir(parents=True, exist_ok=True)
-    rows = lab.run_points(opts, points, workers=args.workers, scheduler=args.scheduler,
+    rows = tasks.run_points(opts, points, workers=args.workers, scheduler=args.scheduler,
                           progress=not args.quiet, force=args.force)
-    return opts, rows, lab.alpha_key(opts["fraction"])
-
-
-def bulk_from_args(args):
-    if args.bulk is None:
-        return None
-    from ..packing import Packing
-
-    return Packing.load(args.bulk)
+    return opts, rows, tasks.alpha_key(opts["fraction"])

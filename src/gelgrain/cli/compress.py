@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    from ..mechanics.output import add_common
+    from ._mechanics_options import add_common
 
     p = sub.add_parser("compress", help="unconfined compression test of free-standing samples",
                        description="Compress samples with a horizontal plate at speed v; "
@@ -28,33 +28,36 @@ def run(args) -> int:
     from pathlib import Path
 
     from .._validate import check_real
-    from ..mechanics import output as mo
+    from ..io.tables import write_csv
     from ..mechanics.compress import branch_moduli
-    from ..mechanics.plots import compress_figure
+    from ..plot import save
+    from ..studies.mechanical_tests import tables as mt
+    from ..studies.mechanical_tests.figures import compress_figure
+    from . import _mechanics_options as mo
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     v = check_real(args.v, "--v", low=0.0, low_open=True)
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
                      high_open=True)
-    opts, rows, akey = mo.run_lab(args, "compress", "compress",
+    opts, rows, akey = mo.run_tests(args, "compress", "compress",
                                   [{"alpha": a, "v": v, "tau": args.tau} for a in alphas],
                                   max_strain=eps, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
-    curves = mo.expand(rows, akey, CURVES)
+    curves = mt.expand(rows, akey, CURVES)
     bulges = [{akey: b[akey], "alpha_number": b["alpha_number"], "strain": b["bulge_strain"],
-               "bulge": b["bulge"]} for b in mo.expand(rows, akey, BULGE)]
-    table = mo.summary(rows, CURVES + BULGE + ("tau",))
+               "bulge": b["bulge"]} for b in mt.expand(rows, akey, BULGE)]
+    table = mt.summary(rows, CURVES + BULGE + ("tau",))
     br = branch_moduli([r[akey] for r in table], [r["E"] for r in table], v=v,
                        E_err=[r["E_err"] for r in table])
-    hdr = mo.header(opts, v=v, max_strain=eps, age_before_loading=args.age_before_loading,
+    hdr = mt.header(opts, v=v, max_strain=eps, age_before_loading=args.age_before_loading,
                     E1=br["E1"], E1_err=br["E1_err"], E2=br["E2"],
                     E2_err=br["E2_err"],
                     E_ranges=f"E1: mean over {akey} in [0.4, 0.5]; E2: over [0.6, 1.0]")
-    mo.write_csv(out / "compress.csv", table, hdr)
-    mo.write_csv(out / "compress_curves.csv", curves, hdr)
-    mo.write_csv(out / "compress_bulge.csv", bulges, hdr)
-    compress_figure(out / "compress.png", table, curves, bulges, akey,
-                    mo.alpha_label(args.fraction))
+    write_csv(out / "compress.csv", table, header=hdr)
+    write_csv(out / "compress_curves.csv", curves, header=hdr)
+    write_csv(out / "compress_bulge.csv", bulges, header=hdr)
+    save(compress_figure(table, curves, bulges, akey, mt.alpha_label(args.fraction))[0],
+         out / "compress.png", dpi=120)
     for r in table:
         print(f"{akey} = {r[akey]:g} (number {r['alpha_number']:.4g}): E = {r['E']:.4g} "
               f"{r['message']}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    from ..mechanics.output import add_common
+    from ._mechanics_options import add_common
 
     p = sub.add_parser("rate", help="loading-rate test: E1, E2 against v, v_t and tau",
                        description="Compress at speeds over decades with and without a bond "
@@ -43,9 +43,12 @@ def run(args) -> int:
     from pathlib import Path
 
     from .._validate import check_real
-    from ..mechanics import output as mo
-    from ..mechanics.plots import rate_figure
+    from ..io.tables import write_csv
     from ..mechanics.rate import rate_analysis, tau_label
+    from ..plot import save
+    from ..studies.mechanical_tests import tables as mt
+    from ..studies.mechanical_tests.figures import rate_figure
+    from . import _mechanics_options as mo
 
     if args.tau is not None:
         raise ValueError(f"--tau: got {args.tau}; the rate test compares no lifetime with "
@@ -58,10 +61,10 @@ def run(args) -> int:
                      high_open=True)
     taus = (None, bond_tau)
     points = [{"alpha": a, "v": v, "tau": t} for t in taus for v in speeds for a in alphas]
-    opts, rows, akey = mo.run_lab(args, "compress", "rate", points, max_strain=eps,
+    opts, rows, akey = mo.run_tests(args, "compress", "rate", points, max_strain=eps,
                                   trajectories=False, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
-    table = [{**r, "tau": tau_label(r["tau"])} for r in mo.summary(rows, CURVES)]
+    table = [{**r, "tau": tau_label(r["tau"])} for r in mt.summary(rows, CURVES)]
     branches, transitions = rate_analysis(table, akey)
     lo, hi = math.log10(min(speeds)), math.log10(max(speeds))
     brows = []
@@ -87,7 +90,7 @@ def run(args) -> int:
         print(f"tau = {lab}: v_t = {tr.v_t:.4g} ({'inside' if inside else 'OUTSIDE'} the "
               f"speeds), tau_est = <d>/v_t = {est:.4g}, <eps_fit H0>/v_t = {est_win:.4g} "
               f"(tau put in: {lab})")
-    hdr = mo.header(opts, speeds=speeds, alphas=alphas, bond_tau=bond_tau, max_strain=eps,
+    hdr = mt.header(opts, speeds=speeds, alphas=alphas, bond_tau=bond_tau, max_strain=eps,
                     age_before_loading=args.age_before_loading,
                     E_ranges=f"E1: mean over {akey} in [0.4, 0.5]; E2: over [0.6, 1.0]",
                     tau_est="<d>/v_t in reduced units (<d> = 1); v_t_in_range False: the "
@@ -99,8 +102,8 @@ def run(args) -> int:
                     dlogE_dlogv="local slope of log E against log v: near 1 the modulus is "
                                 "the drag of the overdamped grains (E proportional to v), not "
                                 "elasticity; near 0 a rate-independent (quasi-static) modulus")
-    mo.write_csv(out / "rate.csv", table, hdr)
-    mo.write_csv(out / "rate_branches.csv", brows, hdr)
-    rate_figure(out / "rate.png", brows, args.fraction)
+    write_csv(out / "rate.csv", table, header=hdr)
+    write_csv(out / "rate_branches.csv", brows, header=hdr)
+    save(rate_figure(brows, args.fraction), out / "rate.png", dpi=120)
     print(f"wrote {out}/rate.csv, rate_branches.csv, rate.png")
     return 0

@@ -159,7 +159,7 @@ def _pebble(opts) -> list[str]:
 
 
 def run(args) -> int:
-    from ..reproduce import StudyParams, reproduce
+    from ..studies.percolation import StudyParams, reproduce
 
     opts = resolve(args)
     params = StudyParams(n=opts["n"], n_configs=opts["configs"],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    from ..mechanics.output import add_common
+    from ._mechanics_options import add_common
 
     p = sub.add_parser("shear", help="shear test between two tilting plates",
                        description="Tilt two side plates to a shear strain; report whether the "
@@ -22,24 +22,27 @@ def run(args) -> int:
     from pathlib import Path
 
     from .._validate import check_real
-    from ..mechanics import output as mo
-    from ..mechanics.plots import shear_figure
+    from ..io.tables import write_csv
+    from ..plot import save
+    from ..studies.mechanical_tests import tables as mt
+    from ..studies.mechanical_tests.figures import shear_figure
+    from . import _mechanics_options as mo
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
                      high_open=True)
     rate = check_real(args.rate, "--rate", low=0.0, low_open=True)
-    opts, rows, akey = mo.run_lab(args, "shear", "shear", [{"alpha": a} for a in alphas],
+    opts, rows, akey = mo.run_tests(args, "shear", "shear", [{"alpha": a} for a in alphas],
                                   max_strain=eps, rate=rate)
     out = Path(opts["out"])
-    curves = mo.expand(rows, akey, CURVES)
-    table = mo.summary(rows, CURVES)
-    hdr = mo.header(opts, rate=rate, max_strain=eps,
+    curves = mt.expand(rows, akey, CURVES)
+    table = mt.summary(rows, CURVES)
+    hdr = mt.header(opts, rate=rate, max_strain=eps,
                     failed="largest coated cluster below 0.5 of its initial size; beta = "
                            "largest cluster / coated grains")
-    mo.write_csv(out / "shear.csv", table, hdr)
-    mo.write_csv(out / "shear_curves.csv", curves, hdr)
-    shear_figure(out / "shear.png", curves, akey)
+    write_csv(out / "shear.csv", table, header=hdr)
+    write_csv(out / "shear_curves.csv", curves, header=hdr)
+    save(shear_figure(curves, akey), out / "shear.png", dpi=120)
     for r in table:
         print(f"{akey} = {r[akey]:g} (number {r['alpha_number']:.4g}): failed = {r['failed']}, "
               f"beta {r['beta_initial']:.3f} -> {r['beta_final']:.3f}, bonds lost = "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    from ..mechanics.output import add_common
+    from ._mechanics_options import add_common
 
     p = sub.add_parser("slump", help="self-weight (slump) test of free-standing samples",
                        description="Release samples under gravity; height over time, H/H0 and a "
@@ -18,19 +18,23 @@ def add_parser(sub):
 def run(args) -> int:
     from pathlib import Path
 
-    from ..mechanics import output as mo
-    from ..mechanics.plots import slump_figure
+    from ..io.tables import write_csv
+    from ..plot import save
+    from ..studies.mechanical_tests import tables as mt
+    from ..studies.mechanical_tests.figures import slump_figure
+    from . import _mechanics_options as mo
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
-    opts, rows, akey = mo.run_lab(args, "slump", "slump", [{"alpha": a} for a in alphas],
+    opts, rows, akey = mo.run_tests(args, "slump", "slump", [{"alpha": a} for a in alphas],
                                   duration=float(args.duration), records=40)
     out = Path(opts["out"])
-    curves = mo.expand(rows, akey, ("time", "height", "com_height"))
-    table = mo.summary(rows, ("time", "height", "com_height"))
-    hdr = mo.header(opts, duration_tg=args.duration)
-    mo.write_csv(out / "slump.csv", table, hdr)
-    mo.write_csv(out / "slump_heights.csv", curves, hdr)
-    slump_figure(out / "shape_retention.png", table, curves, akey, mo.alpha_label(args.fraction))
+    curves = mt.expand(rows, akey, ("time", "height", "com_height"))
+    table = mt.summary(rows, ("time", "height", "com_height"))
+    hdr = mt.header(opts, duration_tg=args.duration)
+    write_csv(out / "slump.csv", table, header=hdr)
+    write_csv(out / "slump_heights.csv", curves, header=hdr)
+    save(slump_figure(table, curves, akey, mt.alpha_label(args.fraction))[0],
+         out / "shape_retention.png", dpi=120)
     for r in table:
         print(f"{akey} = {r[akey]:g} (number {r['alpha_number']:.4g}): H/H0 = {r['ratio']:.3f} "
               f"({r['verdict']})")

@@ -1,37 +1,28 @@
-"""Figures of the simulated laboratory tests (matplotlib, Agg backend, written atomically).
+"""Figures of the simulated laboratory tests.
 
-The CLI modules never import matplotlib; they call these functions with plain tables (lists of
-dicts as written to the CSV files). Every figure's alpha axis names its fraction basis
-(``xlabel``, e.g. ``"alpha (mass fraction)"``).
+Every function takes ``ax=None`` (or ``axes=None`` for a figure of several panels: a new
+figure is made, no pyplot state, no backend chosen) and returns what it drew on; save with
+:func:`gelgrain.plot.save`. The inputs are plain tables (lists of dicts as written to the CSV
+files); every alpha axis names its fraction basis (``xlabel``, e.g.
+``"alpha (mass fraction)"``).
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from pathlib import Path
 
 __all__ = ["compress_figure", "rate_figure", "shear_figure", "slump_figure"]
 
 
-def _plt():
-    import matplotlib
+def _axes(axes, ncols: int, figsize):
+    """``axes`` if given, else ``ncols`` Axes of a new Agg figure (one Axes when ncols == 1)."""
+    if axes is not None:
+        return axes
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path) -> Path:
-    from ..io.atomic import atomic_write
-
-    plt = _plt()
-    path = Path(path)
-    fig.tight_layout()
-    with atomic_write(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return path
+    fig = Figure(figsize=figsize, layout="constrained")
+    ax = fig.subplots(1, ncols)
+    return ax
 
 
 def _by(rows, key):
@@ -41,8 +32,8 @@ def _by(rows, key):
     return out
 
 
-def slump_figure(path, rows, curves, akey: str, xlabel: str, keep: float = 0.9,
-                 collapse: float = 0.5) -> Path:
+def slump_figure(rows, curves, akey: str, xlabel: str, keep: float = 0.9,
+                 collapse: float = 0.5, axes=None):
     """``shape_retention.png``: H/H0 over time per alpha, and the final H/H0 against alpha.
 
     Args:
@@ -50,9 +41,12 @@ def slump_figure(path, rows, curves, akey: str, xlabel: str, keep: float = 0.9,
         curves (list of dict): ``akey``, ``time``, ``height`` records.
         akey (str): the alpha column (e.g. ``"alpha_mass"``).
         xlabel (str): label of the alpha axis (names the fraction basis).
+        axes: two Axes (default: a new figure).
+
+    Returns:
+        the two Axes.
     """
-    plt = _plt()
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax = _axes(axes, 2, (10, 4))
     for a, cs in _by(curves, akey).items():
         h0 = cs[0]["height"]
         ax[0].plot([c["time"] for c in cs], [c["height"] / h0 for c in cs],
@@ -65,13 +59,13 @@ def slump_figure(path, rows, curves, akey: str, xlabel: str, keep: float = 0.9,
     ax[1].axhline(collapse, ls=":", c="r")
     ax[1].set_xlabel(xlabel)
     ax[1].set_ylabel("final H / H0")
-    return _save(fig, path)
+    return ax
 
 
-def compress_figure(path, rows, curves, bulges, akey: str, xlabel: str) -> Path:
-    """``compress.png``: stress-strain curves, E against alpha, bulging against strain."""
-    plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+def compress_figure(rows, curves, bulges, akey: str, xlabel: str, axes=None):
+    """``compress.png``: stress-strain curves, E against alpha, bulging against strain
+    (three Axes, returned)."""
+    ax = _axes(axes, 3, (14, 4))
     for a, cs in _by(curves, akey).items():
         ax[0].plot([c["strain"] for c in cs], [c["stress"] for c in cs], label=f"{akey}={a:g}")
     for a, bs in _by(bulges, akey).items():
@@ -85,13 +79,12 @@ def compress_figure(path, rows, curves, bulges, akey: str, xlabel: str) -> Path:
     ax[1].set_ylabel("E [k/<d>]")
     ax[2].set_xlabel("strain")
     ax[2].set_ylabel("R_mid / R_base")
-    return _save(fig, path)
+    return ax
 
 
-def shear_figure(path, curves, akey: str) -> Path:
+def shear_figure(curves, akey: str, ax=None):
     """``shear.png``: largest coated cluster / initial against shear strain, per alpha."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(5, 4))
+    ax = _axes(ax, 1, (5, 4))
     for a, cs in _by(curves, akey).items():
         l0 = max(cs[0]["largest"], 1)
         ax.plot([c["strain"] for c in cs], [c["largest"] / l0 for c in cs],
@@ -99,13 +92,12 @@ def shear_figure(path, curves, akey: str) -> Path:
     ax.set_xlabel("shear strain")
     ax.set_ylabel("largest coated cluster / initial")
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return ax
 
 
-def rate_figure(path, branch_rows, fraction: str) -> Path:
+def rate_figure(branch_rows, fraction: str, ax=None):
     """``rate.png``: E1 and E2 against plate speed, one line per bond lifetime."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax = _axes(ax, 1, (5.5, 4))
     for lab, br in _by(branch_rows, "tau").items():
         for nm, m in (("E1", "o"), ("E2", "s")):
             ax.plot([b["v"] for b in br], [b[nm] for b in br], m + "-",
@@ -115,4 +107,4 @@ def rate_figure(path, branch_rows, fraction: str) -> Path:
     ax.set_ylabel("E [k/<d>]")
     ax.set_title(f"E1, E2: means over alpha ({fraction} fraction)", fontsize=9)
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return ax

@@ -24,24 +24,36 @@ conversions live); a sample of N grains then has round(x N) coated grains. Mixtu
   then carved; the carved sample's realised fractions are reported beside the targets.
 
 Bulk packings are cached as GSD files under ``OUT/bulk`` (written atomically), so the tasks of
-a sweep (and a re-run) share them.
+a sweep (and a re-run) share them. A cached bulk is keyed by everything that made it (the
+protocol's parameters, its current defaults included, the seed, and for species drawn before
+packing the mixture, fraction and alpha): the file name carries a digest of that recipe and the
+file's metadata is checked against it before reuse (:mod:`gelgrain.studies.packing_cache`).
+``opts["protocol"]`` (optional) holds keyword arguments of the bulk's paper protocol
+(:data:`PROTOCOL_KEYS`).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from .._validate import check_int, check_real
+from ... import sweep
+from ..._validate import check_int, check_real
+from ...io.gsd import write_trajectory
+from ..packing_cache import cached, protocol_parameters
+from ..submit import digest, run_tasks
 
-__all__ = ["alpha_columns", "alpha_key", "lab_sample", "run_points", "run_task",
-           "sweep_task", "task_key"]
+__all__ = ["PROTOCOL_KEYS", "TESTS", "alpha_columns", "alpha_key", "bulk_packing",
+           "coated_sample", "run_points", "run_task", "study_digest", "sweep_task", "task_key"]
 
 TESTS = ("slump", "compress", "shear")
+#: keyword arguments of :func:`gelgrain.protocols.paper_protocol` that ``opts["protocol"]``
+#: may set for the bulk packings
+PROTOCOL_KEYS = ("polydispersity", "phi0", "energy_tol")
 
 
 def alpha_key(fraction: str) -> str:
@@ -50,7 +62,7 @@ def alpha_key(fraction: str) -> str:
 
 
 def _mixture(opts):
-    from ..mixture import get_mixture
+    from ...mixture import get_mixture
 
     return get_mixture(opts["mixture"])
 
@@ -72,53 +84,82 @@ def alpha_columns(alpha: float, fraction: str, mixture, packing) -> dict:
     return out
 
 
-def _digest(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:10]
-
-
 def _bulk_n(opts) -> int:
     return math.ceil(1.3 * int(opts["n"]))
-
-
-def _cached_packing(path: Path, make):
-    from ..io.gsd import read_packing, write_packing
-
-    if path.exists():
-        return read_packing(path)
-    p = make()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_packing(path, p)  # atomic (temporary file, then rename)
-    return read_packing(path)  # the same bits whether made now or read from the cache
 
 
 def _room(opts) -> float:
     return 3.0 if opts["test"] == "slump" else 1.5
 
 
-def lab_sample(opts: dict, alpha: float):
+def _protocol_kwargs(opts) -> dict:
+    kw = dict(opts.get("protocol") or {})
+    bad = sorted(set(kw) - set(PROTOCOL_KEYS))
+    if bad:
+        raise ValueError(f"protocol: unknown key(s) {bad}; expected some of {PROTOCOL_KEYS}")
+    return kw
+
+
+def bulk_packing(opts: dict, alpha: float, mixture):
+    """The bulk packing a task carves its sample from, made or read from the cache
+    ``OUT/bulk`` (see the module docstring).
+
+    Returns:
+        (packing, reused)
+    """
+    from ...protocols import paper_protocol
+
+    seed = int(opts["seed"])
+    nb = _bulk_n(opts)
+    kw = _protocol_kwargs(opts)
+    out = Path(opts["out"]) / "bulk"
+    if mixture.equal_sizes:
+        expected = protocol_parameters(nb, **kw)
+        recipe = {"protocol": "paper", "parameters": expected, "seed": seed}
+
+        def make():
+            return paper_protocol(nb, seed=seed, **kw)
+
+        name = f"bulk_n{nb}_seed{seed}"
+    else:
+        fraction = opts["fraction"]
+        expected = protocol_parameters(nb, distribution="given", **kw)
+        recipe = {"protocol": "paper", "parameters": expected, "seed": seed,
+                  "mixture": mixture.to_dict(), "fraction": fraction, "alpha": float(alpha),
+                  "size_seed": [seed, 7], "order_seed": seed}
+
+        def make():
+            ss = np.random.SeedSequence([seed, 7])
+            d = mixture.draw(nb, alpha, fraction, size_seed=ss, order_seed=seed)
+            return paper_protocol(nb, seed=seed, diameters_in=d.diameters, typeid=d.typeid,
+                                  **kw)
+
+        name = f"bulk_n{nb}_seed{seed}_{mixture.name}"
+    recipe = json.loads(json.dumps(recipe, sort_keys=True, default=str))  # as the file holds it
+    return cached(out / f"{name}_{digest(recipe, 10)}.gsd", make, expected, seed,
+                  required=("n", *kw), extra={"bulk_recipe": recipe})
+
+
+def coated_sample(opts: dict, alpha: float):
     """The coated sample of a task at ``alpha`` (basis ``opts["fraction"]``).
 
     Returns:
         (Sample, columns) with the columns of :func:`alpha_columns`.
     """
-    from ..mixture import coat
-    from ..protocols import paper_protocol
-    from .samples import carve, make_sample, sample_dimensions
+    from ...mechanics.samples import carve, make_sample, sample_dimensions
+    from ...mixture import coat
 
     mix = _mixture(opts)
     fraction = opts["fraction"]
     x = float(mix.convert(alpha, fraction, "number"))
     seed = int(opts["seed"])
-    out = Path(opts["out"]) / "bulk"
-    nb = _bulk_n(opts)
     if mix.equal_sizes:
         if opts.get("bulk"):
-            from ..io.gsd import read_packing
+            from ...io.gsd import read_packing
 
             bulk = read_packing(opts["bulk"])
         else:
-            bulk = _cached_packing(out / f"bulk_n{nb}_seed{seed}.gsd",
-                                   lambda: paper_protocol(nb, seed=seed))
+            bulk, _ = bulk_packing(opts, alpha, mix)
         s = make_sample(int(opts["n"]), opts["shape"], 0.0, seed=seed, bulk=bulk,
                         room=_room(opts))
         s.packing = coat(s.packing, x, seed=seed)
@@ -127,14 +168,7 @@ def lab_sample(opts: dict, alpha: float):
             raise ValueError(f"--bulk: mixture {mix.name!r} has unequal sizes, its species are "
                              "drawn before packing (one bulk per alpha); a given bulk packing "
                              "cannot be used")
-
-        def make():
-            ss = np.random.SeedSequence([seed, 7])
-            d = mix.draw(nb, alpha, fraction, size_seed=ss, order_seed=seed)
-            return paper_protocol(nb, seed=seed, diameters_in=d.diameters, typeid=d.typeid)
-
-        tag = _digest([mix.to_dict(), fraction, alpha])
-        bulk = _cached_packing(out / f"bulk_n{nb}_seed{seed}_{mix.name}_{tag}.gsd", make)
+        bulk, _ = bulk_packing(opts, alpha, mix)
         dims = sample_dimensions(int(opts["n"]), opts["shape"], bulk.n / bulk.box.volume)
         s = carve(bulk, opts["shape"], dims, room=_room(opts))
     cols = alpha_columns(alpha, fraction, mix, s.packing)
@@ -144,7 +178,7 @@ def lab_sample(opts: dict, alpha: float):
 
 
 def _params(opts, tau="opts"):
-    from .simulation import MechanicsParams
+    from ...mechanics.simulation import MechanicsParams
 
     p = dict(opts["params"])
     if tau != "opts":
@@ -191,18 +225,16 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
             ``opts["params"]``).
         progress: optional callable(done, total).
     """
-    from .output import write_trajectory
-
     test = opts["test"]
     if test not in TESTS:
         raise ValueError(f"test: got {test!r}; expected one of {TESTS}")
-    sample, cols = lab_sample(opts, alpha)
+    sample, cols = coated_sample(opts, alpha)
     prm = _params(opts, tau)
     key = task_key(test, alpha, v, prm.tau)
     ck, every = _checkpoint(opts, key)
     row = {**cols, "n": sample.n}
     if test == "slump":
-        from .slump import slump
+        from ...mechanics.slump import slump
 
         r = slump(sample, prm, duration=float(opts["duration"]), n_records=int(opts["records"]),
                   progress=progress, checkpoint=ck, checkpoint_every=every)
@@ -212,7 +244,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
                     "time": r.time.tolist(), "height": r.height.tolist(),
                     "com_height": r.com_height.tolist()})
     elif test == "compress":
-        from .compress import compress
+        from ...mechanics.compress import compress
 
         v = check_real(v, "v", low=0.0, low_open=True)
         r = compress(sample, prm, v=v, max_strain=float(opts["max_strain"]), progress=progress,
@@ -228,7 +260,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
                     "floor_force": r.floor_force.tolist(),
                     "bulge_strain": r.bulge_strain.tolist(), "bulge": r.bulge.tolist()})
     else:
-        from .shear import shear
+        from ...mechanics.shear import shear
 
         r = shear(sample, prm, max_strain=float(opts["max_strain"]), rate=float(opts["rate"]),
                   progress=progress)
@@ -258,12 +290,10 @@ def study_digest(opts: dict) -> str:
     settings."""
     keep = {k: v for k, v in opts.items() if k not in ("out", "checkpoint_every",
                                                        "trajectories")}
-    return _digest(keep)
+    return digest(keep, 10)
 
 
 def _grid(opts, points, seed):
-    from .. import sweep
-
     study = study_digest(opts)
     spec = [{**p, "study": study} for p in points]
     params = {"alpha": sweep.real(0.0, 1.0), "study": sweep.anything}
@@ -300,22 +330,13 @@ def run_points(opts: dict, points: list, *, workers=None, scheduler=None,
             r = run_task(opts, p["alpha"], p.get("v"), p.get("tau", "opts"))
             rows.append({**p, **r})
         return rows
-    from functools import partial
-
-    from .. import sweep
-
     if workers is not None:
         workers = check_int(workers, "workers", low=0)
     grid = _grid(opts, points, int(opts["seed"]))
-    client = False if (workers == 0 and scheduler is None) else None
     store = Path(opts["out"]) / "store" / opts.get("command", opts["test"])
-    res = sweep.run(partial(sweep_task, opts=opts), grid, store=store,
-                    client=client, scheduler=scheduler, n_workers=workers or None, call="task",
-                    progress=progress, force=force, table_name=opts["test"])
-    if res.failures:
-        f = res.failures[0]
-        raise RuntimeError(f"{len(res.failures)} {opts['test']} task(s) failed; first: "
-                           f"{getattr(f, 'params', '')}: {getattr(f, 'error', f)}")
+    res = run_tasks(partial(sweep_task, opts=opts), grid, store, workers=workers,
+                    scheduler=scheduler, progress=progress, force=force,
+                    table_name=opts["test"], what=f"{opts['test']} task")
     names = set(grid.names) | {"task_id", "seed"}
     rows = []
     for p, r in zip(points, res.rows, strict=True):
