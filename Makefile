@@ -38,10 +38,13 @@ run: $(STAMP) $(KSTAMP)
 ## make test: set up .venv with the test extras, then run the whole test suite
 test: $(TSTAMP) $(KSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -q
 
+## make lint: ruff, and the layer contracts of pyproject.toml (import-linter)
 lint: $(TSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_fire.py
