@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 from .._version import __version__
@@ -11,7 +12,7 @@ from .atomic import atomic_write
 
 
 def write_csv(path, rows, columns=None, *, header: dict | None = None,
-              float_format: str | None = None) -> Path:
+              float_format: str | None = None, nonfinite: str | None = None) -> Path:
     """Write dict ``rows`` as a CSV table (atomically: a temporary file, then a rename).
 
     Args:
@@ -24,6 +25,8 @@ def write_csv(path, rows, columns=None, *, header: dict | None = None,
             None writes no comment lines (plain CSV).
         float_format (str): format spec of float cells (e.g. ``".6g"``; default: ``repr``,
             exact).
+        nonfinite (str): the cell of a NaN or infinite float (default: as formatted, e.g.
+            ``nan``); None values are always empty cells.
 
     Returns:
         Path: ``path``.
@@ -39,8 +42,14 @@ def write_csv(path, rows, columns=None, *, header: dict | None = None,
                            lineterminator="\n")
         w.writeheader()
         for r in rows:
-            if float_format is not None:
-                r = {k: (format(v, float_format) if isinstance(v, float) else v)
+            if float_format is not None or nonfinite is not None:
+                r = {k: (_float_cell(v, float_format, nonfinite) if isinstance(v, float) else v)
                      for k, v in r.items()}
             w.writerow(r)
     return path
+
+
+def _float_cell(v: float, float_format, nonfinite):
+    if nonfinite is not None and not math.isfinite(v):
+        return nonfinite
+    return v if float_format is None else format(v, float_format)

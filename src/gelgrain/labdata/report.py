@@ -11,7 +11,6 @@ cells mean "undefined" (not fitted, a single trial for a std).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -19,6 +18,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..io.atomic import atomic_write
+from ..io.tables import write_csv
 from . import plots
 
 __all__ = ["MODULI_COLUMNS", "SPEEDS_COLUMNS", "SUMMARY_COLUMNS", "write_outputs"]
@@ -30,26 +30,12 @@ SUMMARY_COLUMNS = ["alpha", "alpha_mass", "alpha_number", "v", "n_files", "n_fit
                    "n_collapsed", "E_mean", "E_std", "E_min", "E_max", "E_sem", "E_fit_err"]
 SPEEDS_COLUMNS = ["v", "E1", "E1_err", "E1_min", "E1_max", "E1_n_alpha", "E2", "E2_err",
                   "E2_min", "E2_max", "E2_n_alpha"]
+#: cells of the tables: 6 significant digits, empty where a value is missing or not finite
+CELLS = {"float_format": ".6g", "nonfinite": ""}
 UNITS = {"v": "mm/s", "E": "Pa", "E_err": "Pa", "E_se": "Pa", "E_window": "Pa",
          "E_mean": "Pa", "E_std": "Pa", "E_min": "Pa", "E_max": "Pa", "E_sem": "Pa",
          "E_fit_err": "Pa", "E1": "Pa", "E2": "Pa", "baseline_N": "N", "noise_Pa": "Pa",
          "eps_start": "1", "eps_end": "1", "alpha": "1", "v_t": "mm/s", "tau": "s"}
-
-
-def _cell(x):
-    if x is None:
-        return ""
-    if isinstance(x, float):
-        return "" if not math.isfinite(x) else f"{x:.6g}"
-    return str(x)
-
-
-def _write_csv(path, columns, rows):
-    with atomic_write(path) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([_cell(r.get(c)) for c in columns])
 
 
 def moduli_rows(result) -> list:
@@ -94,9 +80,9 @@ def write_outputs(result, out_dir, *, folder=None, command=None, figures: bool =
     out.mkdir(parents=True, exist_ok=True)
     paths = {"moduli": out / "moduli.csv", "summary": out / "summary.csv",
              "speeds": out / "speeds.csv", "json": out / "lab.json", "report": out / "report.md"}
-    _write_csv(paths["moduli"], MODULI_COLUMNS, moduli_rows(result))
-    _write_csv(paths["summary"], SUMMARY_COLUMNS, result.summary)
-    _write_csv(paths["speeds"], SPEEDS_COLUMNS, result.branches)
+    write_csv(paths["moduli"], moduli_rows(result), MODULI_COLUMNS, **CELLS)
+    write_csv(paths["summary"], result.summary, SUMMARY_COLUMNS, **CELLS)
+    write_csv(paths["speeds"], result.branches, SPEEDS_COLUMNS, **CELLS)
     tr = result.transition
     p = result.params
     if figures:
