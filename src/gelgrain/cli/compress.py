@@ -6,10 +6,10 @@ from __future__ import annotations
 def add_parser(sub):
     from ._mechanics_options import add_common
 
-    p = sub.add_parser("compress", help="unconfined compression test of free-standing samples",
+    p = sub.add_parser("compress", help="simulated unconfined compression of free-standing samples",
                        description="Compress samples with a horizontal plate at speed v; "
-                                   "sigma-epsilon, Young's modulus (the lab fitting code), E1, "
-                                   "E2 and bulging.")
+                                   "sigma-epsilon, Young's modulus (the fit `gelgrain labdata` "
+                                   "applies to recordings), E1, E2 and bulging.")
     add_common(p, 20000, alphas="0.4,0.5,0.6,0.8,1.0", checkpoint=True)
     p.add_argument("--v", type=float, default=1e-4, help="plate speed [<d> k/gamma] "
                    "(default 1e-4)")

@@ -6,9 +6,10 @@ from __future__ import annotations
 def add_parser(sub):
     from ._mechanics_options import add_common
 
-    p = sub.add_parser("rate", help="loading-rate test: E1, E2 against v, v_t and tau",
+    p = sub.add_parser("rate", help="simulated loading-rate test: E1, E2 against v, v_t and tau",
                        description="Compress at speeds over decades with and without a bond "
-                                   "lifetime; E1, E2 per v, v_t from the lab sigmoid fit, "
+                                   "lifetime; E1, E2 per v, v_t from the sigmoid fit `gelgrain "
+                                   "labdata` applies to recordings, "
                                    "tau = <d>/v_t against the tau put in.")
     add_common(p, 5000, alphas="0.4,0.5,0.6,0.8,1.0", checkpoint=True)
     p.add_argument("--speeds", default="1e-5,3e-5,1e-4,3e-4,1e-3",

@@ -6,7 +6,7 @@ from __future__ import annotations
 def add_parser(sub):
     from ._mechanics_options import add_common
 
-    p = sub.add_parser("shear", help="shear test between two tilting plates",
+    p = sub.add_parser("shear", help="simulated shear test between two tilting plates",
                        description="Tilt two side plates to a shear strain; report whether the "
                                    "largest coated cluster breaks up and the bonds lost.")
     add_common(p, 20000, shape_default="block", alphas="0.3,0.6,1.0")

@@ -6,7 +6,7 @@ from __future__ import annotations
 def add_parser(sub):
     from ._mechanics_options import add_common
 
-    p = sub.add_parser("slump", help="self-weight (slump) test of free-standing samples",
+    p = sub.add_parser("slump", help="simulated self-weight (slump) test of free-standing samples",
                        description="Release samples under gravity; height over time, H/H0 and a "
                                    "verdict (keeps shape / partial / collapsed) per alpha.")
     add_common(p, 20000, alphas="0,0.2,0.3,0.4,0.5,0.7,1.0", checkpoint=True)

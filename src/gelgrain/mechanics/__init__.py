@@ -1,14 +1,14 @@
-"""Simulated laboratory tests on free-standing samples (self-weight, compression, shear, rate).
+"""Simulated laboratory tests on free-standing samples (self-weight, compression, shear, rate):
+the physics.
 
 * :mod:`.samples`: cylinders / blocks carved from a bulk packing, coated by alpha;
 * :mod:`.walls`: flat harmonic walls and the dimensionless gravity G;
 * :mod:`.simulation`: overdamped dynamics with walls, gravity and bond lifetimes (numba);
 * :mod:`.slump`, :mod:`.compress`, :mod:`.shear`, :mod:`.rate`: the tests (compress and slump
-  checkpoint to GSD and resume bit for bit);
-* :mod:`.lab`: a test of one sample as a task (mixtures, ``--fraction`` conversion, bulk
-  cache), run in process or through :func:`gelgrain.sweep.run`;
-* :mod:`.output`: CSV/GSD writers and the options shared by the CLI commands;
-  :mod:`.plots`: their figures (the only mechanics module importing matplotlib).
+  checkpoint to GSD and resume bit for bit).
+
+Running them as tasks of a study (mixtures, ``--fraction``, the bulk cache, sweeps), their
+tables and figures: :mod:`gelgrain.studies.mechanical_tests`.
 """
 
 from .compress import CompressResult, compress
