@@ -9,5 +9,7 @@ uses :mod:`gelgrain.sweep`).
 * :mod:`.thresholds`: where an order parameter or a modulus crosses a level;
 * :mod:`.paper_values`: the paper's reference numbers;
 * :mod:`.report`: formatting shared by the ``report.md`` writers;
-* :mod:`.submit`: the one path from a study's tasks to :func:`gelgrain.sweep.run`.
+* :mod:`.submit`: the one path from a study's tasks to :func:`gelgrain.sweep.run`;
+* :mod:`.packing_cache`: packings cached as GSD files, reused only when made with every
+  parameter of the run.
 """
