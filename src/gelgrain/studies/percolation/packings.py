@@ -10,15 +10,13 @@ ones unchanged, and every task is reproducible on its own.
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ...io.gsd import read_packing, write_packing
 from ...mixture import replacement_order
 from ...packing import Packing
-from ..packing_cache import made_with, protocol_parameters
+from ..packing_cache import cached, made_with, protocol_parameters
 from .params import StudyParams, study_mixture
 
 
@@ -72,24 +70,18 @@ def get_packing(config_index: int, params, seed: int, packing_dir=None) -> tuple
                            diameters_in=md.diameters)
         p.metadata["study"] = {"seed": int(seed), "config": int(config_index)}
         return p, False
-    path = None
-    if packing_dir is not None:
-        path = packing_path(packing_dir, params, seed, config_index)
-        if path.exists():
-            try:
-                p = read_packing(path)
-            except ValueError as exc:
-                raise ValueError(f"{path}: cannot reuse this packing ({exc}); delete the file "
-                                 "or choose another --out") from exc
-            if _packing_matches(p, params, pseed):
-                return p, True
-            warnings.warn(f"{path}: metadata does not match the study parameters; "
-                          "regenerating it", stacklevel=2)
-    p = paper_protocol(params.n, seed=pseed, **params.protocol_kwargs())
-    p.metadata["study"] = {"seed": int(seed), "config": int(config_index)}
-    if path is not None:
-        write_packing(path, p)
-    return p, False
+    study = {"seed": int(seed), "config": int(config_index)}
+
+    def make():
+        return paper_protocol(params.n, seed=pseed, **params.protocol_kwargs())
+
+    if packing_dir is None:
+        p = make()
+        p.metadata["study"] = study
+        return p, False
+    return cached(packing_path(packing_dir, params, seed, config_index), make,
+                  expected_protocol_parameters(params), pseed,
+                  required=("n", *params.protocol_kwargs()), extra={"study": study})
 
 
 def drawn_packing(config_index: int, replacement: int, alpha: float, params, seed: int):
