@@ -43,6 +43,7 @@ run: $(STAMP) $(KSTAMP)
 ## make test: set up .venv with the test extras, then run the whole test suite
 test: $(TSTAMP) $(KSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -q
 
 ## make test-latest: the same suite in .venv-latest with the newest releases pip finds (no lock)
@@ -56,8 +57,10 @@ lock: $(VENV)/bin/python
 	$(VENV)/bin/uv pip compile pyproject.toml --extra test --universal --python-version 3.11 \
 		--upgrade -o $(LOCK)
 
+## make lint: ruff, and the layer contracts of pyproject.toml (import-linter)
 lint: $(TSTAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_fire.py

@@ -15,9 +15,9 @@ from .._version import __version__
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
 # commands that only read and write files: no numba kernel runs
-FILE_COMMANDS = ("lab", "export-lammps")
-COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "lab", "sweep", "elasticity", "slump",
-            "compress", "shear", "rate"]
+FILE_COMMANDS = ("labdata", "export-lammps")
+COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "labdata", "sweep", "elasticity",
+            "slump", "compress", "shear", "rate"]
 
 
 def build_parser() -> argparse.ArgumentParser:
