@@ -12,8 +12,6 @@ from gelgrain.cli import main
 from gelgrain.experiment import (
     ManifestError,
     RecordingError,
-    mass_fraction_from_number,
-    number_fraction_from_mass,
     read_manifest,
     read_recording,
 )
@@ -21,6 +19,7 @@ from gelgrain.experiment.analysis import branch_moduli, fit_transition
 from gelgrain.experiment.plots import plot_lab_vs_simulation
 from gelgrain.experiment.report import MODULI_COLUMNS, SUMMARY_COLUMNS
 from gelgrain.experiment.synthetic import make_dataset, sigmoid_modulus, synthetic_recording
+from gelgrain.mixture import convert_fraction
 
 # ---------------------------------------------------------------- reader
 
@@ -122,25 +121,6 @@ def test_empty_and_short_files(tmp_path):
 
 
 # ---------------------------------------------------------------- fractions and manifest
-
-
-def test_mass_number_conversion_by_hand():
-    # equal grain volumes: n_c/n = (m_c/rho_c) / (m_c/rho_c + m_u/rho_u)
-    # alpha_m = 0.5: (0.5/2.26) / (0.5/2.26 + 0.5/2.62) = 2.62 / (2.26 + 2.62) = 0.5368852...
-    assert number_fraction_from_mass(0.5) == pytest.approx(2.62 / 4.88, rel=1e-12)
-    # alpha_m = 0.6: (0.6/2.26) / (0.6/2.26 + 0.4/2.62) = 0.265487 / (0.265487 + 0.152672)
-    hand = (0.6 / 2.26) / (0.6 / 2.26 + 0.4 / 2.62)
-    assert number_fraction_from_mass(0.6) == pytest.approx(hand, rel=1e-12)
-    assert hand == pytest.approx(0.634895, abs=1e-6)  # 0.265487 / 0.418159
-    # coated grains half the volume: (1/(2.26*0.5)) / (1/1.13 + 1/2.62) = 2.62/(2.62+1.13)
-    assert number_fraction_from_mass(0.5, volume_coated=0.5) == pytest.approx(2.62 / 3.75)
-    a = np.array([0.0, 0.25, 0.5, 1.0])
-    np.testing.assert_allclose(mass_fraction_from_number(number_fraction_from_mass(a)), a)
-    assert number_fraction_from_mass(0.4, 2.0, 2.0) == pytest.approx(0.4)  # equal densities
-    with pytest.raises(ValueError, match="alpha_mass"):
-        number_fraction_from_mass(1.2)
-    with pytest.raises(ValueError, match="density_coated"):
-        number_fraction_from_mass(0.5, density_coated=0.0)
 
 
 def test_toml_manifest_defaults_and_geometry(tmp_path):
@@ -276,7 +256,8 @@ def test_cli_end_to_end(lab_run):
     for r in mod:
         t = truth[r["file"]]
         assert float(r["alpha"]) == pytest.approx(t["alpha"])
-        assert float(r["alpha_number"]) == pytest.approx(number_fraction_from_mass(t["alpha"]))
+        assert float(r["alpha_number"]) == pytest.approx(
+            convert_fraction(t["alpha"], "mass", "number"))
         if t["alpha"] <= 0.3:  # collapsed: flagged, not fitted
             assert "collapsed" in r["flags"] and r["E"] == ""
         else:

@@ -7,14 +7,12 @@ import pytest
 
 from gelgrain.box import Box
 from gelgrain.mixture import (
-    RHO_COATED,
-    RHO_UNCOATED,
+    DENSITY_COATED,
+    DENSITY_UNCOATED,
     coat,
     coated_mask,
-    grain_mass_ratio,
-    mass_to_number_fraction,
+    convert_fraction,
     n_coated,
-    number_to_mass_fraction,
     replacement_order,
     replacement_seeds,
 )
@@ -84,36 +82,58 @@ def test_types_added_when_missing():
 # --------------------------------------------------------------------------- mass fractions
 def test_equal_sizes_reduce_to_density_ratio():
     w = np.linspace(0, 1, 11)
-    x = mass_to_number_fraction(w)
-    ref = (w / RHO_COATED) / (w / RHO_COATED + (1 - w) / RHO_UNCOATED)
+    x = convert_fraction(w, "mass", "number")
+    ref = (w / DENSITY_COATED) / (w / DENSITY_COATED + (1 - w) / DENSITY_UNCOATED)
     assert np.allclose(x, ref)
-    assert mass_to_number_fraction(0.5) == pytest.approx(2.62 / (2.62 + 2.26))
-    assert grain_mass_ratio() == pytest.approx(2.26 / 2.62)
+    assert convert_fraction(0.5, "mass", "number") == pytest.approx(2.62 / (2.62 + 2.26))
     # lighter coated grains: more of them per unit mass
     assert np.all(x[1:-1] > w[1:-1])
-    assert mass_to_number_fraction(0.0) == 0.0 and mass_to_number_fraction(1.0) == 1.0
+    assert convert_fraction(0.0) == 0.0 and convert_fraction(1.0) == 1.0
+    # equal densities and volumes: every basis is the same fraction
+    for frm in ("number", "volume", "mass"):
+        for to in ("number", "volume", "mass"):
+            assert convert_fraction(0.4, frm, to, density_coated=2.0,
+                                    density_uncoated=2.0) == pytest.approx(0.4)
+
+
+def test_mass_number_conversion_by_hand():
+    # equal grain volumes: n_c/n = (m_c/rho_c) / (m_c/rho_c + m_u/rho_u)
+    # alpha_m = 0.6: (0.6/2.26) / (0.6/2.26 + 0.4/2.62) = 0.265487 / (0.265487 + 0.152672)
+    hand = (0.6 / 2.26) / (0.6 / 2.26 + 0.4 / 2.62)
+    assert convert_fraction(0.6, "mass", "number") == pytest.approx(hand, rel=1e-12)
+    assert hand == pytest.approx(0.634895, abs=1e-6)  # 0.265487 / 0.418159
+    # coated grains half the volume: (1/(2.26*0.5)) / (1/1.13 + 1/2.62) = 2.62/(2.62+1.13)
+    assert convert_fraction(0.5, "mass", "number", volume_coated=0.5) == pytest.approx(
+        2.62 / 3.75)
+    # volume fraction of half-volume coated grains at number fraction 1/2: 0.5 / 1.5
+    assert convert_fraction(0.5, "number", "volume", volume_coated=0.5) == pytest.approx(1 / 3)
 
 
 def test_general_size_distributions_by_explicit_masses():
     rng = np.random.default_rng(2)
     du = rng.uniform(0.23, 0.55, 5000)  # mm, ordinary sand long diameters
     dc = rng.uniform(0.16, 0.41, 3000)  # mm, coated sand long diameters
-    mu = RHO_UNCOATED * np.pi / 6 * du**3
-    mc = RHO_COATED * np.pi / 6 * dc**3
+    mu = DENSITY_UNCOATED * np.pi / 6 * du**3
+    mc = DENSITY_COATED * np.pi / 6 * dc**3
     # a mixture of these grains with a known composition
     w = mc.sum() / (mc.sum() + mu.sum())
     x_true = dc.size / (dc.size + du.size)
-    assert mass_to_number_fraction(w, d_uncoated=du, d_coated=dc) == pytest.approx(x_true)
-    assert number_to_mass_fraction(x_true, d_uncoated=du, d_coated=dc) == pytest.approx(w)
-    # mean diameters instead of arrays: <d^3> of one value
-    r = grain_mass_ratio(d_uncoated=2.0, d_coated=1.0)
-    assert r == pytest.approx(RHO_COATED / (8 * RHO_UNCOATED))
+    vols = {"volume_uncoated": np.mean(np.pi / 6 * du**3),
+            "volume_coated": np.mean(np.pi / 6 * dc**3)}
+    assert convert_fraction(w, "mass", "number", **vols) == pytest.approx(x_true)
+    assert convert_fraction(x_true, "number", "mass", **vols) == pytest.approx(w)
+    vc, vu = np.pi / 6 * dc**3, np.pi / 6 * du**3
+    assert convert_fraction(x_true, "number", "volume", **vols) == pytest.approx(
+        vc.sum() / (vc.sum() + vu.sum()))
 
 
 def test_round_trip():
-    w = np.array([0.1, 0.23, 0.6, 0.9])
-    x = mass_to_number_fraction(w, 2.0, 3.0, [1.0, 1.2], [0.9])
-    assert np.allclose(number_to_mass_fraction(x, 2.0, 3.0, [1.0, 1.2], [0.9]), w)
+    w = np.array([0.0, 0.1, 0.23, 0.6, 0.9, 1.0])
+    kw = {"density_coated": 3.0, "density_uncoated": 2.0, "volume_coated": 0.9**3,
+          "volume_uncoated": 1.1**3}
+    for frm, to in (("mass", "number"), ("volume", "mass"), ("number", "volume")):
+        x = convert_fraction(w, frm, to, **kw)
+        np.testing.assert_allclose(convert_fraction(x, to, frm, **kw), w, atol=1e-14)
 
 
 # --------------------------------------------------------------------------- errors
@@ -126,13 +146,15 @@ def test_alpha_outside_unit_interval(packing, alpha):
 def test_bad_inputs():
     with pytest.raises(TypeError, match="alpha"):
         n_coated(10, "0.3")
-    with pytest.raises(ValueError, match="w"):
-        mass_to_number_fraction(1.5)
-    with pytest.raises(ValueError, match="x"):
-        number_to_mass_fraction([-0.1, 0.2])
-    with pytest.raises(ValueError, match="rho_coated"):
-        mass_to_number_fraction(0.3, rho_coated=0.0)
-    with pytest.raises(ValueError, match="d_coated"):
-        mass_to_number_fraction(0.3, d_coated=[1.0, -1.0])
+    with pytest.raises(ValueError, match="alpha_mass"):
+        convert_fraction(1.5, "mass", "number")
+    with pytest.raises(ValueError, match="alpha_number"):
+        convert_fraction([-0.1, 0.2], "number", "mass")
+    with pytest.raises(ValueError, match="density_coated"):
+        convert_fraction(0.3, density_coated=0.0)
+    with pytest.raises(ValueError, match="volume_coated"):
+        convert_fraction(0.3, volume_coated=-1.0)
+    with pytest.raises(ValueError, match="frm"):
+        convert_fraction(0.3, "weight", "number")
     with pytest.raises(ValueError, match="n_draws"):
         replacement_seeds(0, 0)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gelgrain.experiment.manifest import mass_fraction_from_number, number_fraction_from_mass
 from gelgrain.mixture import (
     Gaussian,
     LogNormal,
@@ -18,6 +17,7 @@ from gelgrain.mixture import (
     Species,
     Spheroid,
     Uniform,
+    convert_fraction,
     equivalent_diameter,
     get_mixture,
     preset,
@@ -58,10 +58,11 @@ def test_conversions_by_hand():
     assert exp.convert(0.6, "mass", "number") == pytest.approx(
         (0.6 / mc) / (0.6 / mc + 0.4 / mu), rel=1e-12)
     assert 0.74 < exp.convert(0.6, "mass", "number") < 0.78  # the "near 0.75"
-    # the manifest's conversions are the same numbers (one implementation)
-    assert number_fraction_from_mass(0.6, volume_coated=mc / 2.26, volume_uncoated=mu / 2.62) \
+    # the mixture's conversion is convert_fraction with the mean grain volumes
+    assert convert_fraction(0.6, "mass", "number", volume_coated=mc / 2.26,
+                            volume_uncoated=mu / 2.62) \
         == pytest.approx(exp.convert(0.6, "mass", "number"), rel=1e-12)
-    assert mass_fraction_from_number(0.3) == pytest.approx(
+    assert convert_fraction(0.3, "number", "mass") == pytest.approx(
         _mix(Uniform(1, 1), Uniform(1, 1)).convert(0.3, "number", "mass"), rel=1e-12)
     # equal preset: all bases coincide
     eq = preset("equal")

@@ -22,6 +22,7 @@ from ._version import __version__
 from .box import Box
 from .errors import ConvergenceError
 from .minimize import FireParams, FireState, MinimizeResult, fire
+from .mixture.sizes import truncated_normal
 from .packing import Packing
 from .potentials import Harmonic
 
@@ -55,12 +56,7 @@ def diameters(n: int, distribution: str = "gaussian", polydispersity: float = 0.
         d = np.where(np.arange(n) < n // 2, 1.0, r)
         rng.shuffle(d)
         return d / d.mean()
-    d = rng.normal(1.0, p, n)
-    lo, hi = 1.0 - GAUSSIAN_TRUNCATION * p, 1.0 + GAUSSIAN_TRUNCATION * p
-    bad = (d < lo) | (d > hi)
-    while np.any(bad):
-        d[bad] = rng.normal(1.0, p, int(bad.sum()))
-        bad = (d < lo) | (d > hi)
+    d = truncated_normal(n, 1.0, p, GAUSSIAN_TRUNCATION, rng)
     return d / d.mean()
 
 

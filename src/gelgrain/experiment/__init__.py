@@ -13,8 +13,6 @@ from .manifest import (
     Manifest,
     ManifestEntry,
     ManifestError,
-    mass_fraction_from_number,
-    number_fraction_from_mass,
     read_manifest,
 )
 from .reader import Recording, RecordingError, read_recording
@@ -31,8 +29,6 @@ __all__ = [
     "analyze",
     "analyze_file",
     "fit_transition",
-    "mass_fraction_from_number",
-    "number_fraction_from_mass",
     "read_manifest",
     "read_recording",
 ]

@@ -32,20 +32,17 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .._validate import check_real
+from ..mixture import DENSITY_COATED, DENSITY_UNCOATED, convert_fraction
 
 __all__ = [
     "BLOCK_HEIGHT_MM",
     "BLOCK_SIDE_MM",
     "CYLINDER_DIAMETER_MM",
     "CYLINDER_HEIGHT_MM",
-    "DENSITY_COATED",
-    "DENSITY_UNCOATED",
     "Geometry",
     "Manifest",
     "ManifestEntry",
     "ManifestError",
-    "mass_fraction_from_number",
-    "number_fraction_from_mass",
     "read_manifest",
 ]
 
@@ -53,61 +50,10 @@ CYLINDER_DIAMETER_MM = 74.0
 CYLINDER_HEIGHT_MM = 42.0
 BLOCK_SIDE_MM = 67.8
 BLOCK_HEIGHT_MM = 42.5
-DENSITY_UNCOATED = 2.62  # g/cm^3, Tohoku silica sand No. 5
-DENSITY_COATED = 2.26  # g/cm^3, Kinetic Sand
 
 
 class ManifestError(ValueError):
     """A manifest entry is missing, malformed or out of range (the message names file/line)."""
-
-
-def number_fraction_from_mass(alpha_mass, density_coated: float = DENSITY_COATED,
-                              density_uncoated: float = DENSITY_UNCOATED,
-                              volume_coated: float = 1.0, volume_uncoated: float = 1.0):
-    """Number fraction of coated grains from their mass fraction.
-
-    With grain counts ``n_c = m_c / (rho_c V_c)`` and ``n_u = m_u / (rho_u V_u)``:
-
-    .. math::
-
-        \\alpha_n = \\frac{\\alpha_m / (\\rho_c V_c)}
-                         {\\alpha_m / (\\rho_c V_c) + (1 - \\alpha_m) / (\\rho_u V_u)}
-
-    Args:
-        alpha_mass (float or array): mass fraction of coated grains [dimensionless], in [0, 1].
-        density_coated, density_uncoated (float): grain densities [mass/volume], > 0.
-        volume_coated, volume_uncoated (float): mean grain volumes of each species [volume],
-            > 0 (only their ratio matters; equal size distributions: both 1).
-
-    Returns:
-        float or array: number fraction [dimensionless].
-    """
-    from ..mixture import convert_weighted
-
-    wc, wu = _weights(density_coated, density_uncoated, volume_coated, volume_uncoated)
-    return convert_weighted(alpha_mass, (wc, wu), (1.0, 1.0), name="alpha_mass")
-
-
-def mass_fraction_from_number(alpha_number, density_coated: float = DENSITY_COATED,
-                              density_uncoated: float = DENSITY_UNCOATED,
-                              volume_coated: float = 1.0, volume_uncoated: float = 1.0):
-    """Mass fraction of coated grains from their number fraction (inverse of
-    :func:`number_fraction_from_mass`): ``alpha_m = alpha_n rho_c V_c / (alpha_n rho_c V_c +
-    (1 - alpha_n) rho_u V_u)``. Arguments as there.
-    """
-    from ..mixture import convert_weighted
-
-    wc, wu = _weights(density_coated, density_uncoated, volume_coated, volume_uncoated)
-    return convert_weighted(alpha_number, (1.0, 1.0), (wc, wu), name="alpha_number")
-
-
-def _weights(density_coated, density_uncoated, volume_coated, volume_uncoated):
-    """Mean grain masses rho V of each species (validated), for :mod:`gelgrain.mixture`."""
-    wc = check_real(density_coated, "density_coated", low=0, low_open=True) * check_real(
-        volume_coated, "volume_coated", low=0, low_open=True)
-    wu = check_real(density_uncoated, "density_uncoated", low=0, low_open=True) * check_real(
-        volume_uncoated, "volume_uncoated", low=0, low_open=True)
-    return wc, wu
 
 
 @dataclass(frozen=True)
@@ -242,9 +188,9 @@ def _build(raw: dict, defaults: dict, settings: dict, where: str, line: int) -> 
     conv = {k: settings[k] for k in ("density_coated", "density_uncoated", "volume_coated",
                                      "volume_uncoated")}
     if kind == "mass":
-        a_m, a_n = alpha, number_fraction_from_mass(alpha, **conv)
+        a_m, a_n = alpha, convert_fraction(alpha, "mass", "number", **conv)
     else:
-        a_m, a_n = mass_fraction_from_number(alpha, **conv), alpha
+        a_m, a_n = convert_fraction(alpha, "number", "mass", **conv), alpha
     trial = d.get("trial", 1)
     try:
         trial = int(float(trial))
@@ -361,9 +307,11 @@ def read_manifest(path, **overrides) -> Manifest:
     if overrides:  # recompute fractions with the overridden densities
         conv = {k: settings[k] for k in ("density_coated", "density_uncoated", "volume_coated",
                                          "volume_uncoated")}
-        entries = [replace(e, alpha_number=number_fraction_from_mass(e.alpha_mass, **conv))
+        entries = [replace(e, alpha_number=convert_fraction(e.alpha_mass, "mass", "number",
+                                                            **conv))
                    if e.alpha_kind == "mass" else
-                   replace(e, alpha_mass=mass_fraction_from_number(e.alpha_number, **conv))
+                   replace(e, alpha_mass=convert_fraction(e.alpha_number, "number", "mass",
+                                                          **conv))
                    for e in entries]
     names = [e.file for e in entries]
     dup = sorted({n for n in names if names.count(n) > 1})
