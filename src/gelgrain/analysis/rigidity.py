@@ -44,7 +44,9 @@ import numpy as np
 
 from .._kernels import clusters as _kcl
 from .._kernels import graph as _kgraph
-from .._kernels import pebble as _kp
+from .._kernels import pebble_bodybar as _kbb
+from .._kernels import pebble_central as _kpc
+from .._kernels import pebble_search as _kps
 from .._validate import check_int, check_real, convert_array
 from .._version import __version__
 from ..neighbors import pairs
@@ -82,7 +84,7 @@ def _reduce_two_contact_grains(n, bi, bj):
     p1-p2 axis, which a generic body-bar count misses. Grains are taken in index order, with
     the current contact counts, so in a chain of such grains only every other one is reduced
     (the next one then carries a bar end and a ball joint, which the body-bar count handles).
-    The loop runs in :func:`gelgrain._kernels.pebble.reduce_two_contact`.
+    The loop runs in :func:`gelgrain._kernels.pebble_bodybar.reduce_two_contact`.
 
     Known limit: the same spin exists for a rigid *group* of grains held by exactly two
     contacts (a two-edge cut of the contact graph): its 6 bars have rank 5, the generic game
@@ -95,7 +97,7 @@ def _reduce_two_contact_grains(n, bi, bj):
     bi = np.ascontiguousarray(bi, np.int64)
     bj = np.ascontiguousarray(bj, np.int64)
     start, adj = _kgraph.csr_adjacency(n, bi, bj)
-    alive, lk, spin = _kp.reduce_two_contact(n, bi, bj, start, adj)
+    alive, lk, spin = _kbb.reduce_two_contact(n, bi, bj, start, adj)
     ri = np.concatenate([bi[alive], lk[:, 0]])
     rj = np.concatenate([bj[alive], lk[:, 1]])
     mult = np.concatenate([np.full(int(alive.sum()), 3, np.int64), np.ones(len(lk), np.int64)])
@@ -163,18 +165,18 @@ class PebbleGame:
         start, adj = _kgraph.csr_adjacency(n, bi, bj)
         m = bi.shape[0]
         if self.kind == "central":
-            indep, stressed, peb = _kp.central_play(n, bi, bj, start, adj)
-            peb = _kp.reorient(n, bi, bj, start, adj, indep.astype(np.int64), 3)
-            blabel, nlabel, csize, cbonds = _kp.central_clusters(n, bi, bj, start, adj, indep,
-                                                                 peb)
+            indep, stressed, peb = _kpc.central_play(n, bi, bj, start, adj)
+            peb = _kps.reorient(n, bi, bj, start, adj, indep.astype(np.int64), 3)
+            blabel, nlabel, csize, cbonds = _kpc.central_clusters(n, bi, bj, start, adj, indep,
+                                                                  peb)
             nind = int(indep.sum())
             k = 3
             n_red = m - nind
         else:
             ri, rj, mult, spinners = _reduce_two_contact_grains(n, bi, bj)
             rstart, radj = _kgraph.csr_adjacency(n, ri, rj)
-            nbar, peb = _kp.bodybar_play(n, ri, rj, mult)
-            nlabel, csize = _kp.bodybar_clusters(n, ri, rj, rstart, radj, peb)
+            nbar, peb = _kbb.bodybar_play(n, ri, rj, mult)
+            nlabel, csize = _kbb.bodybar_clusters(n, ri, rj, rstart, radj, peb)
             deg = np.diff(start)
             nlabel = np.where(deg > 0, nlabel, -1)
             same = nlabel[bi] == nlabel[bj]

@@ -1,13 +1,4 @@
-"""Pebble games: 3D central-force (bar-joint) game and the (6, 6) body-bar game.
-
-Both games keep, for every node, ``k`` pebbles (3 for a point in 3D, 6 for a rigid body). A
-pebble is either free or covers one accepted (independent) bond; the bond is then directed away
-from the node holding the pebble: ``peb[a, s] = e`` means the s-th pebble of node ``a`` covers
-bond ``e``; ``-1`` is a free pebble. A pebble search from ``x`` follows these directed bonds
-(breadth first, explicit queue) to a node with an available free pebble and reverses the path, so
-that ``x`` gains one free pebble. ``npin[a]`` free pebbles of ``a`` are reserved (pinned) and not
-available to searches. Everything here is iterative (no recursion) and allocation free in the
-inner loops.
+"""Pebble game of 3D central-force (bar-joint) rigidity: 3 pebbles per node.
 
 Central-force game in 3D (Jacobs & Thorpe PRL 75, 4051 (1995); Jacobs & Hendrickson J. Comput.
 Phys. 137, 346 (1997); Chubynsky & Thorpe PRE 76, 041135 (2007)). The independence test of a new
@@ -45,13 +36,11 @@ one neighbour of u inside u's region and all outside it. ``stressed`` (failed-se
 plus the regions holding shortcut-caught redundant bonds, then peeled of nodes with <= 3
 stressed bonds, which balance no self-stress in 3D) matched the null space exactly on the
 packings tested. The cluster sweeps start from a fresh breadth-first pebble covering
-(:func:`reorient`). At N = 1e5, alpha = 0.8: game 139 s -> 17 s, sweeps 36 s (2 cores under
-contention), same independent set and clusters as the plain game.
+(:func:`gelgrain._kernels.pebble_search.reorient`). At N = 1e5, alpha = 0.8 the game takes
+17 s with these shortcuts and 139 s without (sweeps 36 s; 2 cores under contention), with the
+same independent set and clusters.
 
-Body-bar game (Tay's theorem; Lee & Streinu, Discrete Math. 308, 1425 (2008)): each body has 6
-pebbles; a bar is independent iff 7 pebbles can be gathered on its two ends. The rigid bodies
-clusters are found by pinning 6 pebbles on one body and sweeping (each body belongs to one
-cluster).
+The pebble searches are :mod:`gelgrain._kernels.pebble_search`.
 """
 
 from __future__ import annotations
@@ -60,121 +49,7 @@ import numpy as np
 from numba import njit
 
 from .._config import NJIT
-from .graph import csr_adjacency
-
-
-@njit(**NJIT)
-def _nfree(peb, a):
-    c = 0
-    for s in range(peb.shape[1]):
-        if peb[a, s] < 0:
-            c += 1
-    return c
-
-
-@njit(**NJIT)
-def _search(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, from_node, from_slot,
-            visited):
-    """Try to bring one available free pebble to ``x`` (x itself has none available).
-
-    Nodes with ``dead[b] == dead_id`` are known to reach no free pebble and are not explored.
-    Returns ``nv >= 0`` on success (the number is meaningless) or ``-(nv + 1)`` on failure,
-    where ``visited[:nv]`` are the nodes explored by the failed search (x included).
-    """
-    k = peb.shape[1]
-    seen[x] = stamp
-    visited[0] = x
-    nv = 1
-    head = 0
-    tail = 1
-    stack[0] = x
-    while head < tail:  # breadth first: the nearest free pebble, short paths
-        a = stack[head]
-        head += 1
-        for s in range(k):
-            e = peb[a, s]
-            if e < 0:
-                continue
-            b = bi[e] + bj[e] - a
-            if seen[b] == stamp or dead[b] == dead_id:
-                continue
-            seen[b] = stamp
-            from_node[b] = a
-            from_slot[b] = s
-            if _nfree(peb, b) - npin[b] > 0:
-                # reverse the path b -> ... -> x
-                cur = b
-                while cur != x:
-                    p = from_node[cur]
-                    ps = from_slot[cur]
-                    ee = peb[p, ps]
-                    for t in range(k):
-                        if peb[cur, t] < 0:
-                            peb[cur, t] = ee
-                            break
-                    peb[p, ps] = -1
-                    cur = p
-                return nv
-            visited[nv] = b
-            nv += 1
-            stack[tail] = b
-            tail += 1
-    return -(nv + 1)
-
-
-@njit(**NJIT)
-def _request(x, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, fn, fs, visited):
-    """One more available free pebble on ``x``; returns the :func:`_search` code (>=0 ok)."""
-    if _nfree(peb, x) - npin[x] > 0:
-        return 0
-    stamp[0] += 1
-    return _search(x, peb, bi, bj, npin, seen, stamp[0], dead, dead_id, stack, fn, fs, visited)
-
-
-@njit(**NJIT)
-def _gather(x, want, peb, bi, bj, npin, seen, stamp, dead, dead_id, stack, fn, fs, visited):
-    """Bring free pebbles to ``x`` until it has ``want`` available; returns the last code."""
-    while _nfree(peb, x) - npin[x] < want:
-        stamp[0] += 1
-        r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, dead_id, stack, fn, fs, visited)
-        if r < 0:
-            return r
-    return 0
-
-
-@njit(**NJIT)
-def _find(parent, a):
-    root = a
-    while parent[root] != root:
-        root = parent[root]
-    while parent[a] != root:
-        nxt = parent[a]
-        parent[a] = root
-        a = nxt
-    return root
-
-
-@njit(**NJIT)
-def _probe(x, cid, peb, bi, bj, npin, seen, stamp, dead, stack, fn, fs, visited, floppy, queue,
-           tail):
-    """Cluster sweep step: node ``x`` is floppy relative to the pinned triple if a free pebble
-    can reach it; otherwise every node its failed search visited joins cluster ``cid`` (marked
-    ``dead`` and queued). Returns the new queue length."""
-    if _nfree(peb, x) - npin[x] > 0:
-        floppy[x] = cid
-        return tail
-    stamp[0] += 1
-    r = _search(x, peb, bi, bj, npin, seen, stamp[0], dead, cid, stack, fn, fs, visited)
-    if r >= 0:
-        floppy[x] = cid
-    else:
-        for t in range(-r - 1):
-            y = visited[t]
-            if dead[y] != cid:
-                dead[y] = cid
-                queue[tail] = y
-                tail += 1
-    return tail
+from .pebble_search import _find, _gather, _nfree, _probe, _request, search_workspace
 
 
 @njit(**NJIT)
@@ -279,16 +154,10 @@ def central_play(n, bi, bj, start, adj):
     """
     m = bi.shape[0]
     peb = -np.ones((n, 3), np.int64)
-    npin = np.zeros(n, np.int64)
+    npin, seen, stamp, stack, fn, fs, visited = search_workspace(n)
     status = -np.ones(m, np.int64)  # -1 unplayed, 1 independent, 0 redundant
     stressed = np.zeros(m, np.bool_)
-    seen = np.zeros(n, np.int64)
-    stamp = np.zeros(1, np.int64)
     dead = np.zeros(n, np.int64)
-    stack = np.empty(n, np.int64)
-    fn = np.empty(n, np.int64)
-    fs = np.empty(n, np.int64)
-    visited = np.empty(n, np.int64)
     region = np.zeros(n, np.int64)  # stamp of the stressed region
     reg_id = 0
     # rigid regions found so far: rid[a] = largest tight region recorded for node a. Rigidity
@@ -506,15 +375,9 @@ def central_clusters(n, bi, bj, start, adj, independent, peb):
         without bonds get -1. Clusters are numbered in discovery order.
     """
     m = bi.shape[0]
-    npin = np.zeros(n, np.int64)
-    seen = np.zeros(n, np.int64)
-    stamp = np.zeros(1, np.int64)
+    npin, seen, stamp, stack, fn, fs, visited = search_workspace(n)
     dead = -np.ones(n, np.int64)  # = cluster id for nodes known rigid in that cluster
     floppy = -np.ones(n, np.int64)
-    stack = np.empty(n, np.int64)
-    fn = np.empty(n, np.int64)
-    fs = np.empty(n, np.int64)
-    visited = np.empty(n, np.int64)
     queue = np.empty(n, np.int64)
     blabel = -np.ones(m, np.int64)
     bsize = np.zeros(m, np.int64)
@@ -732,286 +595,3 @@ def _label_cluster(cid, size, u, v, w, queue, nq, bi, bj, start, adj, dead, blab
                 if bsize[f] < size:
                     bsize[f] = size
                     blabel[f] = cid
-
-
-@njit(**NJIT)
-def _union(uf, usize, a, b):
-    ra = _find(uf, a)
-    rb = _find(uf, b)
-    if ra == rb:
-        return ra
-    if usize[ra] < usize[rb]:
-        ra, rb = rb, ra
-    uf[rb] = ra
-    usize[ra] += usize[rb]
-    return ra
-
-
-@njit(**NJIT)
-def _bb_bars_into(z, r0, bi, bj, start, adj, nind, uf):
-    c = 0
-    for q in range(start[z], start[z + 1]):
-        f = adj[q]
-        if nind[f] > 0 and _find(uf, bi[f] + bj[f] - z) == r0:
-            c += nind[f]
-    return c
-
-
-@njit(**NJIT)
-def _bb_accrete(u, v, bi, bj, start, adj, nind, uf, usize, queue):
-    """After an independent bar u-v: a body with >= 6 independent bars into a tight set R
-    makes R + body tight (6|R| - 6 + 6); tight sets sharing a body form a tight union. Grow
-    from the new member, repeatedly (members of merged sets are not rescanned: the records
-    only under-approximate the rigid components)."""
-    for x, y in ((u, v), (v, u)):
-        ry = _find(uf, y)
-        if _find(uf, x) == ry or _bb_bars_into(x, ry, bi, bj, start, adj, nind, uf) < 6:
-            continue
-        _union(uf, usize, x, y)
-        queue[0] = x
-        head = 0
-        tail = 1
-        while head < tail:
-            a = queue[head]
-            head += 1
-            ra = _find(uf, a)
-            for q in range(start[a], start[a + 1]):
-                f = adj[q]
-                if nind[f] == 0:
-                    continue
-                z = bi[f] + bj[f] - a
-                if _find(uf, z) == ra:
-                    continue
-                if _bb_bars_into(z, ra, bi, bj, start, adj, nind, uf) >= 6:
-                    ra = _union(uf, usize, z, a)
-                    if tail < queue.shape[0]:
-                        queue[tail] = z
-                        tail += 1
-
-
-@njit(**NJIT)
-def bodybar_play(n, bi, bj, mult):
-    """Play the (6, 6) body-bar pebble game; each bond e stands for ``mult[e]`` parallel bars.
-
-    Speed-ups that leave every decision as it is (the generic body-bar count is a matroid, Tay
-    1984): a bar at a body with < 6 independent bars is independent (no tight set holds that
-    body) and takes its free pebble without a search; tight sets found by failed searches, and
-    grown by bodies with >= 6 bars into them, are kept in a union-find (tight sets sharing a
-    body have a tight union), and a bar inside one is redundant at once.
-
-    Returns:
-        (nindep (m,) int64: independent bars of each bond, peb (n, 6)).
-    """
-    m = bi.shape[0]
-    peb = -np.ones((n, 6), np.int64)
-    npin = np.zeros(n, np.int64)
-    seen = np.zeros(n, np.int64)
-    stamp = np.zeros(1, np.int64)
-    dead = np.zeros(n, np.int64)
-    stack = np.empty(n, np.int64)
-    fn = np.empty(n, np.int64)
-    fs = np.empty(n, np.int64)
-    visited = np.empty(n, np.int64)
-    nind = np.zeros(m, np.int64)
-    ideg = np.zeros(n, np.int64)  # independent bars of each body
-    start, adj = csr_adjacency(n, bi, bj)
-    uf = np.arange(n)
-    usize = np.ones(n, np.int64)
-    aq = np.empty(n, np.int64)
-    for e in range(m):
-        u = bi[e]
-        v = bj[e]
-        for _ in range(mult[e]):
-            if _find(uf, u) == _find(uf, v):
-                break  # inside a tight set: redundant (and so are the further parallel bars)
-            # a body with < 6 independent bars lies in no tight set (each body of a tight set
-            # of >= 2 bodies has >= 6 bars in it): the bar is independent, and that body has
-            # a free pebble to cover it
-            if ideg[u] < 6 or ideg[v] < 6:
-                x = u if ideg[u] < 6 else v
-                for t in range(6):
-                    if peb[x, t] < 0:
-                        peb[x, t] = e
-                        break
-                nind[e] += 1
-                ideg[u] += 1
-                ideg[v] += 1
-                _bb_accrete(u, v, bi, bj, start, adj, nind, uf, usize, aq)
-                continue
-            r = _gather(u, 6, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
-            npin[u] = 6
-            if r >= 0:
-                r = _gather(v, 1, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs,
-                            visited)
-            npin[u] = 0
-            if r < 0:
-                # the failed search's nodes with u form a tight set (6 |T| - 6 bars)
-                for t in range(-r - 1):
-                    _union(uf, usize, visited[t], u)
-                break  # further parallel bars are redundant too
-            for t in range(6):
-                if peb[u, t] < 0:
-                    peb[u, t] = e
-                    break
-            nind[e] += 1
-            ideg[u] += 1
-            ideg[v] += 1
-            _bb_accrete(u, v, bi, bj, start, adj, nind, uf, usize, aq)
-    return nind, peb
-
-
-@njit(**NJIT)
-def bodybar_clusters(n, bi, bj, start, adj, peb):
-    """Rigid body clusters after :func:`bodybar_play` (``peb`` is modified).
-
-    Returns:
-        node_label (n,): cluster id of every body (a partition; a body without bonds is its own
-        cluster), and cluster sizes (C,) in bodies.
-    """
-    npin = np.zeros(n, np.int64)
-    seen = np.zeros(n, np.int64)
-    stamp = np.zeros(1, np.int64)
-    dead = -np.ones(n, np.int64)
-    floppy = -np.ones(n, np.int64)
-    stack = np.empty(n, np.int64)
-    fn = np.empty(n, np.int64)
-    fs = np.empty(n, np.int64)
-    visited = np.empty(n, np.int64)
-    queue = np.empty(n, np.int64)
-    label = -np.ones(n, np.int64)
-    sizes = np.zeros(n, np.int64)
-    nc = 0
-    for u in range(n):
-        if label[u] >= 0:
-            continue
-        cid = nc
-        nc += 1
-        _gather(u, 6, peb, bi, bj, npin, seen, stamp, dead, cid, stack, fn, fs, visited)
-        npin[u] = 6
-        dead[u] = cid
-        queue[0] = u
-        head = 0
-        tail = 1
-        while head < tail:
-            a = queue[head]
-            head += 1
-            for q in range(start[a], start[a + 1]):
-                f = adj[q]
-                x = bi[f] + bj[f] - a
-                if dead[x] == cid or floppy[x] == cid or label[x] >= 0:
-                    continue
-                tail = _probe(x, cid, peb, bi, bj, npin, seen, stamp, dead, stack, fn, fs,
-                              visited, floppy, queue, tail)
-        npin[u] = 0
-        for t in range(tail):
-            label[queue[t]] = cid
-        sizes[cid] = tail
-    return label, sizes[:nc].copy()
-
-
-@njit(**NJIT)
-def reduce_two_contact(n, bi, bj, start, adj):
-    """Two-contact grains of a frictional network (see
-    :func:`gelgrain.analysis.rigidity._reduce_two_contact_grains`).
-
-    Grains with exactly two contacts are taken in index order; one whose two contacts are both
-    still present and that carries no link bar yet is replaced by a link bar between its two
-    (distinct) neighbours, which then carry a bar end.
-
-    Returns:
-        (alive (m,) bool: contacts kept, links (L, 2) int64 link bars, spinners (L,) int64 the
-        reduced grains).
-    """
-    m = bi.shape[0]
-    alive = np.ones(m, np.bool_)
-    has_bar = np.zeros(n, np.bool_)
-    links = np.empty((n, 2), np.int64)
-    spin = np.empty(n, np.int64)
-    nl = 0
-    for i in range(n):
-        if start[i + 1] - start[i] != 2 or has_bar[i]:
-            continue
-        e1 = adj[start[i]]
-        e2 = adj[start[i] + 1]
-        if not (alive[e1] and alive[e2]):
-            continue
-        j = bi[e1] + bj[e1] - i
-        k = bi[e2] + bj[e2] - i
-        if j == k:
-            continue  # a doubled contact: no link bar (it would join a grain to itself)
-        alive[e1] = False
-        alive[e2] = False
-        has_bar[j] = True
-        has_bar[k] = True
-        links[nl, 0] = j
-        links[nl, 1] = k
-        spin[nl] = i
-        nl += 1
-    return alive, links[:nl].copy(), spin[:nl].copy()
-
-
-@njit(**NJIT)
-def _bfs_rank(n, bi, bj, start, adj):
-    """Breadth-first rank of every node (components in index order): a local node order."""
-    rank = -np.ones(n, np.int64)
-    queue = np.empty(n, np.int64)
-    c = 0
-    for s in range(n):
-        if rank[s] >= 0:
-            continue
-        rank[s] = c
-        queue[c] = s
-        head = c
-        c += 1
-        while head < c:
-            a = queue[head]
-            head += 1
-            for q in range(start[a], start[a + 1]):
-                f = adj[q]
-                b = bi[f] + bj[f] - a
-                if rank[b] < 0:
-                    rank[b] = c
-                    queue[c] = b
-                    c += 1
-    return rank
-
-
-@njit(**NJIT)
-def reorient(n, bi, bj, start, adj, count, k):
-    """A fresh pebble covering (n, k) of ``count[e]`` independent bars on each bond, placed in
-    breadth-first order (bonds sorted by the rank of their nearer end), so that the free
-    pebbles stay spread over the floppy regions. Any covering describes the same independent
-    set, so the cluster sweeps give the same clusters from it; at N = 1e5 they ran 2.5x faster
-    from this one than from the state the central game leaves.
-    """
-    m = bi.shape[0]
-    rank = _bfs_rank(n, bi, bj, start, adj)
-    key = np.empty(m, np.int64)
-    for e in range(m):
-        key[e] = min(rank[bi[e]], rank[bj[e]])
-    order = np.argsort(key, kind="mergesort")
-    peb = -np.ones((n, k), np.int64)
-    npin = np.zeros(n, np.int64)
-    seen = np.zeros(n, np.int64)
-    stamp = np.zeros(1, np.int64)
-    dead = np.zeros(n, np.int64)
-    stack = np.empty(n, np.int64)
-    fn = np.empty(n, np.int64)
-    fs = np.empty(n, np.int64)
-    visited = np.empty(n, np.int64)
-    for t in range(m):
-        e = order[t]
-        for _ in range(count[e]):
-            # an independent set has a covering: one of the ends can always get a free pebble
-            u = bi[e]
-            if _nfree(peb, u) == 0 and _nfree(peb, bj[e]) > 0:
-                u = bj[e]
-            if _request(u, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs,
-                        visited) < 0:
-                u = bi[e] + bj[e] - u
-                _request(u, peb, bi, bj, npin, seen, stamp, dead, -1, stack, fn, fs, visited)
-            for s in range(k):
-                if peb[u, s] < 0:
-                    peb[u, s] = e
-                    break
-    return peb
