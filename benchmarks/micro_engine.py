@@ -163,8 +163,7 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
     xu, vu, fu, fbu = xd.copy(), v.copy(), f.copy(), fbuf.copy()
     with num_threads(threads):
         fns = {
-            # the outer list's pairs, as FIRE runs them (chunk heads found at the build, not
-            # here: forces_sorted_acc would find them at every call)
+            # the outer list's pairs, as FIRE runs them (chunk heads found at the build)
             "force": lambda: kp.forces_ranges_acc(xd, spec, one, z, one, False, rows, nbr,
                                                   ranges_o, hs_o, fbuf, f, 1.0),
             # the general loop (species table, attractive well) on the same pairs

@@ -62,7 +62,7 @@ def _sorted_half(p, factor, skin, cap_hint=0):
     h = p.box.to_matrix()
     nc = kc.cell_grid(h, factor * p.diameters.max() + skin)
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    order, cstart = kc.cell_sort(xd, h, nc)
+    _cell, cstart, order = kc._bin_particles(xd, h, nc)
     xd = np.ascontiguousarray(xd[order])
     start, mid, nbr, code = kc.build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint)
     return order, nc, cstart, start, mid, nbr, code

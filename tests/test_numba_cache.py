@@ -1,11 +1,11 @@
 """numba's on-disk cache and kernels called directly from a fresh process.
 
-``fire.resort_and_build`` used to be a cached serial kernel calling ``fire._resort_build`` (a
-serial kernel whose callees run parallel regions). Compiled in a process that loaded
-``_resort_build`` from the cache, it crashed when loaded as the first numba call of the next
+As a cached serial kernel calling ``fire._resort_build`` (a serial kernel whose callees run
+parallel regions), ``fire.resort_and_build``, compiled in a process that loaded
+``_resort_build`` from the cache, crashes when loaded as the first numba call of the next
 process ("LLVM ERROR: Symbol not found: allocate_sched" or a segfault; docs/architecture.md,
 numba pitfalls): in the sequence below the third process exited -11 every time on this
-project's machine. It is now Python calling ``_resort_build`` after starting numba's threading
+project's machine. So it is Python calling ``_resort_build`` after starting numba's threading
 layer.
 """
 

@@ -150,10 +150,10 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
             # leak in), the force kernel, then the dot pass folds the ghosts and the buffers
             f = np.zeros((p.n + ng, 3))
             fbuf = np.full((nch - 1, p.n + ng, 3), np.nan)
-            reach = kp.chunk_reach(nbr, kp.pair_ranges(start, b), b, p.n)
+            _heads, splits, reach = kp.chunk_layout(start, rows, nbr, b, p.n, ng)
             kf.zero_reach(fbuf, reach, p.n)
-            e = kp.forces_sorted_acc(xd, spec, kmat, kamat, rcmat, True, start, rows, nbr, b,
-                                     fbuf, f, k_uniform)
+            e = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, True, rows, nbr,
+                                     kp.pair_ranges(start, b), splits, fbuf, f, k_uniform)
             kf._half_kick_dots(np.zeros((p.n, 3)), f, fbuf, 0.0, 1.0, False, gsrc, reach)
             assert e == pytest.approx(e0, rel=1e-12)
             assert np.allclose(f[: p.n], f0[perm], atol=1e-12)

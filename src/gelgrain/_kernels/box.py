@@ -1,4 +1,4 @@
-"""Minimum image and wrapping for a triclinic box given as an upper-triangular matrix ``h``.
+"""Wrapping into a triclinic box given as an upper-triangular matrix ``h``.
 
 The columns of ``h`` are the box vectors a1 = (Lx, 0, 0), a2 = (xy Ly, Ly, 0),
 a3 = (xz Lz, yz Lz, Lz) (HOOMD/GSD convention); positions lie in [-1/2, 1/2) in fractional
@@ -20,19 +20,6 @@ def _frac(dx, dy, dz, h):
     sy = (dy - h[1, 2] * sz) / h[1, 1]
     sx = (dx - h[0, 1] * sy - h[0, 2] * sz) / h[0, 0]
     return sx, sy, sz
-
-
-@njit(**NJIT)
-def min_image(dx, dy, dz, h):
-    """Minimum image of the vector (dx, dy, dz) in box ``h`` (3, 3), by fractional rounding."""
-    sx, sy, sz = _frac(dx, dy, dz, h)
-    nx = np.rint(sx)
-    ny = np.rint(sy)
-    nz = np.rint(sz)
-    dx -= h[0, 0] * nx + h[0, 1] * ny + h[0, 2] * nz
-    dy -= h[1, 1] * ny + h[1, 2] * nz
-    dz -= h[2, 2] * nz
-    return dx, dy, dz
 
 
 @njit(**NJIT_NP)
@@ -66,11 +53,3 @@ def wrap_positions_serial(pos, images, h):
     """Serial :func:`wrap_positions` (no thread start-up cost; used when building a Packing)."""
     for i in range(pos.shape[0]):
         wrap_one(pos, images, h, i)
-
-
-@njit(**NJIT)
-def fractional(pos, hinv, out):
-    """Fractional coordinates s = h^-1 r of ``pos`` (N, 3) into ``out`` (N, 3)."""
-    for i in range(pos.shape[0]):
-        for a in range(3):
-            out[i, a] = hinv[a, 0] * pos[i, 0] + hinv[a, 1] * pos[i, 1] + hinv[a, 2] * pos[i, 2]

@@ -109,19 +109,15 @@ def _bin_particles(pos, h, nc):
     cell = np.empty(n, np.int64)
     ncell = nc[0] * nc[1] * nc[2]
     counts = np.zeros(ncell + 1, np.int64)
+    n0, n1, n2 = nc[0], nc[1], nc[2]
     for i in range(n):
-        c = np.empty(3, np.int64)
-        for a in range(3):
-            s = hinv[a, 0] * pos[i, 0] + hinv[a, 1] * pos[i, 1] + hinv[a, 2] * pos[i, 2]
-            ca = np.int64(np.floor((s + 0.5) * nc[a]))
-            if ca < 0:
-                ca = 0
-            elif ca >= nc[a]:
-                ca = nc[a] - 1
-            c[a] = ca
-        idx = (c[0] * nc[1] + c[1]) * nc[2] + c[2]
-        cell[i] = idx
-        counts[idx + 1] += 1
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        s0 = hinv[0, 0] * x + hinv[0, 1] * y + hinv[0, 2] * z
+        s1 = hinv[1, 0] * x + hinv[1, 1] * y + hinv[1, 2] * z
+        s2 = hinv[2, 0] * x + hinv[2, 1] * y + hinv[2, 2] * z
+        c = cell_index(s0, s1, s2, n0, n1, n2)
+        cell[i] = c
+        counts[c + 1] += 1
     order = _stable_order(cell, counts)
     return cell, counts, order
 
@@ -384,32 +380,6 @@ def cell_index(s0, s1, s2, n0, n1, n2):
 
 
 @njit(**NJIT)
-def cell_sort(pos, h, nc):
-    """Counting sort of the particles by cell (x-major), without per-particle allocation.
-
-    Returns ``(order, cstart)``: ``order[k]`` is the old index of the particle that goes to
-    place k, and cell c holds places ``cstart[c]`` to ``cstart[c + 1]``. Stable (particles keep
-    their relative order within a cell), so it is deterministic.
-    """
-    n = pos.shape[0]
-    hinv = np.linalg.inv(h)
-    cell = np.empty(n, np.int64)
-    ncell = nc[0] * nc[1] * nc[2]
-    counts = np.zeros(ncell + 1, np.int64)
-    n0, n1, n2 = nc[0], nc[1], nc[2]
-    for i in range(n):
-        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-        s0 = hinv[0, 0] * x + hinv[0, 1] * y + hinv[0, 2] * z
-        s1 = hinv[1, 0] * x + hinv[1, 1] * y + hinv[1, 2] * z
-        s2 = hinv[2, 0] * x + hinv[2, 1] * y + hinv[2, 2] * z
-        c = cell_index(s0, s1, s2, n0, n1, n2)
-        cell[i] = c
-        counts[c + 1] += 1
-    order = _stable_order(cell, counts)
-    return order, counts
-
-
-@njit(**NJIT)
 def _wrap_cell(j, n):
     """Cell index ``j`` (one step outside 0..n-1 at most) wrapped, with its image -1, 0, 1."""
     if j < 0:
@@ -608,7 +578,8 @@ def _shell_chunks(xd, t, nc, cstart, factor, skin, cb, off, caps, start, mid, nb
 
 @njit(**NJIT)
 def build_sorted_half(xd, h, nc, cstart, factor, skin, cap_hint):
-    """Half-shell list of particles already sorted by cell (see :func:`cell_sort`).
+    """Half-shell list of particles already sorted by cell (``cstart`` from the counting sort
+    of :func:`_bin_particles`, or of FIRE's rebuild, :func:`gelgrain._kernels.fire._resort_build`).
 
     ``xd`` (N, 4) holds wrapped positions and radii; pairs with r < factor (r_i + r_j) + skin
     are listed once. Needs at least 3 cells per direction. One pass when ``cap_hint`` (e.g.

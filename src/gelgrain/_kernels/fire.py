@@ -478,7 +478,7 @@ def _block_needs_if(waves, start, nbr, bounds, n, gsrc):
 @njit(**NJIT_PAR)
 def _wrap_and_bin(xd, n, images, h, nc, counts):
     """Wrap rows 0..n of ``xd`` into the box in place (crossings added to ``images``) and
-    return each particle's cell (x-major, as :func:`gelgrain._kernels.cells.cell_sort`),
+    return each particle's cell (x-major, :func:`gelgrain._kernels.cells.cell_index`),
     counting them into ``counts[c + 1]``: one parallel pass over the particles (each its own
     row; the cell from the fractional coordinates the wrap computes anyway), then the count.
     Serial, the wrap took 15 ms of a 190 ms rebuild at N = 884736 on 2 threads."""
@@ -578,12 +578,12 @@ def resort_and_build(xd, n, images, species, extra, perm, h, nc, factor, skin, c
     ghosts up front (pages never written cost nothing), so the ghost rows need no second
     copy.
     """
-    # Python, not a cached kernel of its own, and numba's threading layer started first. As
-    # a cached serial kernel compiled against _resort_build loaded from the cache (a serial
-    # kernel whose callees run parallel regions), it failed when loaded as the first kernel
-    # of a later process ("LLVM ERROR: Symbol not found: allocate_sched", or a segfault;
-    # twelfth session, tests/test_numba_cache.py). _resort_build itself loads fine, and
-    # numba.get_num_threads() first (which the FIRE and dynamics APIs do) avoided it too.
+    # Python, not a cached kernel of its own, and numba's threading layer started first: a
+    # cached serial kernel compiled against _resort_build loaded from the cache (a serial
+    # kernel whose callees run parallel regions) fails when loaded as the first kernel of a
+    # later process ("LLVM ERROR: Symbol not found: allocate_sched", or a segfault;
+    # tests/test_numba_cache.py). _resort_build itself loads fine, and calling
+    # numba.get_num_threads() first (which the FIRE and dynamics APIs do) avoids it too.
     numba.get_num_threads()
     return _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin,
                          cap_hint)[:11]

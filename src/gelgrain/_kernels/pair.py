@@ -206,17 +206,17 @@ def uniform_repulsion(kmat, kamat, species):
 # ghost row n + g, an image of a real particle that :func:`update_ghosts` keeps in step and
 # whose force FIRE's dot pass folds back (:func:`gelgrain._kernels.fire._half_kick_dots`).
 #
-# The pair loop is one flat loop over the pairs of a chunk, with the row (first particle) of
-# each pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row:
-# rows have 5.8 pairs on average and a random length, so a loop per row mispredicts its exit
-# about once per row (measured: 4.55 -> 4.1 ns per pair at N = 32768). Each pair adds its
-# force into both particles' rows of the chunk's force array ``fb`` at once (twelfth session;
-# a running row sum added where the row ends needs a test per pair for the row's end, a
-# branch taken at random once per row, and was 4% slower over FIRE's inner list at N =
-# 32768; storing the sum after every pair into a separate row buffer, branch-free, was
-# slower still). Indices are unsigned (the constants too: ``4 * i`` with i unsigned is signed
-# in numba and brings back the negative-index wrap-around code) and the arrays are flat views,
-# which removes wrap-around and stride multiplications from the loop.
+# The pair loop is one flat loop over the pairs of a chunk, with the row (first particle) of each
+# pair read from ``rows`` (:func:`gelgrain._kernels.cells.pair_rows`), not a loop per row: rows
+# have 5.8 pairs on average and a random length, so a loop per row mispredicts its exit about once
+# per row (4.55 ns per pair against 4.1 for the flat loop at N = 32768). Each pair adds its force
+# into both particles' rows of the chunk's force array ``fb`` at once: a running row sum added
+# where the row ends needs a test per pair for the row's end, a branch taken at random once per
+# row, 4% slower over FIRE's inner list at N = 32768; storing the sum after every pair into a
+# separate row buffer, branch-free, is slower still. Indices are unsigned (the constants too:
+# ``4 * i`` with i unsigned is signed in numba and brings back the negative-index wrap-around
+# code) and the arrays are flat views, which removes wrap-around and stride multiplications
+# from the loop.
 #
 # Force chunk c adds the forces of its head rows bounds[c]..heads[c] (:func:`chunk_heads`;
 # chunk 0 has none) into its buffer ``fbuf[c - 1]`` (rows and second particles, all inside the
@@ -224,9 +224,9 @@ def uniform_repulsion(kmat, kamat, species):
 # are chosen so that no row of ``f`` is written directly by two chunks: a chunk's head holds
 # the rows whose own forces the previous chunk's pairs also add into, and the rows whose
 # ghosts an earlier chunk writes. The buffers are added to ``f`` in a fixed order, so results
-# do not depend on the thread count. (Until the fifteenth session every row of a chunk c >= 1
-# went to its buffer, half the particles on 2 chunks; on one thread at N = 262144 that cost
-# 7% of a FIRE step.)
+# do not depend on the thread count. Only the heads go through the buffers because sending
+# every row of a chunk c >= 1 there (half the particles on 2 chunks) costs 7% of a FIRE step
+# on one thread at N = 262144.
 
 
 @njit(**NJIT)
@@ -258,7 +258,7 @@ def chunk_heads(start, nbr, bounds, n, ng):
         heads[c] = max(bounds[c], far[c - 1])
     # a row's ghost entries are its last ones (ghost_rows turns the shifted entries, which
     # end each row, into ghosts), so the ghost passes read each row from its end, up to its
-    # first real entry: ~1.1 entries a row instead of ~6 (N = 884736: 21 -> 7 ms)
+    # first real entry: ~1.1 entries a row instead of ~6 (N = 884736: 7 ms, not 21)
     owner = np.full(max(ng, 1), -1, np.int64)  # the chunk writing each ghost directly
     for c in range(nchunk):
         h = heads[c]
@@ -444,7 +444,7 @@ def _pair_loop(general, filt, xd, k, species, ns, tab, rows, nbr, plo, phi, fb, 
     pair after the other (the interleaved form with the filtering was 6% slower). Each pair
     adds into row i of ``fb`` directly: a running row sum flushed when the row changes made a
     branch taken once per row, at random (rows hold 0 to ~12 pairs), and its mispredictions
-    cost more than the stores (4% on the inner list at N = 32768, twelfth session)."""
+    cost more than the stores (4% on the inner list at N = 32768)."""
     x = xd.reshape(xd.shape[0] * 4)
     g = fb.reshape(fb.shape[0] * 3)
     e = 0.0
@@ -575,13 +575,25 @@ def force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, splits, fbuf, f, k_u
 
 def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges, splits, fbuf,
                       f, k_uniform):
-    """:func:`forces_sorted_acc` over explicit pair ranges (``splits`` (C,): each chunk's
-    first pair past its head, :func:`head_splits`): chunk c runs over the entries
-    ``ranges[c, 0]`` .. ``ranges[c, -1]`` of ``rows`` / ``nbr`` ((C, 2), or (C, B + 1) for
-    blocks ``ranges[c, k]`` .. ``ranges[c, k + 1]`` whose energies are summed in turn, as
-    FIRE's wavefront step sums them: :mod:`gelgrain._kernels.wavefront`; the filtered inner
-    list of FIRE keeps each chunk's pairs where they were, with gaps between the chunks,
-    :func:`gelgrain._kernels.cells.filter_pairs`)."""
+    """Pair forces of a ghost-row half list (each pair once, Newton 3) and the energy.
+
+    ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
+    in step by :func:`update_ghosts`); ``rows`` and ``nbr`` (M,) are the list's first and
+    second particle of each pair. Chunk c runs over the entries ``ranges[c, 0]`` ..
+    ``ranges[c, -1]`` (``ranges`` (C, 2), :func:`pair_ranges` of the chunks
+    :func:`chunk_bounds`; or (C, B + 1) for blocks ``ranges[c, k]`` .. ``ranges[c, k + 1]``
+    whose energies are summed in turn, as FIRE's wavefront step sums them:
+    :mod:`gelgrain._kernels.wavefront`; the filtered inner list of FIRE keeps each chunk's
+    pairs where they were, with gaps between the chunks,
+    :func:`gelgrain._kernels.cells.filter_pairs`). Chunk c adds its pairs' forces (on both
+    particles) into ``f`` (N + G, 3), those of its head rows (:func:`chunk_heads`; ``splits``
+    (C,): each chunk's first pair past its head, :func:`head_splits`, both from
+    :func:`chunk_layout`) into ``fbuf[c - 1]`` (``fbuf`` is (C - 1, N + G, 3)). All must be
+    zero on entry (the chunk buffers in their reach), and the caller reduces them (FIRE in
+    its dot pass, folding the ghosts into their sources and reading each chunk buffer only in
+    its reach, :func:`chunk_reach`). ``k_uniform`` > 0 selects the repulsion-only loop (one
+    stiffness, no species look-ups).
+    """
     nchunk = ranges.shape[0]
     ech = np.zeros(nchunk)
     tab = _pair_table(kmat, kamat, rcmat, shift)
@@ -692,26 +704,3 @@ def pair_ranges(start, bounds):
         r[c, 0] = start[bounds[c]]
         r[c, 1] = start[bounds[c + 1]]
     return r
-
-
-@njit(**NJIT)
-def forces_sorted_acc(xd, species, kmat, kamat, rcmat, shift, start, rows, nbr, bounds, fbuf,
-                      f, k_uniform):
-    """Pair forces of a ghost-row half list (each pair once, Newton 3) and the energy.
-
-    ``xd`` (N + G, 4) holds positions and radii d/2 of the particles and their ghosts (kept
-    in step by :func:`update_ghosts`); ``start`` (N + 1,), ``rows`` and ``nbr`` (M,) are the
-    list (row offsets, first and second particle of each pair); ``bounds`` (C + 1,) splits the
-    rows into C chunks (:func:`chunk_bounds`). Chunk c adds its pairs' forces (on both
-    particles) into ``f`` (N + G, 3), those of its head rows (:func:`chunk_heads`) into
-    ``fbuf[c - 1]`` (``fbuf`` is (C - 1, N + G, 3)). All must be zero on entry (the chunk
-    buffers in their reach), and the caller reduces them (FIRE in its dot pass, folding the
-    ghosts into their sources and reading each chunk buffer only in its reach,
-    :func:`chunk_reach`). ``k_uniform`` > 0 selects the repulsion-only loop (one stiffness,
-    no species look-ups).
-    """
-    n = start.shape[0] - 1
-    ranges = pair_ranges(start, bounds)
-    heads = chunk_heads(start, nbr, bounds, n, f.shape[0] - n)
-    return forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
-                             head_splits(rows, ranges, heads), fbuf, f, k_uniform)
