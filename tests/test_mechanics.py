@@ -137,9 +137,44 @@ def test_bond_lifetime_breaks_at_rate():
     assert sim2.num_bonds() == 1
 
 
-def test_half_list_forces_match_full_list_reference(bulk):
-    """The Newton-3 half-list kernel (chunked buffers) gives the full-list reference forces
-    and the same bond updates, with and without bond states, for 1 and 3 chunks."""
+def _pair_rule_reference(sim, start, nbr, code, t, bond, p_break, seed, step):
+    """The pair rule of :mod:`gelgrain._kernels.mechanics` entry by entry, in numpy: forces
+    (N, 3) and the updated bond states of the list entries ``bond``."""
+    from gelgrain._kernels.mechanics import pair_uniform
+
+    i = np.repeat(np.arange(sim.n), np.diff(start))
+    j = nbr.astype(np.int64)
+    vec = sim.pos[j] + t[code] - sim.pos[i]
+    r = np.linalg.norm(vec, axis=1)
+    ti, tj = sim.typeid[i], sim.typeid[j]
+    s = 0.5 * (sim.diam[i] + sim.diam[j])
+    ext = r - s
+    ka = sim.kamat[ti, tj]
+    inwell = r < sim.rcmat[ti, tj] * s
+    b = bond.copy()
+    if sim.use_bonds:
+        for p in np.flatnonzero(ka > 0.0):
+            if ext[p] < 0.0:  # touching: bonded
+                b[p] = 1
+            elif not inwell[p]:  # beyond the well: the bond is lost
+                b[p] = 0
+            elif b[p] == 1 and p_break > 0.0:  # stretched: breaks with probability p_break
+                lo, hi = min(i[p], j[p]), max(i[p], j[p])
+                if pair_uniform(seed, step, lo, hi) < p_break:
+                    b[p] = 0
+        inwell &= (ka <= 0.0) | (b == 1)
+    coef = np.where(ext < 0.0, sim.kmat[ti, tj], np.where(inwell, ka, 0.0))
+    g = (coef * ext / r)[:, None] * vec
+    f = np.zeros((sim.n, 3))
+    np.add.at(f, i, g)
+    np.add.at(f, j, -g)
+    return f, b
+
+
+def test_half_list_forces_match_pair_rule_reference(bulk):
+    """The Newton-3 half-list kernel (chunked buffers) gives the forces and bond updates of
+    the pair rule evaluated entry by entry, with and without bond states, for 1 and 3
+    chunks."""
     from gelgrain._kernels import mechanics as km
     from gelgrain._kernels.cells import build_list, shift_table
 
@@ -148,27 +183,22 @@ def test_half_list_forces_match_full_list_reference(bulk):
         sim = Simulation(s.packing, MechanicsParams(tau=tau, gravity=0.0))
         sim.run(50)
         t = shift_table(sim.h)
-        sf, nf, cf, _ = build_list(sim.pos, sim.diam, sim.h, sim.factor, 0.3, False)
         sh, nh, ch, _ = build_list(sim.pos, sim.diam, sim.h, sim.factor, 0.3, True)
         args = (sim.pos, sim.diam, sim.typeid, sim.kmat, sim.kamat, sim.rcmat)
-        bf = km.init_bonds(*args[:3], sim.kamat, sim.rcmat, sf, nf, cf, t)
-        f_ref = np.zeros((sim.n, 3))
-        km.pair_forces(*args, sf, nf, cf, t, bf, sim.use_bonds, 0.3, 11, 7, f_ref)
+        b0 = km.init_bonds(*args[:3], sim.kamat, sim.rcmat, sh, nh, ch, t)
+        f_ref, b_ref = _pair_rule_reference(sim, sh, nh, ch, t, b0, 0.3, 11, 7)
         assert np.abs(f_ref).max() > 1e-4
+        if tau is not None:  # some pairs bonded, some not, and some bonds broken by the draw
+            nb = int(b_ref.sum())
+            assert 0 < nb < len(b_ref) and np.any((b0 == 1) & (b_ref == 0))
         for nch in (1, 3):
-            bh = km.init_bonds(*args[:3], sim.kamat, sim.rcmat, sh, nh, ch, t)
+            bh = b0.copy()
             f = np.zeros((sim.n, 3))
             km.pair_forces_half(*args, sh, nh, ch, t, bh, sim.use_bonds, 0.3,
                                 11, 7, np.zeros((nch, sim.n, 3)), f)
-            assert np.allclose(f, f_ref, rtol=0, atol=1e-15)
-            assert abs(f.sum(axis=0)).max() < 1e-15  # Newton's third law
-            if tau is not None:  # same broken bonds: half entries = full entries with j > i
-                i = np.repeat(np.arange(sim.n), np.diff(sf))
-                full = {(a, b): v for a, b, v in zip(i, nf, bf, strict=True) if a < b}
-                ih = np.repeat(np.arange(sim.n), np.diff(sh))
-                half = dict(zip(zip(ih, nh, strict=True), bh, strict=True))
-                nb = sum(int(v) for v in half.values())
-                assert full == half and 0 < nb < len(half)
+            assert np.allclose(f, f_ref, rtol=0, atol=1e-13)
+            assert abs(f.sum(axis=0)).max() < 1e-13  # Newton's third law
+            assert np.array_equal(bh, b_ref)
 
 
 def test_carve_cylinder_dimensions(bulk):

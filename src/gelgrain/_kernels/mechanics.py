@@ -24,8 +24,7 @@ a coated pair bonds when it touches (r < s), a bond is lost when r >= r_c s and,
 on bonded pairs. The random number of a pair and step is a counter-based hash of (seed, step,
 min(i, j), max(i, j)) (:func:`pair_uniform`), independent of list order and thread count. Bond
 states are carried over list rebuilds by :func:`transfer_bonds` (a bonded pair is always inside
-both lists, since the list range factor s + skin >= r_c s). :func:`pair_forces` is the
-full-list reference of the same rule (both entries of a pair draw the same number).
+both lists, since the list range factor s + skin >= r_c s).
 """
 
 from __future__ import annotations
@@ -59,60 +58,11 @@ def pair_uniform(seed, step, a, b):
     return np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(**NJIT_PAR)
-def pair_forces(pos, diam, species, kmat, kamat, rcmat, start, nbr, code, t, bond, use_bonds,
-                p_break, seed, step, f):
-    """Pair forces ``f`` (N, 3) from a full list, updating the bond states (see module doc)."""
-    n = pos.shape[0]
-    for i in prange(n):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        di = diam[i]
-        si = species[i]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for p in range(start[i], start[i + 1]):
-            j = nbr[p]
-            k = code[p]
-            dx = pos[j, 0] + t[k, 0] - xi
-            dy = pos[j, 1] + t[k, 1] - yi
-            dz = pos[j, 2] + t[k, 2] - zi
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
-            sj = species[j]
-            s = 0.5 * (di + diam[j])
-            ext = r - s
-            ka = kamat[si, sj]
-            inwell = r < rcmat[si, sj] * s
-            if use_bonds and ka > 0.0:
-                b = bond[p]
-                if ext < 0.0:
-                    b = 1
-                elif not inwell:
-                    b = 0
-                elif b == 1 and p_break > 0.0:
-                    a = i if i < j else j
-                    c = j if i < j else i
-                    if pair_uniform(seed, step, a, c) < p_break:
-                        b = 0
-                bond[p] = b
-                inwell = inwell and b == 1
-            coef = kmat[si, sj] if ext < 0.0 else (ka if inwell else 0.0)
-            c2 = coef * ext / r
-            fx += c2 * dx
-            fy += c2 * dy
-            fz += c2 * dz
-        f[i, 0] = fx
-        f[i, 1] = fy
-        f[i, 2] = fz
-
-
 @njit(**NJIT)
 def _half_chunk(pos, diam, species, kmat, kamat, rcmat, start, nbr, code, t, bond, use_bonds,
                 p_break, seed, step, i0, i1, f):
     """Newton-3 pair forces of the rows i0 <= i < i1 of a half list (j > i), added to ``f``;
-    bond states updated as in :func:`pair_forces`."""
+    bond states updated by the rule of the module doc."""
     for i in range(i0, i1):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -170,8 +120,8 @@ def pair_forces_half(pos, diam, species, kmat, kamat, rcmat, start, nbr, code, t
 
     The rows are cut into ``fbuf.shape[0]`` contiguous chunks of equal entry counts, each
     accumulated in its own buffer ``fbuf[c]`` (C, N, 3) and summed in a fixed order, so the
-    result does not depend on the thread count. Bond states and break draws as in
-    :func:`pair_forces` (one entry per pair: the draw of (i, j) with i < j).
+    result does not depend on the thread count. Bond states and break draws by the rule of the
+    module doc (one entry per pair: the draw of (i, j) with i < j).
     """
     n = pos.shape[0]
     nch = fbuf.shape[0]
