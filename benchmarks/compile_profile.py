@@ -2,7 +2,8 @@
 
 Runs one gelgrain command in this process with an empty ``NUMBA_CACHE_DIR`` and numba's compile
 events recorded, then prints a table: kernel, specializations (one per distinct argument type
-signature), seconds compiling (nested callees included in their caller's time), sorted by time.
+signature), CPU seconds of the compiling thread (nested callees included in their caller's
+time; CPU time, so that other load on the machine does not count), sorted by time.
 
     python benchmarks/compile_profile.py reproduce --n 2000 --configs 1 --replacements 1 \
         --rigidity-alphas 0.6 --out /tmp/cp
@@ -31,10 +32,10 @@ class _Recorder(event.Listener):
         self.rows = defaultdict(lambda: [0, 0.0, 0.0])  # name -> [count, total s, top-level s]
 
     def on_start(self, ev):
-        self.stack.append(time.perf_counter())
+        self.stack.append(time.thread_time())
 
     def on_end(self, ev):
-        t = time.perf_counter() - self.stack.pop()
+        t = time.thread_time() - self.stack.pop()
         disp = ev.data.get("dispatcher")
         name = getattr(getattr(disp, "py_func", None), "__qualname__", str(disp))
         mod = getattr(getattr(disp, "py_func", None), "__module__", "")
