@@ -1,0 +1,410 @@
+"""Frictional granular contacts with tangential history and their velocity Verlet integrator.
+
+The contact law is LAMMPS's ``pair gran/hooke/history`` (and, for the floor, ``fix wall/gran
+hooke/history``), term by term and in its order of operations, so that forces can be checked
+against LAMMPS to rounding. For a pair (i, j) with del = r_i - r_j, r = |del|, n = del / r,
+overlap delta = r_i + r_j - r > 0, m_eff = m_i m_j / (m_i + m_j):
+
+    F_n  = k_n delta n - m_eff gamma_n (v_ij . n) n             (v_ij = v_i - v_j)
+    v_t  = v_ij - (v_ij . n) n - ((R_i w_i + R_j w_j) x n)     (relative velocity at contact)
+    xi  += v_t dt, then xi -= (xi . n) n                        (history, in the tangent plane)
+    F_t  = -k_t xi - m_eff gamma_t v_t, |F_t| <= mu |F_n . n|   (on slip xi is rescaled so
+                                                                 that -k_t xi - m_eff gamma_t
+                                                                 v_t is the capped force)
+
+Torques: tau_i = -l_i n x F_t, tau_j = -l_j n x F_t with lever arms l = R (LAMMPS's classic
+styles; angular momentum then changes by (delta / r) del x F_t per contact) or l = R - delta/2
+(the contact point, as LAMMPS ``pair granular``: angular momentum is conserved).
+
+History lives per entry of the half list (``hist`` (M, 3), ``touch`` (M,)); a pair that stops
+touching forgets it. :func:`transfer_history` carries it from one list to the next by matching
+(i, j) (the half list from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with
+i < j, so the key is unique). Parameters per pair of species are rows of a flat table
+``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact point),
+and for the floor's table a last column WALL_KT: 0 for the law above, 1 for the floor of
+LAMMPS 22 Jul 2025 (``fix wall/gran hooke/history``, through its GranularModel classic path,
+scales the tangential spring by the contact radius a = sqrt(delta R), and rescales the
+history on slip with the unscaled k_t; its ``pair gran/hooke/history`` does not).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._config import NJIT
+from .box import wrap_positions_serial
+from .cells import build_list, pair_bound2, shift_table, top_two
+
+KN = 0
+KT = 1
+GN = 2
+GT = 3
+MU = 4
+ARM = 5
+WALL_KT = 6
+NPARAM = 7
+
+INERTIA = 0.4  # I = 2/5 m R^2 (solid sphere; LAMMPS fix nve/sphere)
+
+STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic in z there)
+
+
+@njit(**NJIT)
+def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
+                hist, touch, dt, update, f, tq):
+    """Add the contact forces and torques of every listed pair to ``f``, ``tq`` (N, 3).
+
+    ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``). ``hist``
+    (M, 3) and ``touch`` (M,) are the list entries' history, updated in place (``update``
+    False: the forces of the current history, LAMMPS's setup pass). Returns the number of
+    contacts."""
+    n = pos.shape[0]
+    ncontact = 0
+    for i in range(n):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        radi = radius[i]
+        si = species[i]
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            k = code[p]
+            delx = xi - (pos[j, 0] + t[k, 0])
+            dely = yi - (pos[j, 1] + t[k, 1])
+            delz = zi - (pos[j, 2] + t[k, 2])
+            rsq = delx * delx + dely * dely + delz * delz
+            radj = radius[j]
+            radsum = radi + radj
+            if rsq >= radsum * radsum:
+                touch[p] = 0
+                hist[p, 0] = 0.0
+                hist[p, 1] = 0.0
+                hist[p, 2] = 0.0
+                continue
+            ncontact += 1
+            q = si * nspecies + species[j]
+            kn = params[q, KN]
+            kt = params[q, KT]
+            gamman = params[q, GN]
+            gammat = params[q, GT]
+            xmu = params[q, MU]
+            r = np.sqrt(rsq)
+            rinv = 1.0 / r
+            rsqinv = 1.0 / rsq
+            vr1 = vel[i, 0] - vel[j, 0]
+            vr2 = vel[i, 1] - vel[j, 1]
+            vr3 = vel[i, 2] - vel[j, 2]
+            vnnr = vr1 * delx + vr2 * dely + vr3 * delz
+            vt1 = vr1 - delx * vnnr * rsqinv
+            vt2 = vr2 - dely * vnnr * rsqinv
+            vt3 = vr3 - delz * vnnr * rsqinv
+            wr1 = (radi * omega[i, 0] + radj * omega[j, 0]) * rinv
+            wr2 = (radi * omega[i, 1] + radj * omega[j, 1]) * rinv
+            wr3 = (radi * omega[i, 2] + radj * omega[j, 2]) * rinv
+            mi = mass[i]
+            mj = mass[j]
+            meff = mi * mj / (mi + mj)
+            damp = meff * gamman * vnnr * rsqinv
+            ccel = kn * (radsum - r) * rinv - damp
+            vtr1 = vt1 - (delz * wr2 - dely * wr3)
+            vtr2 = vt2 - (delx * wr3 - delz * wr1)
+            vtr3 = vt3 - (dely * wr1 - delx * wr2)
+            touch[p] = 1
+            s1 = hist[p, 0]
+            s2 = hist[p, 1]
+            s3 = hist[p, 2]
+            if update:
+                s1 += vtr1 * dt
+                s2 += vtr2 * dt
+                s3 += vtr3 * dt
+            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+            if update:
+                rsht = (s1 * delx + s2 * dely + s3 * delz) * rsqinv
+                s1 -= rsht * delx
+                s2 -= rsht * dely
+                s3 -= rsht * delz
+            dt1 = meff * gammat * vtr1
+            dt2 = meff * gammat * vtr2
+            dt3 = meff * gammat * vtr3
+            fs1 = -(kt * s1 + dt1)
+            fs2 = -(kt * s2 + dt2)
+            fs3 = -(kt * s3 + dt3)
+            fs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+            fn = xmu * abs(ccel * r)
+            if fs > fn:
+                if shrmag != 0.0 and kt > 0.0:
+                    c = fn / fs
+                    s1 = c * (s1 + dt1 / kt) - dt1 / kt
+                    s2 = c * (s2 + dt2 / kt) - dt2 / kt
+                    s3 = c * (s3 + dt3 / kt) - dt3 / kt
+                    fs1 *= c
+                    fs2 *= c
+                    fs3 *= c
+                else:
+                    fs1 = 0.0
+                    fs2 = 0.0
+                    fs3 = 0.0
+            hist[p, 0] = s1
+            hist[p, 1] = s2
+            hist[p, 2] = s3
+            fx = delx * ccel + fs1
+            fy = dely * ccel + fs2
+            fz = delz * ccel + fs3
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            f[j, 0] -= fx
+            f[j, 1] -= fy
+            f[j, 2] -= fz
+            tor1 = rinv * (dely * fs3 - delz * fs2)
+            tor2 = rinv * (delz * fs1 - delx * fs3)
+            tor3 = rinv * (delx * fs2 - dely * fs1)
+            armi = radi
+            armj = radj
+            if params[q, ARM] != 0.0:
+                half = 0.5 * (radsum - r)
+                armi = radi - half
+                armj = radj - half
+            tq[i, 0] -= armi * tor1
+            tq[i, 1] -= armi * tor2
+            tq[i, 2] -= armi * tor3
+            tq[j, 0] -= armj * tor1
+            tq[j, 1] -= armj * tor2
+            tq[j, 2] -= armj * tor3
+    return ncontact
+
+
+@njit(**NJIT)
+def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, wtouch, dt,
+                 update, f, tq):
+    """Add the forces and torques of a fixed plane z = ``zwall`` (grains above it) to ``f``,
+    ``tq``, with LAMMPS ``fix wall/gran hooke/history ... zplane`` semantics (the wall has
+    radius 0, velocity 0, m_eff = m_i); ``wparams`` (S, NPARAM) per species, ``whist`` (N, 3)
+    and ``wtouch`` (N,) the history of each grain's wall contact. Returns the contacts."""
+    n = pos.shape[0]
+    ncontact = 0
+    for i in range(n):
+        dz = pos[i, 2] - zwall
+        radi = radius[i]
+        rsq = dz * dz
+        if not rsq < radi * radi:
+            wtouch[i] = 0
+            whist[i, 0] = 0.0
+            whist[i, 1] = 0.0
+            whist[i, 2] = 0.0
+            continue
+        ncontact += 1
+        si = species[i]
+        kn = wparams[si, KN]
+        kt = wparams[si, KT]
+        gamman = wparams[si, GN]
+        gammat = wparams[si, GT]
+        xmu = wparams[si, MU]
+        r = np.sqrt(rsq)
+        rinv = 1.0 / r
+        delta = radi - r
+        n3 = dz * rinv
+        vr1 = vel[i, 0]
+        vr2 = vel[i, 1]
+        vr3 = vel[i, 2]
+        vnnr = vr3 * n3
+        vt1 = vr1
+        vt2 = vr2
+        vt3 = vr3 - vnnr * n3
+        wr1 = radi * omega[i, 0]
+        wr2 = radi * omega[i, 1]
+        # (wr x n) with n = (0, 0, n3)
+        vtr1 = vt1 - wr2 * n3
+        vtr2 = vt2 + wr1 * n3
+        vtr3 = vt3
+        meff = mass[i]
+        fntot = kn * delta - meff * gamman * vnnr
+        fscrit = abs(fntot) * xmu
+        damp = meff * gammat
+        wtouch[i] = 1
+        s1 = whist[i, 0]
+        s2 = whist[i, 1]
+        s3 = whist[i, 2]
+        if update:
+            s1 += dt * vtr1
+            s2 += dt * vtr2
+            s3 += dt * vtr3
+        shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+        if update:
+            rsht = s3 * n3
+            s3 -= rsht * n3
+        ks = kt
+        if wparams[si, WALL_KT] != 0.0:
+            ks = kt * np.sqrt(delta * radi)
+        fs1 = -ks * s1 - damp * vtr1
+        fs2 = -ks * s2 - damp * vtr2
+        fs3 = -ks * s3 - damp * vtr3
+        magfs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+        if magfs > fscrit:
+            if shrmag != 0.0 and kt > 0.0:
+                c = fscrit / magfs
+                fs1 *= c
+                fs2 *= c
+                fs3 *= c
+                # the elastic part of the capped force, over k_t unscaled (as LAMMPS)
+                s1 = -(fs1 + damp * vtr1) / kt
+                s2 = -(fs2 + damp * vtr2) / kt
+                s3 = -(fs3 + damp * vtr3) / kt
+            else:
+                fs1 = 0.0
+                fs2 = 0.0
+                fs3 = 0.0
+        whist[i, 0] = s1
+        whist[i, 1] = s2
+        whist[i, 2] = s3
+        f[i, 0] += fs1
+        f[i, 1] += fs2
+        f[i, 2] += fntot * n3 + fs3
+        # tau = -R (n x F_t)
+        tq[i, 0] -= radi * (-n3 * fs2)
+        tq[i, 1] -= radi * (n3 * fs1)
+    return ncontact
+
+
+@njit(**NJIT)
+def transfer_history(start, nbr, hist, touch, start2, nbr2):
+    """History (M2, 3) and touch flags (M2,) of the list (``start2``, ``nbr2``) from those of
+    (``start``, ``nbr``) by matching (i, j): a pair listed in both keeps its history if it was
+    touching, a new pair starts from zero."""
+    n = start2.shape[0] - 1
+    m2 = nbr2.shape[0]
+    hist2 = np.zeros((m2, 3))
+    touch2 = np.zeros(m2, np.int8)
+    for i in range(n):
+        lo = start[i]
+        hi = start[i + 1]
+        for p in range(start2[i], start2[i + 1]):
+            j = nbr2[p]
+            for q in range(lo, hi):
+                if nbr[q] == j:
+                    if touch[q] != 0:
+                        touch2[p] = 1
+                        hist2[p, 0] = hist[q, 0]
+                        hist2[p, 1] = hist[q, 1]
+                        hist2[p, 2] = hist[q, 2]
+                    break
+    return hist2, touch2
+
+
+@njit(**NJIT)
+def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
+               zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
+               tq):
+    """Zero ``f``, ``tq`` and add pair contacts, gravity m g and the floor (LAMMPS's order:
+    pair, then the fixes in the order gravity, wall). Returns (pair, floor) contact counts."""
+    n = pos.shape[0]
+    for i in range(n):
+        for a in range(3):
+            f[i, a] = 0.0
+            tq[i, a] = 0.0
+    npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
+                        code, t, hist, touch, dt, update, f, tq)
+    for i in range(n):
+        for a in range(3):
+            f[i, a] += mass[i] * gravity[a]
+    nwall = 0
+    if has_floor:
+        nwall = floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist,
+                             wtouch, dt, update, f, tq)
+    return npair, nwall
+
+
+@njit(**NJIT)
+def displacement_bound2(pos, ref):
+    """(u_1 + u_2)^2 of the two largest displacements since ``ref`` (serial: a parallel region
+    per step costs more than the loop at the sizes this engine runs)."""
+    best = 0.0
+    second = 0.0
+    for i in range(pos.shape[0]):
+        dx = pos[i, 0] - ref[i, 0]
+        dy = pos[i, 1] - ref[i, 1]
+        dz = pos[i, 2] - ref[i, 2]
+        best, second = top_two(dx * dx + dy * dy + dz * dz, best, second)
+    part = np.empty((1, 2))
+    part[0, 0] = best
+    part[0, 1] = second
+    return pair_bound2(part)
+
+
+@njit(**NJIT)
+def z_range_ok(pos, zlo, zhi):
+    """Whether every grain's z lies in [zlo, zhi]."""
+    for i in range(pos.shape[0]):
+        z = pos[i, 2]
+        if not (z >= zlo and z <= zhi):
+            return False
+    return True
+
+
+@njit(**NJIT)
+def rebuild(pos, images, h, diam, skin, start, nbr, hist, touch, ref, zlo, zhi):
+    """Wrap the grains, build the half list (cutoff (d_i + d_j)/2 + ``skin``) and carry the
+    history over; ``ref`` becomes the positions. Returns (start, nbr, code, hist, touch,
+    status)."""
+    wrap_positions_serial(pos, images, h)
+    if not z_range_ok(pos, zlo, zhi):
+        return start, nbr, np.empty(0, np.int8), hist, touch, STATUS_LEFT_BOX
+    start2, nbr2, code2, status = build_list(pos, diam, h, 1.0, skin, True)
+    if status != 0:
+        return start, nbr, code2, hist, touch, status
+    hist2, touch2 = transfer_history(start, nbr, hist, touch, start2, nbr2)
+    for i in range(pos.shape[0]):
+        for a in range(3):
+            ref[i, a] = pos[i, a]
+    return start2, nbr2, code2, hist2, touch2, 0
+
+
+@njit(**NJIT)
+def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
+              has_floor, zwall, gravity, h, skin, dt, n_steps, setup, start, nbr, code, hist,
+              touch, ref, whist, wtouch, zlo, zhi, drag):
+    """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
+    f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
+    displacements since the last build add up to ``skin``. ``setup``: first compute the
+    forces of the current state without advancing the history (as LAMMPS does at the start of
+    a run). ``drag`` [1/time]: a background damping force -m drag v (0: none). Returns
+    (start, nbr, code, hist, touch, status, builds)."""
+    n = pos.shape[0]
+    dtf = 0.5 * dt
+    diam = 2.0 * radius
+    t = shift_table(h)
+    builds = 0
+    if setup:
+        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
+                   zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
+                   f, tq)
+    skin2 = skin * skin
+    for _ in range(n_steps):
+        for i in range(n):
+            dtfm = dtf / mass[i]
+            dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
+            for a in range(3):
+                vel[i, a] += dtfm * f[i, a]
+                pos[i, a] += dt * vel[i, a]
+                omega[i, a] += dtirot * tq[i, a]
+        if displacement_bound2(pos, ref) > skin2:
+            start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, skin, start,
+                                                            nbr, hist, touch, ref, zlo, zhi)
+            if status != 0:
+                return start, nbr, code, hist, touch, status, builds
+            builds += 1
+        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
+                   zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
+                   f, tq)
+        if drag > 0.0:
+            for i in range(n):
+                for a in range(3):
+                    f[i, a] -= mass[i] * drag * vel[i, a]
+        for i in range(n):
+            dtfm = dtf / mass[i]
+            dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
+            for a in range(3):
+                vel[i, a] += dtfm * f[i, a]
+                omega[i, a] += dtirot * tq[i, a]
+    return start, nbr, code, hist, touch, 0, builds

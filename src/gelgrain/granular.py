@@ -1,0 +1,477 @@
+"""Frictional granular dynamics: rotating grains with Coulomb friction and contact history.
+
+The contact model is LAMMPS's ``pair gran/hooke/history`` (see :mod:`gelgrain._kernels.granular`
+for the formulas) with parameters per pair of grain types, and the floor is ``fix wall/gran
+hooke/history ... zplane``; the integrator is velocity Verlet for positions and angular
+velocities (``fix nve/sphere``), masses m = rho pi d^3 / 6 and moments of inertia 2/5 m R^2
+from each type's density. The box is periodic in x and y; in z the grains stay between the
+floor and the box's top (no pair crosses z, checked at each list build).
+
+Units: reduced, as the rest of gelgrain (length = mean diameter, k_n = 1 by default, mass
+from density [mass / length^3]); times follow from k / m [1 / time^2].
+
+Example::
+
+    model = HookeHistory(mu=0.5, restitution=0.5)
+    state = GranularState.from_packing(packing, density=1.0)
+    state = run(state, model, dt=0.02, n_steps=1000, gravity=(0, 0, -1e-3), floor=0.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._kernels import box as _kbox
+from ._kernels import granular as _kg
+from ._kernels.cells import build_list, shift_table
+from ._validate import check_int, check_real, convert_array
+from .box import Box
+from .errors import GelgrainError, raise_for_status
+
+PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu")
+
+
+class TimeStepError(GelgrainError, ValueError):
+    """The time step is too long for the contact time of the model."""
+
+
+def contact_time(kn: float, gamma_n: float, meff: float) -> float:
+    """Duration of a binary Hooke contact with viscous damping: pi / sqrt(k_n / m_eff -
+    (gamma_n / 2)^2) [time] (the undamped pi sqrt(m_eff / k_n) when overdamped, a bound for
+    the explicit integrator)."""
+    w0 = kn / meff
+    w2 = w0 - 0.25 * gamma_n * gamma_n
+    if w2 <= 0.0:
+        w2 = w0
+    return math.pi / math.sqrt(w2)
+
+
+def gamma_from_restitution(e: float, kn: float, meff: float) -> float:
+    """gamma_n [1 / time] for which a binary Hooke contact of reduced mass ``meff`` returns
+    the normal restitution ``e``: e = exp(-gamma_n t_c / 2), so gamma_n = 2 L w0 /
+    sqrt(pi^2 + L^2) with L = -ln e and w0 = sqrt(k_n / m_eff)."""
+    if e >= 1.0:
+        return 0.0
+    lg = -math.log(e)
+    return 2.0 * lg * math.sqrt(kn / meff) / math.sqrt(math.pi**2 + lg * lg)
+
+
+@dataclass(frozen=True)
+class HookeHistory:
+    """Hooke normal spring and dashpot, Cundall-Strack tangential spring with history and
+    Coulomb cap (LAMMPS ``gran/hooke/history`` semantics).
+
+    Args:
+        kn (float): normal stiffness [energy / length^2], > 0.
+        kt (float | None): tangential stiffness; None: 2/7 kn (LAMMPS's default).
+        gamma_n (float | None): normal damping rate [1 / time]: the dashpot force is
+            -m_eff gamma_n v_n. None: from ``restitution``, or 0.
+        restitution (float | None): normal coefficient of restitution e in (0, 1] of a pair
+            of grains of the two types' mean sizes (exact there; other sizes have the same
+            gamma_n, so another e); exclusive with ``gamma_n``.
+        gamma_t (float | None): tangential damping rate [1 / time]; None: gamma_n / 2.
+        mu (float): Coulomb friction coefficient, >= 0.
+        contact_torque (bool): lever arm R - delta/2 (the contact point, conserves angular
+            momentum) instead of R (LAMMPS's classic styles).
+        pair_params (mapping): {(type_a, type_b): {name: value}} overrides of ``kn``, ``kt``,
+            ``gamma_n``, ``restitution``, ``gamma_t``, ``mu`` for one pair of types.
+        floor_params (mapping): {name: value} overrides for grain-floor contacts (m_eff = m_i;
+            restitution then refers to a grain of the type's mean size on the floor).
+        floor_tangential (str): "hooke" (the floor's tangential spring is k_t, as a pair's)
+            or "lammps_contact_radius" (k_t sqrt(delta R), the history rescaled on slip with
+            k_t: what ``fix wall/gran hooke/history`` of LAMMPS 22 Jul 2025, the PyPI wheel,
+            computes; for comparisons with it).
+    """
+
+    kn: float = 1.0
+    kt: float | None = None
+    gamma_n: float | None = None
+    restitution: float | None = None
+    gamma_t: float | None = None
+    mu: float = 0.5
+    contact_torque: bool = False
+    pair_params: Mapping = field(default_factory=dict)
+    floor_params: Mapping = field(default_factory=dict)
+    floor_tangential: str = "hooke"
+
+    def __post_init__(self):
+        if self.floor_tangential not in ("hooke", "lammps_contact_radius"):
+            raise ValueError(f"floor_tangential: got {self.floor_tangential!r}; expected "
+                             "'hooke' or 'lammps_contact_radius'")
+        self._resolve(self._base(), "HookeHistory")
+        for key, over in dict(self.pair_params).items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise ValueError(f"pair_params: got key {key!r}; expected a pair of type names")
+            self._resolve({**self._base(), **self._checked(over, f"pair_params[{key!r}]")},
+                          f"pair_params[{key!r}]")
+        self._resolve({**self._base(), **self._checked(self.floor_params, "floor_params")},
+                      "floor_params")
+
+    def _base(self):
+        return {"kn": self.kn, "kt": self.kt, "gamma_n": self.gamma_n,
+                "restitution": self.restitution, "gamma_t": self.gamma_t, "mu": self.mu}
+
+    @staticmethod
+    def _checked(over, where):
+        over = dict(over)
+        allowed = set(PARAM_NAMES) | {"restitution"}
+        bad = sorted(set(over) - allowed)
+        if bad:
+            raise ValueError(f"{where}: unknown parameter(s) {bad}; expected some of "
+                             f"{sorted(allowed)}")
+        # an explicit gamma_n replaces an inherited restitution and the other way round
+        if "gamma_n" in over and "restitution" not in over:
+            over["restitution"] = None
+        if "restitution" in over and "gamma_n" not in over:
+            over["gamma_n"] = None
+        return over
+
+    @staticmethod
+    def _resolve(p, where):
+        """Checked values with the defaults filled in, gamma_n still None under a
+        restitution (it needs the masses)."""
+        kn = check_real(p["kn"], f"{where}: kn", low=0.0, low_open=True)
+        kt = 2.0 / 7.0 * kn if p["kt"] is None else check_real(p["kt"], f"{where}: kt", low=0.0)
+        e = p["restitution"]
+        gn = p["gamma_n"]
+        if e is not None and gn is not None:
+            raise ValueError(f"{where}: got both gamma_n and restitution; expected one")
+        if e is not None:
+            e = check_real(e, f"{where}: restitution", low=0.0, high=1.0, low_open=True)
+        elif gn is not None:
+            gn = check_real(gn, f"{where}: gamma_n", low=0.0)
+        else:
+            gn = 0.0
+        gt = p["gamma_t"]
+        if gt is not None:
+            gt = check_real(gt, f"{where}: gamma_t", low=0.0)
+        mu = check_real(p["mu"], f"{where}: mu", low=0.0)
+        return {"kn": kn, "kt": kt, "gamma_n": gn, "restitution": e, "gamma_t": gt, "mu": mu}
+
+    def _row(self, p, meff):
+        gn = p["gamma_n"]
+        if gn is None:
+            gn = gamma_from_restitution(p["restitution"], p["kn"], meff)
+        gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
+        return [p["kn"], p["kt"], gn, gt, p["mu"], 1.0 if self.contact_torque else 0.0,
+                1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0]
+
+    def tables(self, types, ref_mass):
+        """(S * S, NPARAM) pair table and (S, NPARAM) floor table for the type names
+        ``types``; ``ref_mass`` (S,): the mass of each type's mean grain [mass] (for
+        restitution)."""
+        s = len(types)
+        over = {}
+        for (a, b), val in dict(self.pair_params).items():
+            for name in (a, b):
+                if name not in types:
+                    raise ValueError(f"pair_params: type {name!r} is not one of {list(types)}")
+            ia, ib = types.index(a), types.index(b)
+            over[(ia, ib)] = over[(ib, ia)] = val
+        pair = np.empty((s * s, _kg.NPARAM))
+        for a in range(s):
+            for b in range(s):
+                p = {**self._base(), **self._checked(over.get((a, b), {}), "pair_params")}
+                p = self._resolve(p, "pair_params")
+                meff = ref_mass[a] * ref_mass[b] / (ref_mass[a] + ref_mass[b])
+                pair[a * s + b] = self._row(p, meff)
+        wall = np.empty((s, _kg.NPARAM))
+        pw = self._resolve({**self._base(), **self._checked(self.floor_params, "floor_params")},
+                           "floor_params")
+        for a in range(s):
+            wall[a] = self._row(pw, ref_mass[a])
+
+        return pair, wall
+
+
+class GranularState:
+    """Grains with translational and rotational state and their contact history.
+
+    Attributes:
+        box (Box): periodic in x, y; z must hold the grains (floor to top).
+        positions (N, 3): wrapped positions [length]; ``images`` (N, 3) int64.
+        diameters (N,) [length]; ``typeid`` (N,) int64 into ``types``.
+        density (S,): mass density per type [mass / length^3].
+        velocities, omegas (N, 3): [length / time], [1 / time].
+        forces, torques (N, 3) or None: of the current state (None: computed at the next run).
+        step (int): steps run; ``list_builds`` (int): list rebuilds during them.
+    The list, its history and the floor's history are private (``_engine``); a state that
+    holds them continues a run bit for bit.
+    """
+
+    def __init__(self, box, positions, diameters, typeid=None, types=("uncoated", "coated"),
+                 density=1.0, velocities=None, omegas=None, images=None):
+        self.box = Box.from_box(box)
+        pos = convert_array(positions, "positions", (None, 3)).copy()
+        n = pos.shape[0]
+        self.diameters = convert_array(diameters, "diameters", (n,)).copy()
+        if np.any(self.diameters <= 0):
+            raise ValueError("diameters: got a value <= 0; expected positive diameters")
+        self.types = tuple(types)
+        tid = np.zeros(n, np.int64) if typeid is None else np.asarray(typeid)
+        if tid.shape != (n,) or not np.issubdtype(tid.dtype, np.integer):
+            raise ValueError(f"typeid: got shape {tid.shape} dtype {tid.dtype}; expected ({n},) "
+                             "integers")
+        if n and (tid.min() < 0 or tid.max() >= len(self.types)):
+            raise ValueError(f"typeid: got values outside 0..{len(self.types) - 1}")
+        self.typeid = tid.astype(np.int64)
+        rho = np.broadcast_to(np.asarray(density, float), (len(self.types),)).copy()
+        if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+            raise ValueError(f"density: got {rho}; expected positive values, one per type")
+        self.density = rho
+        self.velocities = (np.zeros((n, 3)) if velocities is None
+                           else convert_array(velocities, "velocities", (n, 3)).copy())
+        self.omegas = (np.zeros((n, 3)) if omegas is None
+                       else convert_array(omegas, "omegas", (n, 3)).copy())
+        img = np.zeros((n, 3), np.int64) if images is None else np.asarray(images, np.int64)
+        self.images = img.copy()
+        self.positions = pos
+        self.forces = None
+        self.torques = None
+        self.step = 0
+        self.list_builds = 0
+        self._engine = None
+
+    @classmethod
+    def from_packing(cls, packing, density=1.0, velocities=None, omegas=None):
+        """A state at rest (or with the given velocities) from a :class:`gelgrain.Packing`."""
+        return cls(packing.box, packing.positions, packing.diameters, packing.typeid,
+                   packing.types, density, velocities, omegas, packing.images)
+
+    @property
+    def n(self) -> int:
+        return self.positions.shape[0]
+
+    @property
+    def masses(self) -> np.ndarray:
+        """m = rho pi d^3 / 6 [mass] (LAMMPS's 4 pi / 3 R^3 rho)."""
+        r = 0.5 * self.diameters
+        return 4.0 * np.pi / 3.0 * r * r * r * self.density[self.typeid]
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """2/5 m R^2 [mass length^2]."""
+        r = 0.5 * self.diameters
+        return _kg.INERTIA * self.masses * r * r
+
+    def unwrapped_positions(self) -> np.ndarray:
+        return self.positions + self.images @ self.box.to_matrix().T
+
+    def type_masses(self) -> np.ndarray:
+        """Mass of a grain of each type's mean diameter (types without grains: the overall
+        mean)."""
+        out = np.empty(len(self.types))
+        dmean = float(np.mean(self.diameters)) if self.n else 1.0
+        for a in range(len(self.types)):
+            sel = self.typeid == a
+            d = float(np.mean(self.diameters[sel])) if np.any(sel) else dmean
+            out[a] = self.density[a] * np.pi * d**3 / 6.0
+        return out
+
+    def copy(self) -> GranularState:
+        c = GranularState.__new__(GranularState)
+        c.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+                           for k, v in self.__dict__.items()})
+        if self._engine is not None:
+            c._engine = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+                         for k, v in self._engine.items()}
+        return c
+
+    def contacts(self):
+        """The touching pairs and their tangential history: (pairs (K, 2) int64 with i < j,
+        shear (K, 3) [length]); empty before the first run."""
+        if self._engine is None:
+            return np.empty((0, 2), np.int64), np.empty((0, 3))
+        e = self._engine
+        rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
+        sel = e["touch"] != 0
+        return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel].copy()
+
+
+def _zlimits(state, floor):
+    """The z range the grains must stay in: no pair may reach across the periodic z faces
+    (the lower limit sits below the floor by a diameter, or at the box's bottom face plus the
+    largest cutoff when there is no floor)."""
+    h = state.box.to_matrix()
+    half = 0.5 * h[2, 2]
+    rmax = float(np.max(state.diameters)) if state.n else 1.0
+    lo = -half + 2.0 * rmax
+    if floor is not None:
+        lo = max(lo, floor - rmax)
+    return lo, half - 2.0 * rmax
+
+
+def _prepare(state, model, dt, skin, floor, gravity):
+    if not isinstance(model, HookeHistory):
+        raise TypeError(f"model: got {type(model).__name__}; expected HookeHistory")
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
+    skin = check_real(skin, "skin", low=0.0, low_open=True)
+    g = convert_array(gravity, "gravity", (3,))
+    h = state.box.to_matrix()
+    if abs(h[0, 2]) > 0 or abs(h[1, 2]) > 0:
+        raise ValueError("box: got a tilt xz or yz; expected z perpendicular to x and y "
+                         "(the floor is a plane z = const)")
+    masses = state.masses
+    pair, wall = model.tables(state.types, state.type_masses())
+    # the shortest contact of any two grains present, and of a grain on the floor
+    tcs = []
+    s = len(state.types)
+    for a in range(s):
+        ma = masses[state.typeid == a]
+        if ma.size == 0:
+            continue
+        for b in range(s):
+            mb = masses[state.typeid == b]
+            if mb.size == 0:
+                continue
+            m1, m2 = ma.min(), mb.min()
+            row = pair[a * s + b]
+            tcs.append(contact_time(row[_kg.KN], row[_kg.GN], m1 * m2 / (m1 + m2)))
+        if floor is not None:
+            tcs.append(contact_time(wall[a, _kg.KN], wall[a, _kg.GN], ma.min()))
+    tc = min(tcs) if tcs else math.inf
+    if dt > tc / 10.0:
+        raise TimeStepError(f"dt: got {dt!r}, {dt / tc:.3g} of the shortest contact time "
+                            f"t_c = {tc:.6g}; expected at most t_c / 10")
+    if floor is not None:
+        floor = check_real(floor, "floor", low=-0.5 * h[2, 2], high=0.5 * h[2, 2])
+    return dt, skin, g, h, masses, pair, wall, floor, tc
+
+
+def _engine_for(state, skin, h, zlo, zhi):
+    """The state's list and history, (re)built when absent or built with another skin."""
+    e = state._engine
+    if e is not None and e["skin"] == skin:
+        return e
+    n = state.n
+    empty = np.zeros(n + 1, np.int64)
+    if e is None:
+        e = {"start": empty, "nbr": np.empty(0, np.int64), "hist": np.empty((0, 3)),
+             "touch": np.empty(0, np.int8), "whist": np.zeros((n, 3)),
+             "wtouch": np.zeros(n, np.int8)}
+    ref = np.empty((n, 3))
+    start, nbr, code, hist, touch, status = _kg.rebuild(
+        state.positions, state.images, h, state.diameters, skin, e["start"], e["nbr"],
+        e["hist"], e["touch"], ref, zlo, zhi)
+    _raise(status, "granular list build")
+    return {"start": start, "nbr": nbr, "code": code, "hist": hist, "touch": touch,
+            "ref": ref, "whist": e["whist"], "wtouch": e["wtouch"], "skin": skin}
+
+
+def _raise(status, where):
+    if status == _kg.STATUS_LEFT_BOX:
+        raise GelgrainError(f"{where}: a grain left the allowed z range (between the floor "
+                            "and the top of the box, 2 diameters from the periodic z faces); "
+                            "make the box taller")
+    raise_for_status(status, where)
+
+
+def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
+        gravity=(0.0, 0.0, 0.0), floor: float | None = None, skin: float = 0.3,
+        drag: float = 0.0, verbose: bool = False) -> GranularState:
+    """Integrate ``n_steps`` velocity Verlet steps; returns a new state (``state`` is left
+    unchanged).
+
+    Args:
+        state (GranularState): grains and their history.
+        model (HookeHistory): contact model.
+        dt (float): time step [time], at most a tenth of the shortest binary contact time
+            (:func:`contact_time` over the pairs of types present and the floor), else
+            :class:`TimeStepError`.
+        n_steps (int): steps, >= 0.
+        gravity (3,): acceleration [length / time^2].
+        floor (float | None): z of a fixed frictional plane below the grains [length].
+        skin (float): Verlet skin [length], > 0.
+        drag (float): background damping rate [1 / time] (force -m drag v), >= 0.
+        verbose (bool): print the fraction of the contact time used.
+    """
+    n_steps = check_int(n_steps, "n_steps", low=0)
+    drag = check_real(drag, "drag", low=0.0)
+    dt, skin, g, h, masses, pair, wall, floor, tc = _prepare(state, model, dt, skin, floor,
+                                                            gravity)
+    if verbose:
+        print(f"granular run: dt = {dt:.6g} = t_c / {tc / dt:.3g}")
+    out = state.copy()
+    zlo, zhi = _zlimits(out, floor)
+    e = _engine_for(out, skin, h, zlo, zhi)
+    setup = out.forces is None or state._engine is not e
+    f = np.zeros((out.n, 3)) if out.forces is None else out.forces
+    tq = np.zeros((out.n, 3)) if out.torques is None else out.torques
+    start, nbr, code, hist, touch, status, builds = _kg.run_steps(
+        out.positions, out.images, out.velocities, out.omegas, f, tq, 0.5 * out.diameters,
+        masses, out.typeid, len(out.types), pair, wall, floor is not None,
+        0.0 if floor is None else floor, g, h, skin, dt, n_steps, setup, e["start"], e["nbr"],
+        e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi, drag)
+    _raise(status, "granular run")
+    e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch)
+    out._engine = e
+    out.forces = f
+    out.torques = tq
+    out.step = state.step + n_steps
+    out.list_builds = state.list_builds + int(builds)
+    if not (np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))):
+        raise_for_status(1, "granular run")
+    return out
+
+
+def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
+                   gravity=(0.0, 0.0, 0.0), floor: float | None = None):
+    """Forces and torques (N, 3) of the state's contacts with their current history (not
+    advanced: LAMMPS's setup pass), gravity and the floor. ``dt`` only enters the time step
+    check."""
+    dt, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, dt, 0.3, floor, gravity)
+    pos = state.positions.copy()
+    img = state.images.copy()
+    zlo, zhi = _zlimits(state, floor)
+    if state._engine is not None:
+        e = state._engine
+        start, nbr, code = e["start"], e["nbr"], e["code"]
+        hist, touch = e["hist"].copy(), e["touch"].copy()
+        whist, wtouch = e["whist"].copy(), e["wtouch"].copy()
+    else:
+        if not _kg.z_range_ok(_wrapped(pos, img, h), zlo, zhi):
+            _raise(_kg.STATUS_LEFT_BOX, "contact_forces")
+        start, nbr, code, status = build_list(pos, state.diameters, h, 1.0, 0.0, True)
+        _raise(status, "contact_forces")
+        hist = np.zeros((nbr.shape[0], 3))
+        touch = np.zeros(nbr.shape[0], np.int8)
+        whist = np.zeros((state.n, 3))
+        wtouch = np.zeros(state.n, np.int8)
+    f = np.empty((state.n, 3))
+    tq = np.empty((state.n, 3))
+    _kg.all_forces(pos, state.velocities, state.omegas, 0.5 * state.diameters, masses,
+                   state.typeid, len(state.types), pair, wall, floor is not None,
+                   0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
+                   touch, whist, wtouch, dt, False, f, tq)
+    return f, tq
+
+
+def _wrapped(pos, img, h):
+    _kbox.wrap_positions_serial(pos, img, h)
+    return pos
+
+
+def kinetic_energy(state: GranularState) -> tuple[float, float]:
+    """Translational and rotational kinetic energy [energy]."""
+    m = state.masses
+    et = 0.5 * float(np.sum(m * np.sum(state.velocities**2, axis=1)))
+    er = 0.5 * float(np.sum(state.inertia * np.sum(state.omegas**2, axis=1)))
+    return et, er
+
+
+def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Total angular momentum sum m (r - origin) x v + I w [mass length^2 / time] (r
+    unwrapped)."""
+    r = state.unwrapped_positions() - np.asarray(origin, float)
+    m = state.masses
+    return (np.sum(m[:, None] * np.cross(r, state.velocities), axis=0)
+            + np.sum(state.inertia[:, None] * state.omegas, axis=0))
+
+
+__all__ = ["GranularState", "HookeHistory", "TimeStepError", "angular_momentum",
+           "contact_forces", "contact_time", "gamma_from_restitution",
+           "kinetic_energy", "run"]
