@@ -12,7 +12,13 @@ from gelgrain import Box
 from gelgrain.granular import (
     GranularState,
     HookeHistory,
+    TimeStepError,
+    angular_momentum,
     contact_forces,
+    contact_time,
+    gamma_from_restitution,
+    kinetic_energy,
+    potential_energy,
     run,
 )
 
@@ -156,3 +162,236 @@ def test_pour_trajectory_matches_lammps(tmp_path):
     assert _rel(out.unwrapped_positions(), ref["x"]) < 1e-8
     assert _rel(out.velocities, ref["v"]) < 1e-8
     assert _rel(out.omegas, ref["omega"]) < 1e-8
+
+
+def _pair_state(v0, types=(0, 0), density=(1.0, 1.0), d=(1.0, 1.0), omega=None):
+    """Two grains approaching head-on along x in a large box, without gravity."""
+    box = Box(12.0, 12.0, 12.0)
+    pos = [[-0.5 * d[0] - 0.2, 0.0, 0.0], [0.5 * d[1] + 0.2, 0.0, 0.0]]
+    vel = [[0.5 * v0, 0.0, 0.0], [-0.5 * v0, 0.0, 0.0]]
+    return GranularState(box, pos, d, np.array(types), density=list(density), velocities=vel,
+                         omegas=omega)
+
+
+@pytest.mark.parametrize("e, types", [(0.5, (0, 0)), (0.8, (0, 1)), (0.2, (1, 1))])
+def test_head_on_collision_returns_restitution(e, types):
+    """e = exp(-gamma_n t_c / 2) for a Hooke contact with viscous damping; gamma_n is set
+    from e for the two types' grains (different densities and sizes)."""
+    # each type's grains of one size: the gamma_n set from e is that of this pair
+    size = (1.0, 1.2)
+    st = _pair_state(0.1, types, density=(1.0, 2.5), d=(size[types[0]], size[types[1]]))
+    model = HookeHistory(kn=1.0, restitution=e, mu=0.5)
+    m = st.masses
+    meff = m[0] * m[1] / (m[0] + m[1])
+    pair, _ = model.tables(st.types, st.type_masses())
+    tc = contact_time(1.0, pair[types[0] * 2 + types[1], 2], meff)
+    for frac in (200, 400):
+        dt = tc / frac
+        out = run(st, model, dt=dt, n_steps=int((4.0 / 0.1 + 2 * tc) / dt))
+        assert len(out.contacts()[0]) == 0
+        v = out.velocities
+        err = abs((v[1, 0] - v[0, 0]) / 0.1 - e)
+        # the dashpot force jumps where the contact starts and ends, between steps: an
+        # impulse error up to m_eff gamma_n v dt, so |de| < gamma_n dt (first order)
+        gn = pair[types[0] * 2 + types[1], 2]
+        assert err < gn * dt
+        # head-on: no tangential force, no spin
+        assert np.all(out.omegas == 0.0)
+        np.testing.assert_allclose(m @ v, m @ st.velocities, rtol=0, atol=1e-15)
+
+
+def test_gamma_from_restitution_roundtrip():
+    for e in (0.1, 0.5, 0.9):
+        g = gamma_from_restitution(e, 2.0, 0.3)
+        tc = contact_time(2.0, g, 0.3)
+        assert np.isclose(np.exp(-0.5 * g * tc), e, rtol=1e-14)
+    assert gamma_from_restitution(1.0, 1.0, 1.0) == 0.0
+
+
+def _incline_run(theta, mu, n_chunks=40, steps=100):
+    """A sphere resting on the floor under gravity tilted by theta; x(t) of its centre."""
+    g0 = 1e-3
+    grav = (g0 * np.sin(theta), 0.0, -g0 * np.cos(theta))
+    model = HookeHistory(kn=1.0, restitution=0.3, mu=mu)
+    r = 0.5
+    m = np.pi / 6.0
+    delta = m * g0 * np.cos(theta) / 1.0
+    st = GranularState(Box(10.0, 10.0, 10.0), [[0.0, 0.0, r - delta]], [2 * r], [0])
+    dt = 0.02
+    xs, ws = [], []
+    for _ in range(n_chunks):
+        st = run(st, model, dt=dt, n_steps=steps, gravity=grav, floor=0.0)
+        xs.append(st.unwrapped_positions()[0, 0])
+        ws.append(st.omegas[0, 1])
+    t = dt * steps * np.arange(1, n_chunks + 1)
+    return t, np.array(xs), np.array(ws), g0
+
+
+@pytest.mark.parametrize("tan_theta, mu, rolling", [(0.3, 0.2, True), (1.2, 0.2, False),
+                                                    (0.5, 0.5, True), (0.75, 0.2, False)])
+def test_sphere_on_incline_rolls_or_slides(tan_theta, mu, rolling):
+    """Without rolling resistance a sphere rolls without slipping for tan theta < 7/2 mu,
+    a = 5/7 g sin theta, and slides above, a = g (sin theta - mu cos theta) with spin-up
+    dw/dt = 5 mu g cos theta / (2 R)."""
+    theta = np.arctan(tan_theta)
+    t, x, w, g0 = _incline_run(theta, mu)
+    # fit over the second half (the tangential spring's start-up transient is damped)
+    sel = t > t[-1] / 2
+    a = 2.0 * np.polyfit(t[sel], x[sel], 2)[0]
+    if rolling:
+        expected = 5.0 / 7.0 * g0 * np.sin(theta)
+        # rolling without slip: the contact point is at rest, v_x = w_y R
+        assert np.isclose(np.polyfit(t[sel], w[sel], 1)[0] * 0.5, expected, rtol=1e-9)
+    else:
+        expected = g0 * (np.sin(theta) - mu * np.cos(theta))
+        alpha = np.polyfit(t[sel], w[sel], 1)[0]
+        assert np.isclose(alpha, 5.0 * mu * g0 * np.cos(theta) / (2.0 * 0.5), rtol=1e-9)
+    assert np.isclose(a, expected, rtol=1e-9)
+
+
+def _cluster(seed=3, vel=0.05, omega=0.1):
+    """A 4 x 4 x 4 cluster of touching grains in the middle of a large box (no periodic
+    contacts)."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(4) - 1.5
+    pos = np.stack(np.meshgrid(g, g, g), axis=-1).reshape(-1, 3) * 0.97
+    n = pos.shape[0]
+    d = rng.uniform(0.95, 1.05, n)
+    return GranularState(Box(14.0, 14.0, 14.0), pos, d, (rng.random(n) < 0.5).astype(int),
+                         density=[1.0, 1.4], velocities=rng.normal(0, vel, (n, 3)),
+                         omegas=rng.normal(0, omega, (n, 3)))
+
+
+def test_energy_conserved_without_damping_and_friction():
+    """Hooke springs, gravity and the floor, gamma = mu = 0: velocity Verlet keeps the energy
+    to O(dt^2) (no drift), and spins never change."""
+    st = _lattice_state(120, 5.0, 1.16, seed=4, z0=0.6, vel=0.02)
+    model = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.0)
+    grav = (0.0, 0.0, -0.005)
+
+    def energy(s):
+        return sum(kinetic_energy(s)) + potential_energy(s, model, grav, floor=0.0)
+
+    e0 = energy(st)
+    devs = []
+    dts = (0.04, 0.02, 0.01)
+    for dt in dts:
+        s = st
+        dev = 0.0
+        for _ in range(80):
+            s = run(s, model, dt=dt, n_steps=round(0.2 / dt), gravity=grav, floor=0.0)
+            dev = max(dev, abs(energy(s) - e0))
+        np.testing.assert_array_equal(s.omegas, st.omegas)
+        devs.append(dev)
+    assert len(s.contacts()[0]) > 20
+    assert devs[-1] < 1e-6 * abs(e0)
+    # second order: the largest deviation goes as dt^2 (a noisy maximum over a chaotic run)
+    order = np.polyfit(np.log(dts), np.log(devs), 1)[0]
+    assert 1.7 < order < 2.3
+
+
+@pytest.mark.parametrize("contact_torque", [True, False])
+def test_angular_momentum_of_a_free_cluster(contact_torque):
+    """Friction and damping on, no gravity or floor: linear momentum is conserved to
+    rounding; angular momentum too with the torque arm at the contact point, and not with
+    LAMMPS's classic arm R (it changes by (delta / r) del x F_t per contact)."""
+    st = _cluster()
+    # converging: many frictional collisions before the cluster flies apart
+    st.velocities -= 0.05 * st.positions
+    model = HookeHistory(kn=1.0, restitution=0.5, mu=0.5, contact_torque=contact_torque)
+    l0 = angular_momentum(st)
+    p0 = st.masses @ st.velocities
+    out = run(st, model, dt=0.02, n_steps=1000)
+    assert np.abs(out.omegas - st.omegas).max() > 1e-2
+    np.testing.assert_allclose(out.masses @ out.velocities, p0, rtol=0, atol=1e-13)
+    dl = np.abs(angular_momentum(out) - l0).max()
+    scale = np.abs(l0).max()
+    if contact_torque:
+        assert dl < 1e-12 * scale
+    else:
+        assert dl > 1e-6 * scale
+
+
+def test_coulomb_cap_on_every_contact_at_every_step():
+    """A pile on the floor under gravity tilted beyond the angle of friction flows: at every
+    step every pair and floor force, split into normal and tangential parts at the grains'
+    positions, has |F_t| <= mu |F_n|, and many contacts slide."""
+    mu = 0.3
+    st = _lattice_state(150, 5.0, 1.0, seed=6, z0=0.55, vel=0.02, omega=0.0)
+    model = HookeHistory(kn=1.0, restitution=0.5, mu=mu)
+    grav = (0.01 * np.sin(0.6), 0.0, -0.01 * np.cos(0.6))
+    h = st.box.to_matrix()
+    sliding = 0
+    for _ in range(150):
+        st = run(st, model, dt=0.02, n_steps=2, gravity=grav, floor=0.0, record=True)
+        pairs, fp, fw = st.last_pair_forces
+        d = st.positions[pairs[:, 0]] - st.positions[pairs[:, 1]]
+        d -= np.rint(d / np.diag(h)) * np.diag(h)
+        n = d / np.linalg.norm(d, axis=1)[:, None]
+        fn = np.sum(fp * n, axis=1)
+        ft = np.linalg.norm(fp - fn[:, None] * n, axis=1)
+        assert np.all(ft <= mu * np.abs(fn) * (1 + 1e-12) + 1e-300)
+        sliding += np.count_nonzero(ft > mu * np.abs(fn) * (1 - 1e-9))
+        ftw = np.linalg.norm(fw[:, :2], axis=1)
+        assert np.all(ftw <= mu * np.abs(fw[:, 2]) * (1 + 1e-12) + 1e-300)
+    assert sliding > 100
+
+
+def test_restart_is_bit_identical_and_input_unchanged():
+    st = _lattice_state(100, 5.0, 1.0, seed=7, z0=0.55)
+    before = st.positions.copy()
+    model = HookeHistory(kn=1.0, restitution=0.5, mu=0.4)
+    kw = dict(dt=0.02, gravity=(0, 0, -0.02), floor=0.0)
+    one = run(st, model, n_steps=300, **kw)
+    two = run(run(st, model, n_steps=120, **kw), model, n_steps=180, **kw)
+    np.testing.assert_array_equal(st.positions, before)
+    assert st.forces is None
+    for name in ("positions", "velocities", "omegas", "forces", "torques", "images"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+    assert one.step == two.step == 300
+
+
+def test_time_step_checked_against_contact_time():
+    st = _pair_state(0.1)
+    model = HookeHistory(kn=1.0, restitution=0.5)
+    meff = st.masses[0] / 2
+    tc = contact_time(1.0, model.tables(st.types, st.type_masses())[0][0, 2], meff)
+    run(st, model, dt=0.099 * tc, n_steps=1)
+    with pytest.raises(TimeStepError, match="t_c / 10"):
+        run(st, model, dt=0.101 * tc, n_steps=1)
+
+
+def test_history_survives_rebuilds_and_ends_with_contact():
+    """An oblique frictional collision: with a small skin the list is rebuilt during the
+    contact, and the outcome is the one without rebuilds (the history is carried by (i, j));
+    after the grains part, no contact and no history is left."""
+    st = _pair_state(0.1, omega=[[0.0, 0.0, 0.3], [0.0, 0.0, -0.1]])
+    st.positions[1, 1] = 0.4
+    model = HookeHistory(kn=1.0, restitution=0.7, mu=0.8)
+    mid = run(st, model, dt=0.01, n_steps=520, skin=1.0)
+    assert mid.list_builds == 0
+    pairs, shear = mid.contacts()
+    assert pairs.tolist() == [[0, 1]] and np.linalg.norm(shear) > 1e-3
+    wide = run(mid, model, dt=0.01, n_steps=600, skin=1.0)
+    small = run(mid, model, dt=0.01, n_steps=600, skin=0.01)
+    assert wide.list_builds == 0 and small.list_builds >= 3
+    assert np.abs(wide.omegas - st.omegas).max() > 1e-3
+    np.testing.assert_allclose(small.velocities, wide.velocities, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(small.omegas, wide.omegas, rtol=1e-12, atol=1e-15)
+    assert len(small.contacts()[0]) == 0
+    assert np.all(small._engine["hist"] == 0.0)
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="restitution"):
+        HookeHistory(gamma_n=0.1, restitution=0.5)
+    with pytest.raises(ValueError, match="mu"):
+        HookeHistory(mu=-1.0)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        HookeHistory(pair_params={("uncoated", "coated"): {"k": 1.0}})
+    with pytest.raises(ValueError, match="floor_tangential"):
+        HookeHistory(floor_tangential="x")
+    st = _pair_state(0.1)
+    with pytest.raises(ValueError, match="is not one of"):
+        run(st, HookeHistory(pair_params={("sand", "coated"): {"mu": 0.1}}), dt=0.01,
+            n_steps=1)

@@ -234,6 +234,7 @@ class GranularState:
         self.torques = None
         self.step = 0
         self.list_builds = 0
+        self.last_pair_forces = None
         self._engine = None
 
     @classmethod
@@ -372,7 +373,7 @@ def _raise(status, where):
 
 def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         gravity=(0.0, 0.0, 0.0), floor: float | None = None, skin: float = 0.3,
-        drag: float = 0.0, verbose: bool = False) -> GranularState:
+        drag: float = 0.0, verbose: bool = False, record: bool = False) -> GranularState:
     """Integrate ``n_steps`` velocity Verlet steps; returns a new state (``state`` is left
     unchanged).
 
@@ -388,6 +389,8 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         skin (float): Verlet skin [length], > 0.
         drag (float): background damping rate [1 / time] (force -m drag v), >= 0.
         verbose (bool): print the fraction of the contact time used.
+        record (bool): keep the contact forces of the last step in ``last_pair_forces``:
+            (pairs (K, 2), force on the first grain (K, 3), floor force per grain (N, 3)).
     """
     n_steps = check_int(n_steps, "n_steps", low=0)
     drag = check_real(drag, "drag", low=0.0)
@@ -397,20 +400,30 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         print(f"granular run: dt = {dt:.6g} = t_c / {tc / dt:.3g}")
     out = state.copy()
     zlo, zhi = _zlimits(out, floor)
+    carried = out._engine is not None
     e = _engine_for(out, skin, h, zlo, zhi)
-    setup = out.forces is None or state._engine is not e
+    # a state that carries its list and forces goes on bit for bit; otherwise the forces of
+    # the current state first, the history not advanced (LAMMPS's setup)
+    setup = out.forces is None or not carried
     f = np.zeros((out.n, 3)) if out.forces is None else out.forces
     tq = np.zeros((out.n, 3)) if out.torques is None else out.torques
-    start, nbr, code, hist, touch, status, builds = _kg.run_steps(
+    start, nbr, code, hist, touch, status, builds, rec, wrec = _kg.run_steps(
         out.positions, out.images, out.velocities, out.omegas, f, tq, 0.5 * out.diameters,
         masses, out.typeid, len(out.types), pair, wall, floor is not None,
         0.0 if floor is None else floor, g, h, skin, dt, n_steps, setup, e["start"], e["nbr"],
-        e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi, drag)
+        e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi, drag,
+        bool(record))
     _raise(status, "granular run")
     e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch)
     out._engine = e
     out.forces = f
     out.torques = tq
+    out.last_pair_forces = None
+    if record:
+        rows = np.repeat(np.arange(out.n), np.diff(start))
+        sel = touch != 0
+        out.last_pair_forces = (np.stack([rows[sel], nbr[sel]], axis=1), rec[sel],
+                                wrec.copy())
     out.step = state.step + n_steps
     out.list_builds = state.list_builds + int(builds)
     if not (np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))):
@@ -446,7 +459,8 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
     _kg.all_forces(pos, state.velocities, state.omegas, 0.5 * state.diameters, masses,
                    state.typeid, len(state.types), pair, wall, floor is not None,
                    0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
-                   touch, whist, wtouch, dt, False, f, tq)
+                   touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
+                   np.empty((0, 3)))
     return f, tq
 
 
@@ -463,6 +477,37 @@ def kinetic_energy(state: GranularState) -> tuple[float, float]:
     return et, er
 
 
+def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.0, 0.0),
+                     floor: float | None = None) -> float:
+    """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2 of the stored
+    history, pairs and floor) plus the gravitational -m g . r (r unwrapped) [energy]."""
+    _, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, 1e-12, 0.3, floor,
+                                                        gravity)
+    pos = state.positions.copy()
+    img = state.images.copy()
+    _wrapped(pos, img, h)
+    start, nbr, code, status = build_list(pos, state.diameters, h, 1.0, 0.0, True)
+    _raise(status, "potential_energy")
+    rows = np.repeat(np.arange(state.n), np.diff(start))
+    t = shift_table(h)
+    d = pos[nbr] + t[code] - pos[rows]
+    r = np.linalg.norm(d, axis=1)
+    s = 0.5 * (state.diameters[rows] + state.diameters[nbr])
+    q = state.typeid[rows] * len(state.types) + state.typeid[nbr]
+    e = 0.5 * float(np.sum(pair[q, _kg.KN] * (s - r) ** 2))
+    if floor is not None:
+        delta = np.maximum(0.5 * state.diameters - (pos[:, 2] - floor), 0.0)
+        e += 0.5 * float(np.sum(wall[state.typeid, _kg.KN] * delta**2))
+    if state._engine is not None:
+        en = state._engine
+        erow = np.repeat(np.arange(state.n), np.diff(en["start"]))
+        qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
+        e += 0.5 * float(np.sum(pair[qe, _kg.KT] * np.sum(en["hist"] ** 2, axis=1)))
+        e += 0.5 * float(np.sum(wall[state.typeid, _kg.KT] * np.sum(en["whist"] ** 2, axis=1)))
+    e -= float(np.sum(masses * (state.unwrapped_positions() @ g)))
+    return e
+
+
 def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
     """Total angular momentum sum m (r - origin) x v + I w [mass length^2 / time] (r
     unwrapped)."""
@@ -474,4 +519,4 @@ def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray
 
 __all__ = ["GranularState", "HookeHistory", "TimeStepError", "angular_momentum",
            "contact_forces", "contact_time", "gamma_from_restitution",
-           "kinetic_energy", "run"]
+           "kinetic_energy", "potential_energy", "run"]

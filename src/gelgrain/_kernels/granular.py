@@ -52,15 +52,17 @@ STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic
 
 @njit(**NJIT)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
-                hist, touch, dt, update, f, tq):
+                hist, touch, dt, update, f, tq, rec):
     """Add the contact forces and torques of every listed pair to ``f``, ``tq`` (N, 3).
 
     ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``). ``hist``
     (M, 3) and ``touch`` (M,) are the list entries' history, updated in place (``update``
-    False: the forces of the current history, LAMMPS's setup pass). Returns the number of
-    contacts."""
+    False: the forces of the current history, LAMMPS's setup pass). ``rec`` (M, 3) or (0, 3):
+    where it has a row per entry, the force on i of each entry (0 where not touching).
+    Returns the number of contacts."""
     n = pos.shape[0]
     ncontact = 0
+    record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
     for i in range(n):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -81,6 +83,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 hist[p, 0] = 0.0
                 hist[p, 1] = 0.0
                 hist[p, 2] = 0.0
+                if record:
+                    rec[p, 0] = 0.0
+                    rec[p, 1] = 0.0
+                    rec[p, 2] = 0.0
                 continue
             ncontact += 1
             q = si * nspecies + species[j]
@@ -157,6 +163,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             f[j, 0] -= fx
             f[j, 1] -= fy
             f[j, 2] -= fz
+            if record:
+                rec[p, 0] = fx
+                rec[p, 1] = fy
+                rec[p, 2] = fz
             tor1 = rinv * (dely * fs3 - delz * fs2)
             tor2 = rinv * (delz * fs1 - delx * fs3)
             tor3 = rinv * (delx * fs2 - dely * fs1)
@@ -177,13 +187,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
 
 @njit(**NJIT)
 def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, wtouch, dt,
-                 update, f, tq):
+                 update, f, tq, rec):
     """Add the forces and torques of a fixed plane z = ``zwall`` (grains above it) to ``f``,
     ``tq``, with LAMMPS ``fix wall/gran hooke/history ... zplane`` semantics (the wall has
     radius 0, velocity 0, m_eff = m_i); ``wparams`` (S, NPARAM) per species, ``whist`` (N, 3)
-    and ``wtouch`` (N,) the history of each grain's wall contact. Returns the contacts."""
+    and ``wtouch`` (N,) the history of each grain's wall contact; ``rec`` (N, 3) or (0, 3):
+    where given, each grain's floor force. Returns the contacts."""
     n = pos.shape[0]
     ncontact = 0
+    record = rec.shape[0] == n and n > 0
     for i in range(n):
         dz = pos[i, 2] - zwall
         radi = radius[i]
@@ -193,6 +205,10 @@ def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, 
             whist[i, 0] = 0.0
             whist[i, 1] = 0.0
             whist[i, 2] = 0.0
+            if record:
+                rec[i, 0] = 0.0
+                rec[i, 1] = 0.0
+                rec[i, 2] = 0.0
             continue
         ncontact += 1
         si = species[i]
@@ -261,6 +277,10 @@ def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, 
         f[i, 0] += fs1
         f[i, 1] += fs2
         f[i, 2] += fntot * n3 + fs3
+        if record:
+            rec[i, 0] = fs1
+            rec[i, 1] = fs2
+            rec[i, 2] = fntot * n3 + fs3
         # tau = -R (n x F_t)
         tq[i, 0] -= radi * (-n3 * fs2)
         tq[i, 1] -= radi * (n3 * fs1)
@@ -295,7 +315,7 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 @njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq):
+               tq, rec, wrec):
     """Zero ``f``, ``tq`` and add pair contacts, gravity m g and the floor (LAMMPS's order:
     pair, then the fixes in the order gravity, wall). Returns (pair, floor) contact counts."""
     n = pos.shape[0]
@@ -304,14 +324,14 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
             f[i, a] = 0.0
             tq[i, a] = 0.0
     npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
-                        code, t, hist, touch, dt, update, f, tq)
+                        code, t, hist, touch, dt, update, f, tq, rec)
     for i in range(n):
         for a in range(3):
             f[i, a] += mass[i] * gravity[a]
     nwall = 0
     if has_floor:
         nwall = floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist,
-                             wtouch, dt, update, f, tq)
+                             wtouch, dt, update, f, tq, wrec)
     return npair, nwall
 
 
@@ -363,22 +383,26 @@ def rebuild(pos, images, h, diam, skin, start, nbr, hist, touch, ref, zlo, zhi):
 @njit(**NJIT)
 def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
               has_floor, zwall, gravity, h, skin, dt, n_steps, setup, start, nbr, code, hist,
-              touch, ref, whist, wtouch, zlo, zhi, drag):
+              touch, ref, whist, wtouch, zlo, zhi, drag, record):
     """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
     displacements since the last build add up to ``skin``. ``setup``: first compute the
     forces of the current state without advancing the history (as LAMMPS does at the start of
-    a run). ``drag`` [1/time]: a background damping force -m drag v (0: none). Returns
-    (start, nbr, code, hist, touch, status, builds)."""
+    a run). ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
+    keep the pair and floor forces of the last step. Returns (start, nbr, code, hist, touch,
+    status, builds, rec (M, 3) pair forces on i, wrec (N, 3) floor forces; both (0, 3)
+    unless ``record``)."""
     n = pos.shape[0]
     dtf = 0.5 * dt
     diam = 2.0 * radius
     t = shift_table(h)
     builds = 0
+    rec = np.empty((nbr.shape[0] if record else 0, 3))
+    wrec = np.empty((n if record else 0, 3))
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq)
+                   f, tq, rec, wrec)
     skin2 = skin * skin
     for _ in range(n_steps):
         for i in range(n):
@@ -392,11 +416,13 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
             start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, skin, start,
                                                             nbr, hist, touch, ref, zlo, zhi)
             if status != 0:
-                return start, nbr, code, hist, touch, status, builds
+                return start, nbr, code, hist, touch, status, builds, rec, wrec
             builds += 1
+            if record:
+                rec = np.empty((nbr.shape[0], 3))
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
-                   f, tq)
+                   f, tq, rec, wrec)
         if drag > 0.0:
             for i in range(n):
                 for a in range(3):
@@ -407,4 +433,4 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
             for a in range(3):
                 vel[i, a] += dtfm * f[i, a]
                 omega[i, a] += dtirot * tq[i, a]
-    return start, nbr, code, hist, touch, 0, builds
+    return start, nbr, code, hist, touch, 0, builds, rec, wrec
