@@ -395,3 +395,59 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="is not one of"):
         run(st, HookeHistory(pair_params={("sand", "coated"): {"mu": 0.1}}), dt=0.01,
             n_steps=1)
+
+
+def _ball_on_floor(theta=0.0, v0=0.0, g0=1e-3):
+    r = 0.5
+    m = np.pi / 6.0
+    delta = m * g0 * np.cos(theta)
+    st = GranularState(Box(10.0, 10.0, 10.0), [[0.0, 0.0, r - delta]], [2 * r], [0],
+                       velocities=[[v0, 0.0, 0.0]], omegas=[[0.0, v0 / r, 0.0]])
+    return st, (g0 * np.sin(theta), 0.0, -g0 * np.cos(theta))
+
+
+ROLL = dict(kn=1.0, restitution=0.3, mu=0.5, k_roll=1.0, gamma_roll=1.0)
+
+
+def test_rolling_resistance_stops_a_ball_where_predicted():
+    """A ball rolling on the floor with rolling friction mu_r: the resistive torque
+    mu_r m g R takes (7/10) m v0^2 in a distance s = 7 v0^2 / (10 mu_r g); then it rests."""
+    v0, mu_r = 0.02, 0.02
+    st, grav = _ball_on_floor(v0=v0)
+    model = HookeHistory(mu_roll=mu_r, **ROLL)
+    out = run(st, model, dt=0.02, n_steps=80000, gravity=grav, floor=0.0)
+    s = out.unwrapped_positions()[0, 0]
+    assert np.isclose(s, 7.0 * v0**2 / (10.0 * mu_r * 1e-3), rtol=1e-3)
+    assert abs(out.velocities[0, 0]) < 1e-6 * v0
+    # without rolling resistance it rolls on at v0
+    free = run(st, HookeHistory(**{**ROLL, "k_roll": 0.0, "gamma_roll": 0.0}), dt=0.02,
+               n_steps=2000, gravity=grav, floor=0.0)
+    assert np.isclose(free.velocities[0, 0], v0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("tan_theta", [0.05, 0.2])
+def test_rolling_resistance_on_incline(tan_theta):
+    """On a plane tilted by theta a ball with mu_r = 0.1 comes to rest for tan theta < mu_r,
+    held by the springs (k_t xi_t = m g sin theta at the contact, and R k_r xi_r = R m g
+    sin theta the rolling torque), and rolls with a = 5/7 g (sin theta - mu_r cos theta)
+    above."""
+    mu_r = 0.1
+    theta = np.arctan(tan_theta)
+    st, grav = _ball_on_floor(theta)
+    model = HookeHistory(mu_roll=mu_r, **ROLL)
+    if tan_theta < mu_r:
+        out = run(st, model, dt=0.02, n_steps=6000, gravity=grav, floor=0.0)
+        load = st.masses[0] * 1e-3 * np.sin(theta)
+        xi = out._engine["whist"][0]
+        np.testing.assert_allclose(xi, [load / (2.0 / 7.0), 0, 0, load / 1.0, 0, 0],
+                                   rtol=1e-9, atol=1e-15)
+        assert np.abs(out.velocities).max() < 1e-13
+        return
+    xs = []
+    for _ in range(40):
+        st = run(st, model, dt=0.02, n_steps=100, gravity=grav, floor=0.0)
+        xs.append(st.unwrapped_positions()[0, 0])
+    t = 2.0 * np.arange(1, 41)
+    sel = t > 40
+    a = 2.0 * np.polyfit(t[sel], np.array(xs)[sel], 2)[0]
+    assert np.isclose(a, 5.0 / 7.0 * 1e-3 * (np.sin(theta) - mu_r * np.cos(theta)), rtol=1e-6)

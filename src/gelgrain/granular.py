@@ -32,7 +32,7 @@ from ._validate import check_int, check_real, convert_array
 from .box import Box
 from .errors import GelgrainError, raise_for_status
 
-PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu")
+PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "mu_roll")
 
 
 class TimeStepError(GelgrainError, ValueError):
@@ -75,6 +75,12 @@ class HookeHistory:
             gamma_n, so another e); exclusive with ``gamma_n``.
         gamma_t (float | None): tangential damping rate [1 / time]; None: gamma_n / 2.
         mu (float): Coulomb friction coefficient, >= 0.
+        k_roll, gamma_roll, mu_roll (float): rolling resistance (LAMMPS ``rolling sds``):
+            the torque R_eff n x F_r with F_r = -k_roll xi_r - gamma_roll v_r capped at
+            mu_roll |F_n|, v_r = R_eff (w_i - w_j) x n the rolling velocity and xi_r its
+            history [energy / length^2, force time / length, dimensionless]; off (0) by
+            default. A sphere on a plane tilted by theta then stays put for tan theta <
+            min(mu, mu_roll) (R_eff = R on the floor, R/2 between equal grains).
         contact_torque (bool): lever arm R - delta/2 (the contact point, conserves angular
             momentum) instead of R (LAMMPS's classic styles).
         pair_params (mapping): {(type_a, type_b): {name: value}} overrides of ``kn``, ``kt``,
@@ -93,6 +99,9 @@ class HookeHistory:
     restitution: float | None = None
     gamma_t: float | None = None
     mu: float = 0.5
+    k_roll: float = 0.0
+    gamma_roll: float = 0.0
+    mu_roll: float = 0.0
     contact_torque: bool = False
     pair_params: Mapping = field(default_factory=dict)
     floor_params: Mapping = field(default_factory=dict)
@@ -113,7 +122,8 @@ class HookeHistory:
 
     def _base(self):
         return {"kn": self.kn, "kt": self.kt, "gamma_n": self.gamma_n,
-                "restitution": self.restitution, "gamma_t": self.gamma_t, "mu": self.mu}
+                "restitution": self.restitution, "gamma_t": self.gamma_t, "mu": self.mu,
+                "k_roll": self.k_roll, "gamma_roll": self.gamma_roll, "mu_roll": self.mu_roll}
 
     @staticmethod
     def _checked(over, where):
@@ -150,7 +160,10 @@ class HookeHistory:
         if gt is not None:
             gt = check_real(gt, f"{where}: gamma_t", low=0.0)
         mu = check_real(p["mu"], f"{where}: mu", low=0.0)
-        return {"kn": kn, "kt": kt, "gamma_n": gn, "restitution": e, "gamma_t": gt, "mu": mu}
+        roll = {name: check_real(p[name], f"{where}: {name}", low=0.0)
+                for name in ("k_roll", "gamma_roll", "mu_roll")}
+        return {"kn": kn, "kt": kt, "gamma_n": gn, "restitution": e, "gamma_t": gt, "mu": mu,
+                **roll}
 
     def _row(self, p, meff):
         gn = p["gamma_n"]
@@ -158,7 +171,8 @@ class HookeHistory:
             gn = gamma_from_restitution(p["restitution"], p["kn"], meff)
         gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
         return [p["kn"], p["kt"], gn, gt, p["mu"], 1.0 if self.contact_torque else 0.0,
-                1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0]
+                1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0,
+                p["k_roll"], p["gamma_roll"], p["mu_roll"]]
 
     def tables(self, types, ref_mass):
         """(S * S, NPARAM) pair table and (S, NPARAM) floor table for the type names
@@ -290,7 +304,7 @@ class GranularState:
         e = self._engine
         rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
         sel = e["touch"] != 0
-        return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel].copy()
+        return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel, :3].copy()
 
 
 def _zlimits(state, floor):
@@ -351,8 +365,8 @@ def _engine_for(state, skin, h, zlo, zhi):
     n = state.n
     empty = np.zeros(n + 1, np.int64)
     if e is None:
-        e = {"start": empty, "nbr": np.empty(0, np.int64), "hist": np.empty((0, 3)),
-             "touch": np.empty(0, np.int8), "whist": np.zeros((n, 3)),
+        e = {"start": empty, "nbr": np.empty(0, np.int64), "hist": np.empty((0, _kg.NHIST)),
+             "touch": np.empty(0, np.int8), "whist": np.zeros((n, _kg.NHIST)),
              "wtouch": np.zeros(n, np.int8)}
     ref = np.empty((n, 3))
     start, nbr, code, hist, touch, status = _kg.rebuild(
@@ -450,9 +464,9 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
             _raise(_kg.STATUS_LEFT_BOX, "contact_forces")
         start, nbr, code, status = build_list(pos, state.diameters, h, 1.0, 0.0, True)
         _raise(status, "contact_forces")
-        hist = np.zeros((nbr.shape[0], 3))
+        hist = np.zeros((nbr.shape[0], _kg.NHIST))
         touch = np.zeros(nbr.shape[0], np.int8)
-        whist = np.zeros((state.n, 3))
+        whist = np.zeros((state.n, _kg.NHIST))
         wtouch = np.zeros(state.n, np.int8)
     f = np.empty((state.n, 3))
     tq = np.empty((state.n, 3))
@@ -479,8 +493,9 @@ def kinetic_energy(state: GranularState) -> tuple[float, float]:
 
 def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.0, 0.0),
                      floor: float | None = None) -> float:
-    """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2 of the stored
-    history, pairs and floor) plus the gravitational -m g . r (r unwrapped) [energy]."""
+    """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2 and k_roll
+    |xi_r|^2 / 2 of the stored history, pairs and floor) plus the gravitational -m g . r (r
+    unwrapped) [energy]."""
     _, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, 1e-12, 0.3, floor,
                                                         gravity)
     pos = state.positions.copy()
@@ -502,8 +517,10 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         en = state._engine
         erow = np.repeat(np.arange(state.n), np.diff(en["start"]))
         qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
-        e += 0.5 * float(np.sum(pair[qe, _kg.KT] * np.sum(en["hist"] ** 2, axis=1)))
-        e += 0.5 * float(np.sum(wall[state.typeid, _kg.KT] * np.sum(en["whist"] ** 2, axis=1)))
+        for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR)):
+            e += 0.5 * float(np.sum(pair[qe, kcol] * np.sum(en["hist"][:, col] ** 2, axis=1)))
+            e += 0.5 * float(np.sum(wall[state.typeid, kcol]
+                                    * np.sum(en["whist"][:, col] ** 2, axis=1)))
     e -= float(np.sum(masses * (state.unwrapped_positions() @ g)))
     return e
 

@@ -16,15 +16,20 @@ Torques: tau_i = -l_i n x F_t, tau_j = -l_j n x F_t with lever arms l = R (LAMMP
 styles; angular momentum then changes by (delta / r) del x F_t per contact) or l = R - delta/2
 (the contact point, as LAMMPS ``pair granular``: angular momentum is conserved).
 
-History lives per entry of the half list (``hist`` (M, 3), ``touch`` (M,)); a pair that stops
+Rolling resistance (``k_r``, ``gamma_r``, ``mu_r``; LAMMPS ``rolling sds``, off where k_r =
+gamma_r = 0) adds a torque from the rolling velocity R_eff (w_i - w_j) x n, R_eff = R_i R_j /
+(R_i + R_j) (R_i on the floor), see :func:`_rolling`.
+
+History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
 touching forgets it. :func:`transfer_history` carries it from one list to the next by matching
 (i, j) (the half list from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with
 i < j, so the key is unique). Parameters per pair of species are rows of a flat table
-``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact point),
-and for the floor's table a last column WALL_KT: 0 for the law above, 1 for the floor of
-LAMMPS 22 Jul 2025 (``fix wall/gran hooke/history``, through its GranularModel classic path,
-scales the tangential spring by the contact radius a = sqrt(delta R), and rescales the
-history on slip with the unscaled k_t; its ``pair gran/hooke/history`` does not).
+``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
+point), k_r, gamma_r, mu_r (rolling), and for the floor's table the column WALL_KT: 0 for the
+law above, 1 for the floor of LAMMPS 22 Jul 2025 (``fix wall/gran hooke/history``, through
+its GranularModel classic path, scales the tangential spring by the contact radius a =
+sqrt(delta R), and rescales the history on slip with the unscaled k_t; its ``pair
+gran/hooke/history`` does not).
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .._config import NJIT
+from .._config import NJIT, NJIT_NP
 from .box import wrap_positions_serial
 from .cells import build_list, pair_bound2, shift_table, top_two
 
@@ -43,7 +48,13 @@ GT = 3
 MU = 4
 ARM = 5
 WALL_KT = 6
-NPARAM = 7
+KR = 7
+GR = 8
+MUR = 9
+NPARAM = 10
+NHIST = 6  # tangential displacement (3), rolling displacement (3)
+
+EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
 
 INERTIA = 0.4  # I = 2/5 m R^2 (solid sphere; LAMMPS fix nve/sphere)
 
@@ -80,9 +91,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             radsum = radi + radj
             if rsq >= radsum * radsum:
                 touch[p] = 0
-                hist[p, 0] = 0.0
-                hist[p, 1] = 0.0
-                hist[p, 2] = 0.0
+                for c in range(NHIST):
+                    hist[p, c] = 0.0
                 if record:
                     rec[p, 0] = 0.0
                     rec[p, 1] = 0.0
@@ -182,7 +192,74 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             tq[j, 0] -= armj * tor1
             tq[j, 1] -= armj * tor2
             tq[j, 2] -= armj * tor3
+            kr = params[q, KR]
+            gr = params[q, GR]
+            if kr > 0.0 or gr > 0.0:
+                reff = radi * radj / radsum
+                t1, t2, t3 = _rolling(hist, p, delx * rinv, dely * rinv, delz * rinv, reff,
+                                      omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1],
+                                      omega[i, 2] - omega[j, 2], kr, gr,
+                                      params[q, MUR] * abs(ccel * r), dt, update)
+                tq[i, 0] += t1
+                tq[i, 1] += t2
+                tq[i, 2] += t3
+                tq[j, 0] -= t1
+                tq[j, 1] -= t2
+                tq[j, 2] -= t3
     return ncontact
+
+
+@njit(**NJIT_NP)
+def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
+    """Rolling resistance of one contact (LAMMPS ``pair granular ... rolling sds``): the
+    rolling velocity v_r = R_eff (w_i - w_j) x n accumulates in the history columns 3..5
+    (re-projected into the tangent plane at constant length), F_r = -k_r xi_r - gamma_r v_r
+    capped at mu_r |F_n| (xi_r rescaled on slip); returns the torque R_eff n x F_r on i (-it
+    on j)."""
+    vr1 = reff * (w2 * n3 - w3 * n2)
+    vr2 = reff * (w3 * n1 - w1 * n3)
+    vr3 = reff * (w1 * n2 - w2 * n1)
+    h1 = hist[p, 3]
+    h2 = hist[p, 4]
+    h3 = hist[p, 5]
+    if update:
+        rolldotn = h1 * n1 + h2 * n2 + h3 * n3
+        if abs(rolldotn) * kr > EPSILON * frcrit:
+            rollmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+            h1 -= rolldotn * n1
+            h2 -= rolldotn * n2
+            h3 -= rolldotn * n3
+            prjmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+            sc = rollmag / prjmag if prjmag > 0.0 else 0.0
+            h1 *= sc
+            h2 *= sc
+            h3 *= sc
+        h1 += dt * vr1
+        h2 += dt * vr2
+        h3 += dt * vr3
+    fr1 = -kr * h1 - gr * vr1
+    fr2 = -kr * h2 - gr * vr2
+    fr3 = -kr * h3 - gr * vr3
+    magfr = np.sqrt(fr1 * fr1 + fr2 * fr2 + fr3 * fr3)
+    if magfr > frcrit:
+        rollmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+        if rollmag != 0.0 and kr > 0.0:
+            c = frcrit / magfr
+            fr1 *= c
+            fr2 *= c
+            fr3 *= c
+            h1 = -(fr1 + gr * vr1) / kr
+            h2 = -(fr2 + gr * vr2) / kr
+            h3 = -(fr3 + gr * vr3) / kr
+        else:
+            fr1 = 0.0
+            fr2 = 0.0
+            fr3 = 0.0
+    hist[p, 3] = h1
+    hist[p, 4] = h2
+    hist[p, 5] = h3
+    return (reff * (n2 * fr3 - n3 * fr2), reff * (n3 * fr1 - n1 * fr3),
+            reff * (n1 * fr2 - n2 * fr1))
 
 
 @njit(**NJIT)
@@ -202,9 +279,8 @@ def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, 
         rsq = dz * dz
         if not rsq < radi * radi:
             wtouch[i] = 0
-            whist[i, 0] = 0.0
-            whist[i, 1] = 0.0
-            whist[i, 2] = 0.0
+            for c in range(NHIST):
+                whist[i, c] = 0.0
             if record:
                 rec[i, 0] = 0.0
                 rec[i, 1] = 0.0
@@ -284,6 +360,15 @@ def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, 
         # tau = -R (n x F_t)
         tq[i, 0] -= radi * (-n3 * fs2)
         tq[i, 1] -= radi * (n3 * fs1)
+        kr = wparams[si, KR]
+        gr = wparams[si, GR]
+        if kr > 0.0 or gr > 0.0:
+            t1, t2, t3 = _rolling(whist, i, 0.0, 0.0, n3, radi, omega[i, 0], omega[i, 1],
+                                  omega[i, 2], kr, gr, wparams[si, MUR] * abs(fntot), dt,
+                                  update)
+            tq[i, 0] += t1
+            tq[i, 1] += t2
+            tq[i, 2] += t3
     return ncontact
 
 
@@ -294,7 +379,7 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
     touching, a new pair starts from zero."""
     n = start2.shape[0] - 1
     m2 = nbr2.shape[0]
-    hist2 = np.zeros((m2, 3))
+    hist2 = np.zeros((m2, NHIST))
     touch2 = np.zeros(m2, np.int8)
     for i in range(n):
         lo = start[i]
@@ -305,9 +390,8 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
                 if nbr[q] == j:
                     if touch[q] != 0:
                         touch2[p] = 1
-                        hist2[p, 0] = hist[q, 0]
-                        hist2[p, 1] = hist[q, 1]
-                        hist2[p, 2] = hist[q, 2]
+                        for c in range(NHIST):
+                            hist2[p, c] = hist[q, c]
                     break
     return hist2, touch2
 
