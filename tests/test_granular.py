@@ -451,3 +451,41 @@ def test_rolling_resistance_on_incline(tan_theta):
     sel = t > 40
     a = 2.0 * np.polyfit(t[sel], np.array(xs)[sel], 2)[0]
     assert np.isclose(a, 5.0 / 7.0 * 1e-3 * (np.sin(theta) - mu_r * np.cos(theta)), rtol=1e-6)
+
+
+def test_coated_well_force_is_minus_gradient_and_conserves_energy():
+    """Coated pairs out of contact attract, -k_att (r - s) for s <= r < r_c s (the engine's
+    pair formula): forces match -dU/dx by central differences, and without damping and
+    friction a bound pair's energy is conserved."""
+    well = {("coated", "coated"): {"k_att": 0.05, "r_c": 1.1}}
+    model = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.0, pair_params=well)
+    rng = np.random.default_rng(8)
+    st = _cluster(seed=8, vel=0.0, omega=0.0)
+    st.positions = st.positions * 1.07 + rng.normal(0, 0.02, st.positions.shape)
+    st.typeid[:] = (rng.random(st.n) < 0.7).astype(np.int64)
+    f, _ = contact_forces(st, model)
+    # the well is in use, and only between coated grains
+    p = st.positions
+    d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    s = 0.5 * (st.diameters[:, None] + st.diameters[None])
+    cc = (st.typeid[:, None] == 1) & (st.typeid[None] == 1)
+    assert np.count_nonzero(np.triu(cc & (d > s) & (d < 1.1 * s), 1)) > 20
+    h = 1e-6
+    for i in rng.choice(st.n, 8, replace=False):
+        for a in range(3):
+            plus, minus = st.copy(), st.copy()
+            plus.positions[i, a] += h
+            minus.positions[i, a] -= h
+            num = -(potential_energy(plus, model) - potential_energy(minus, model)) / (2 * h)
+            assert abs(num - f[i, a]) < 1e-7, (i, a, num, f[i, a])
+    # two coated grains just outside contact, pulled together, bounce in the well
+    pair = _pair_state(0.0, types=(1, 1))
+    pair.positions[1, 0] = pair.positions[0, 0] + 1.06
+    out, es, ds = pair, [], []
+    for _ in range(50):
+        out = run(out, model, dt=0.02, n_steps=40)
+        es.append(sum(kinetic_energy(out)) + potential_energy(out, model))
+        ds.append(out.positions[1, 0] - out.positions[0, 0])
+    depth = 0.5 * 0.05 * 0.06**2  # the well's energy at the start
+    assert np.ptp(es) < 1e-3 * depth
+    assert min(ds) < 1.0 and max(ds) < 1.1

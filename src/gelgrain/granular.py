@@ -32,7 +32,8 @@ from ._validate import check_int, check_real, convert_array
 from .box import Box
 from .errors import GelgrainError, raise_for_status
 
-PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "mu_roll")
+PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "mu_roll",
+               "k_att", "r_c")
 
 
 class TimeStepError(GelgrainError, ValueError):
@@ -81,6 +82,11 @@ class HookeHistory:
             history [energy / length^2, force time / length, dimensionless]; off (0) by
             default. A sphere on a plane tilted by theta then stays put for tan theta <
             min(mu, mu_roll) (R_eff = R on the floor, R/2 between equal grains).
+        k_att (float): stiffness of the attractive well [energy / length^2] between grains
+            out of contact, s <= r < r_c s (the paper's coated pairs; set it per pair of
+            types with ``pair_params``, e.g. {("coated", "coated"): {"k_att": 0.05}}); 0: no
+            well. Not applied to the floor.
+        r_c (float): the well's reach in units of s = (d_i + d_j) / 2, > 1.
         contact_torque (bool): lever arm R - delta/2 (the contact point, conserves angular
             momentum) instead of R (LAMMPS's classic styles).
         pair_params (mapping): {(type_a, type_b): {name: value}} overrides of ``kn``, ``kt``,
@@ -102,6 +108,8 @@ class HookeHistory:
     k_roll: float = 0.0
     gamma_roll: float = 0.0
     mu_roll: float = 0.0
+    k_att: float = 0.0
+    r_c: float = 1.05
     contact_torque: bool = False
     pair_params: Mapping = field(default_factory=dict)
     floor_params: Mapping = field(default_factory=dict)
@@ -123,7 +131,8 @@ class HookeHistory:
     def _base(self):
         return {"kn": self.kn, "kt": self.kt, "gamma_n": self.gamma_n,
                 "restitution": self.restitution, "gamma_t": self.gamma_t, "mu": self.mu,
-                "k_roll": self.k_roll, "gamma_roll": self.gamma_roll, "mu_roll": self.mu_roll}
+                "k_roll": self.k_roll, "gamma_roll": self.gamma_roll, "mu_roll": self.mu_roll,
+                "k_att": self.k_att, "r_c": self.r_c}
 
     @staticmethod
     def _checked(over, where):
@@ -162,8 +171,10 @@ class HookeHistory:
         mu = check_real(p["mu"], f"{where}: mu", low=0.0)
         roll = {name: check_real(p[name], f"{where}: {name}", low=0.0)
                 for name in ("k_roll", "gamma_roll", "mu_roll")}
+        k_att = check_real(p["k_att"], f"{where}: k_att", low=0.0)
+        r_c = check_real(p["r_c"], f"{where}: r_c", low=1.0, low_open=True)
         return {"kn": kn, "kt": kt, "gamma_n": gn, "restitution": e, "gamma_t": gt, "mu": mu,
-                **roll}
+                **roll, "k_att": k_att, "r_c": r_c}
 
     def _row(self, p, meff):
         gn = p["gamma_n"]
@@ -172,7 +183,7 @@ class HookeHistory:
         gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
         return [p["kn"], p["kt"], gn, gt, p["mu"], 1.0 if self.contact_torque else 0.0,
                 1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0,
-                p["k_roll"], p["gamma_roll"], p["mu_roll"]]
+                p["k_roll"], p["gamma_roll"], p["mu_roll"], p["k_att"], p["r_c"]]
 
     def tables(self, types, ref_mass):
         """(S * S, NPARAM) pair table and (S, NPARAM) floor table for the type names
@@ -198,6 +209,7 @@ class HookeHistory:
                            "floor_params")
         for a in range(s):
             wall[a] = self._row(pw, ref_mass[a])
+            wall[a, _kg.KA] = 0.0
 
         return pair, wall
 
@@ -357,10 +369,11 @@ def _prepare(state, model, dt, skin, floor, gravity):
     return dt, skin, g, h, masses, pair, wall, floor, tc
 
 
-def _engine_for(state, skin, h, zlo, zhi):
-    """The state's list and history, (re)built when absent or built with another skin."""
+def _engine_for(state, factor, skin, h, zlo, zhi):
+    """The state's list and history, (re)built when absent or built with another skin or
+    cutoff factor."""
     e = state._engine
-    if e is not None and e["skin"] == skin:
+    if e is not None and e["skin"] == skin and e["factor"] == factor:
         return e
     n = state.n
     empty = np.zeros(n + 1, np.int64)
@@ -370,11 +383,18 @@ def _engine_for(state, skin, h, zlo, zhi):
              "wtouch": np.zeros(n, np.int8)}
     ref = np.empty((n, 3))
     start, nbr, code, hist, touch, status = _kg.rebuild(
-        state.positions, state.images, h, state.diameters, skin, e["start"], e["nbr"],
+        state.positions, state.images, h, state.diameters, factor, skin, e["start"], e["nbr"],
         e["hist"], e["touch"], ref, zlo, zhi)
     _raise(status, "granular list build")
     return {"start": start, "nbr": nbr, "code": code, "hist": hist, "touch": touch,
-            "ref": ref, "whist": e["whist"], "wtouch": e["wtouch"], "skin": skin}
+            "ref": ref, "whist": e["whist"], "wtouch": e["wtouch"], "skin": skin,
+            "factor": factor}
+
+
+def _list_factor(pair):
+    """The list's cutoff factor on s: the largest well reach, or 1 (contacts only)."""
+    wells = pair[:, _kg.KA] > 0
+    return float(max(1.0, pair[wells, _kg.RC].max())) if np.any(wells) else 1.0
 
 
 def _raise(status, where):
@@ -414,8 +434,11 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         print(f"granular run: dt = {dt:.6g} = t_c / {tc / dt:.3g}")
     out = state.copy()
     zlo, zhi = _zlimits(out, floor)
-    carried = out._engine is not None
-    e = _engine_for(out, skin, h, zlo, zhi)
+    # the stored forces hold for the same model, gravity and floor
+    key = (pair.tobytes(), wall.tobytes(), g.tobytes(), floor)
+    carried = out._engine is not None and out._engine.get("key") == key
+    factor = _list_factor(pair)
+    e = _engine_for(out, factor, skin, h, zlo, zhi)
     # a state that carries its list and forces goes on bit for bit; otherwise the forces of
     # the current state first, the history not advanced (LAMMPS's setup)
     setup = out.forces is None or not carried
@@ -424,11 +447,11 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     start, nbr, code, hist, touch, status, builds, rec, wrec = _kg.run_steps(
         out.positions, out.images, out.velocities, out.omegas, f, tq, 0.5 * out.diameters,
         masses, out.typeid, len(out.types), pair, wall, floor is not None,
-        0.0 if floor is None else floor, g, h, skin, dt, n_steps, setup, e["start"], e["nbr"],
-        e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi, drag,
-        bool(record))
+        0.0 if floor is None else floor, g, h, factor, skin, dt, n_steps, setup, e["start"],
+        e["nbr"], e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi,
+        drag, bool(record))
     _raise(status, "granular run")
-    e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch)
+    e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
     out._engine = e
     out.forces = f
     out.torques = tq
@@ -462,7 +485,8 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
     else:
         if not _kg.z_range_ok(_wrapped(pos, img, h), zlo, zhi):
             _raise(_kg.STATUS_LEFT_BOX, "contact_forces")
-        start, nbr, code, status = build_list(pos, state.diameters, h, 1.0, 0.0, True)
+        start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
+                                              True)
         _raise(status, "contact_forces")
         hist = np.zeros((nbr.shape[0], _kg.NHIST))
         touch = np.zeros(nbr.shape[0], np.int8)
@@ -501,7 +525,8 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     pos = state.positions.copy()
     img = state.images.copy()
     _wrapped(pos, img, h)
-    start, nbr, code, status = build_list(pos, state.diameters, h, 1.0, 0.0, True)
+    start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
+                                          True)
     _raise(status, "potential_energy")
     rows = np.repeat(np.arange(state.n), np.diff(start))
     t = shift_table(h)
@@ -509,7 +534,11 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     r = np.linalg.norm(d, axis=1)
     s = 0.5 * (state.diameters[rows] + state.diameters[nbr])
     q = state.typeid[rows] * len(state.types) + state.typeid[nbr]
-    e = 0.5 * float(np.sum(pair[q, _kg.KN] * (s - r) ** 2))
+    inside = r < s
+    e = 0.5 * float(np.sum(pair[q[inside], _kg.KN] * (s - r)[inside] ** 2))
+    # the well, as the engine's pair formula (not shifted: u = k_att/2 (r - s)^2 inside it)
+    well = ~inside & (r < pair[q, _kg.RC] * s)
+    e += 0.5 * float(np.sum(pair[q[well], _kg.KA] * (r - s)[well] ** 2))
     if floor is not None:
         delta = np.maximum(0.5 * state.diameters - (pos[:, 2] - floor), 0.0)
         e += 0.5 * float(np.sum(wall[state.typeid, _kg.KN] * delta**2))

@@ -18,18 +18,21 @@ styles; angular momentum then changes by (delta / r) del x F_t per contact) or l
 
 Rolling resistance (``k_r``, ``gamma_r``, ``mu_r``; LAMMPS ``rolling sds``, off where k_r =
 gamma_r = 0) adds a torque from the rolling velocity R_eff (w_i - w_j) x n, R_eff = R_i R_j /
-(R_i + R_j) (R_i on the floor), see :func:`_rolling`.
+(R_i + R_j) (R_i on the floor), see :func:`_rolling`. Pairs of types with a well (k_att > 0,
+typically coated-coated) attract with the engine's pair formula
+(:func:`gelgrain._kernels.pair.pair_terms`: -k_att (r - s) for s <= r < r_c s) when not in
+contact; in contact they are frictional as any other.
 
 History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
 touching forgets it. :func:`transfer_history` carries it from one list to the next by matching
 (i, j) (the half list from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with
 i < j, so the key is unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
-point), k_r, gamma_r, mu_r (rolling), and for the floor's table the column WALL_KT: 0 for the
-law above, 1 for the floor of LAMMPS 22 Jul 2025 (``fix wall/gran hooke/history``, through
-its GranularModel classic path, scales the tangential spring by the contact radius a =
-sqrt(delta R), and rescales the history on slip with the unscaled k_t; its ``pair
-gran/hooke/history`` does not).
+point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the floor's table the
+column WALL_KT: 0 for the law above, 1 for the floor of LAMMPS 22 Jul 2025 (``fix wall/gran
+hooke/history``, through its GranularModel classic path, scales the tangential spring by the
+contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
+``pair gran/hooke/history`` does not).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from numba import njit
 from .._config import NJIT, NJIT_NP
 from .box import wrap_positions_serial
 from .cells import build_list, pair_bound2, shift_table, top_two
+from .pair import pair_terms
 
 KN = 0
 KT = 1
@@ -51,7 +55,9 @@ WALL_KT = 6
 KR = 7
 GR = 8
 MUR = 9
-NPARAM = 10
+KA = 10
+RC = 11
+NPARAM = 12
 NHIST = 6  # tangential displacement (3), rolling displacement (3)
 
 EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
@@ -93,10 +99,27 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 touch[p] = 0
                 for c in range(NHIST):
                     hist[p, c] = 0.0
+                fw = 0.0
+                q = si * nspecies + species[j]
+                ka = params[q, KA]
+                if ka > 0.0:
+                    rc = params[q, RC]
+                    lim = rc * radsum
+                    if rsq < lim * lim:
+                        # the coated pairs' well, the engine's pair formula
+                        r = np.sqrt(rsq)
+                        _, du, _ = pair_terms(r, radsum, params[q, KN], ka, rc, False)
+                        fw = -du / r
+                        f[i, 0] += fw * delx
+                        f[i, 1] += fw * dely
+                        f[i, 2] += fw * delz
+                        f[j, 0] -= fw * delx
+                        f[j, 1] -= fw * dely
+                        f[j, 2] -= fw * delz
                 if record:
-                    rec[p, 0] = 0.0
-                    rec[p, 1] = 0.0
-                    rec[p, 2] = 0.0
+                    rec[p, 0] = fw * delx
+                    rec[p, 1] = fw * dely
+                    rec[p, 2] = fw * delz
                 continue
             ncontact += 1
             q = si * nspecies + species[j]
@@ -447,14 +470,14 @@ def z_range_ok(pos, zlo, zhi):
 
 
 @njit(**NJIT)
-def rebuild(pos, images, h, diam, skin, start, nbr, hist, touch, ref, zlo, zhi):
-    """Wrap the grains, build the half list (cutoff (d_i + d_j)/2 + ``skin``) and carry the
-    history over; ``ref`` becomes the positions. Returns (start, nbr, code, hist, touch,
-    status)."""
+def rebuild(pos, images, h, diam, factor, skin, start, nbr, hist, touch, ref, zlo, zhi):
+    """Wrap the grains, build the half list (cutoff ``factor`` (d_i + d_j)/2 + ``skin``,
+    ``factor`` the largest well r_c or 1) and carry the history over; ``ref`` becomes the
+    positions. Returns (start, nbr, code, hist, touch, status)."""
     wrap_positions_serial(pos, images, h)
     if not z_range_ok(pos, zlo, zhi):
         return start, nbr, np.empty(0, np.int8), hist, touch, STATUS_LEFT_BOX
-    start2, nbr2, code2, status = build_list(pos, diam, h, 1.0, skin, True)
+    start2, nbr2, code2, status = build_list(pos, diam, h, factor, skin, True)
     if status != 0:
         return start, nbr, code2, hist, touch, status
     hist2, touch2 = transfer_history(start, nbr, hist, touch, start2, nbr2)
@@ -466,7 +489,8 @@ def rebuild(pos, images, h, diam, skin, start, nbr, hist, touch, ref, zlo, zhi):
 
 @njit(**NJIT)
 def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
-              has_floor, zwall, gravity, h, skin, dt, n_steps, setup, start, nbr, code, hist,
+              has_floor, zwall, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
+              hist,
               touch, ref, whist, wtouch, zlo, zhi, drag, record):
     """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
@@ -497,8 +521,9 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
                 pos[i, a] += dt * vel[i, a]
                 omega[i, a] += dtirot * tq[i, a]
         if displacement_bound2(pos, ref) > skin2:
-            start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, skin, start,
-                                                            nbr, hist, touch, ref, zlo, zhi)
+            start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, factor, skin,
+                                                            start, nbr, hist, touch, ref, zlo,
+                                                            zhi)
             if status != 0:
                 return start, nbr, code, hist, touch, status, builds, rec, wrec
             builds += 1
