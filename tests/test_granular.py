@@ -21,6 +21,7 @@ from gelgrain.granular import (
     potential_energy,
     run,
 )
+from gelgrain.io.lammps_granular import data_file_text, input_commands
 
 VENV_LIB = Path(sys.prefix) / "lib"
 
@@ -61,47 +62,17 @@ def _lattice_state(n, L, spacing, seed, z0=0.6, vel=0.1, omega=0.1, types=2):
                          omegas=rng.normal(0.0, omega, (n, 3)))
 
 
-def _f(x):
-    """Shortest repr that reads back to the same float64."""
-    return repr(float(x))
-
-
-def _lammps_run(tmp_path, state, kn, kt, gn, gt, mu, dt, n_steps, g, floor):
-    """Run the state in LAMMPS (gran/hooke/history, fix nve/sphere, gravity, wall/gran);
-    returns x (unwrapped), v, omega, f, torque in gelgrain's order."""
+def _lammps_run(tmp_path, state, model, dt, n_steps, g, floor):
+    """Run the state in LAMMPS (the deck of gelgrain.io.lammps_granular); returns x
+    (unwrapped), v, omega, f, torque in gelgrain's order."""
     lammps = _lammps_module()
-    h = state.box.to_matrix()
-    lx, ly, lz = h[0, 0], h[1, 1], h[2, 2]
-    lines = ["gelgrain granular test", "", f"{state.n} atoms", f"{len(state.types)} atom types",
-             f"{_f(-lx / 2)} {_f(lx / 2)} xlo xhi", f"{_f(-ly / 2)} {_f(ly / 2)} ylo yhi",
-             f"{_f(-lz / 2)} {_f(lz / 2)} zlo zhi", "", "Atoms # sphere", ""]
-    for i in range(state.n):
-        x = state.positions[i]
-        im = state.images[i]
-        lines.append(f"{i + 1} {state.typeid[i] + 1} {_f(state.diameters[i])} "
-                     f"{_f(state.density[state.typeid[i]])} {_f(x[0])} {_f(x[1])} {_f(x[2])} "
-                     f"{im[0]} {im[1]} 0")
-    lines += ["", "Velocities", ""]
-    for i in range(state.n):
-        v = state.velocities[i]
-        w = state.omegas[i]
-        lines.append(f"{i + 1} {_f(v[0])} {_f(v[1])} {_f(v[2])} {_f(w[0])} {_f(w[1])} {_f(w[2])}")
     data = tmp_path / "grains.data"
-    data.write_text("\n".join(lines) + "\n")
+    data.write_text(data_file_text(state))
+    cmds = input_commands(model, state, data, dt=dt, n_steps=n_steps, gravity=g, floor=floor)
     lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
-        coeffs = f"{_f(kn)} {_f(kt)} {_f(gn)} {_f(gt)} {_f(mu)} 1"
-        for cmd in ["units lj", "atom_style sphere", "atom_modify map array",
-                    "boundary p p f", "comm_modify vel yes", "newton off",
-                    f"read_data {data}",
-                    f"pair_style gran/hooke/history {coeffs}", "pair_coeff * *",
-                    "neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
-                    f"timestep {_f(dt)}", "fix 1 all nve/sphere",
-                    f"fix 2 all gravity {_f(g)} vector 0 0 -1"]:
+        for cmd in cmds:
             lmp.command(cmd)
-        if floor is not None:
-            lmp.command(f"fix 3 all wall/gran hooke/history {coeffs} zplane {_f(floor)} NULL")
-        lmp.command(f"run {n_steps}")
         nlocal = lmp.extract_global("nlocal")
         assert nlocal == state.n
         ids = np.array(lmp.numpy.extract_atom("id")[:nlocal])
@@ -113,7 +84,8 @@ def _lammps_run(tmp_path, state, kn, kt, gn, gt, mu, dt, n_steps, g, floor):
         # image flags packed 10 bits each (IMGMAX = 512)
         ix = (img & 1023) - 512
         iy = ((img >> 10) & 1023) - 512
-        out["x"] = out["x"] + np.stack([ix * lx, iy * ly, np.zeros_like(ix)], axis=1)
+        h = state.box.to_matrix()
+        out["x"] = out["x"] + np.stack([ix * h[0, 0], iy * h[1, 1], np.zeros_like(ix)], axis=1)
         return out
     finally:
         lmp.close()
@@ -137,12 +109,12 @@ def test_forces_of_one_configuration_match_lammps(tmp_path):
     st = _lattice_state(300, 6.0, 0.97, seed=1, z0=0.45)
     m = _model(**PARAMS)
     f, tq = contact_forces(st, m, dt=0.02, gravity=(0, 0, -0.01), floor=0.0)
-    ref = _lammps_run(tmp_path, st, *PARAMS.values(), dt=0.02, n_steps=0, g=0.01, floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.02, n_steps=0, g=0.01, floor=0.0)
     assert np.count_nonzero(np.any(tq != 0, axis=1)) > 100
     assert _rel(f, ref["f"]) < 1e-12
     assert _rel(tq, ref["torque"]) < 1e-12
     one = run(st, m, dt=0.02, n_steps=1, gravity=(0, 0, -0.01), floor=0.0)
-    ref = _lammps_run(tmp_path, st, *PARAMS.values(), dt=0.02, n_steps=1, g=0.01, floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.02, n_steps=1, g=0.01, floor=0.0)
     assert _rel(one.forces, ref["f"]) < 1e-12
     assert _rel(one.torques, ref["torque"]) < 1e-12
     assert _rel(one.omegas, ref["omega"]) < 1e-12
@@ -154,7 +126,7 @@ def test_pour_trajectory_matches_lammps(tmp_path):
     st = _lattice_state(300, 6.0, 1.02, seed=2, z0=0.6)
     m = _model(**PARAMS)
     out = run(st, m, dt=0.02, n_steps=500, gravity=(0, 0, -0.02), floor=0.0)
-    ref = _lammps_run(tmp_path, st, *PARAMS.values(), dt=0.02, n_steps=500, g=0.02, floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.02, n_steps=500, g=0.02, floor=0.0)
     e = out._engine
     assert out.list_builds >= 5
     assert np.count_nonzero(e["wtouch"]) > 20
@@ -489,3 +461,18 @@ def test_coated_well_force_is_minus_gradient_and_conserves_energy():
     depth = 0.5 * 0.05 * 0.06**2  # the well's energy at the start
     assert np.ptp(es) < 1e-3 * depth
     assert min(ds) < 1.0 and max(ds) < 1.1
+
+
+def test_lammps_deck_refuses_what_gran_hooke_history_cannot_say(tmp_path):
+    st = _pair_state(0.1, types=(0, 1), density=(1.0, 2.0))
+    for model, match in [(HookeHistory(k_roll=1.0), "k_roll"),
+                         (HookeHistory(contact_torque=True), "contact_torque"),
+                         (HookeHistory(pair_params={("coated", "coated"): {"mu": 0.1}}),
+                          "differ"),
+                         (HookeHistory(restitution=0.5), "differ")]:
+        with pytest.raises(ValueError, match=match):
+            input_commands(model, st, tmp_path / "x.data", dt=0.01, n_steps=1)
+    cmds = input_commands(HookeHistory(gamma_n=0.5), st, tmp_path / "x.data", dt=0.01,
+                          n_steps=3, gravity=0.1, floor=-2.0)
+    assert "pair_style gran/hooke/history 1.0 0.2857142857142857 0.5 0.25 0.5 1" in cmds
+    assert cmds[-1] == "run 3"
