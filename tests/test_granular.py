@@ -476,3 +476,68 @@ def test_lammps_deck_refuses_what_gran_hooke_history_cannot_say(tmp_path):
                           n_steps=3, gravity=0.1, floor=-2.0)
     assert "pair_style gran/hooke/history 1.0 0.2857142857142857 0.5 0.25 0.5 1" in cmds
     assert cmds[-1] == "run 3"
+
+
+WELL = {("coated", "coated"): {"k_att": 0.05, "r_c": 1.1}}
+
+
+def test_bonds_form_on_contact_and_are_lost_beyond_rc():
+    """With bond states a coated pair that never touched does not attract; one that touched
+    is bonded, held by the well while inside r_c s and free once it passed r_c s."""
+    bonded = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.5, pair_params=WELL,
+                          bond_lifetime=float("inf"))
+    paper = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.5, pair_params=WELL)
+    st = _pair_state(0.0, types=(1, 1))
+    st.positions[1, 0] = st.positions[0, 0] + 1.05
+    f, _ = contact_forces(st, bonded)
+    assert np.all(f == 0.0)
+    f, _ = contact_forces(st, paper)
+    assert np.isclose(f[0, 0], 0.05 * 0.05)
+    assert len(run(st, bonded, dt=0.02, n_steps=100).bonds()) == 0
+    # touching, parting slowly: bonded, pulled back
+    st.positions[1, 0] = st.positions[0, 0] + 0.99
+    st.velocities[:] = [[-0.01, 0, 0], [0.01, 0, 0]]
+    out = run(st, bonded, dt=0.02, n_steps=300)
+    assert out.bonds().tolist() == [[0, 1]]
+    d = out.positions[1, 0] - out.positions[0, 0]
+    assert 1.0 < d < 1.1 and out.velocities[1, 0] < 0.01
+    # parting fast: out of the well, no bond, no force
+    st.velocities[:] = [[-0.05, 0, 0], [0.05, 0, 0]]
+    out = run(st, bonded, dt=0.02, n_steps=400)
+    assert out.positions[1, 0] - out.positions[0, 0] > 1.1
+    assert len(out.bonds()) == 0
+    v = out.velocities.copy()
+    later = run(out, bonded, dt=0.02, n_steps=50)
+    np.testing.assert_array_equal(later.velocities, v)
+
+
+def test_stretched_bonds_break_at_rate_one_over_tau():
+    """512 heavy coated pairs part slowly after touching: a stretched bond survives each
+    step with probability 1 - dt / tau (a binomial count within 4 sigma)."""
+    g = (np.arange(8) - 3.5) * 3.0
+    centres = np.stack(np.meshgrid(g, g, g), axis=-1).reshape(-1, 3)
+    half = np.array([0.4995, 0.0, 0.0])
+    pos = np.concatenate([centres - half, centres + half])
+    n = pos.shape[0]
+    vel = np.zeros((n, 3))
+    vel[: n // 2, 0] = -0.5e-4
+    vel[n // 2:, 0] = 0.5e-4
+    st = GranularState(Box(24.0, 24.0, 24.0), pos, np.ones(n), np.ones(n, np.int64),
+                       density=1e6, velocities=vel)
+    tau, dt, steps = 500.0, 1.0, 510
+    model = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.5, pair_params=WELL, bond_lifetime=tau)
+    first = run(st, model, dt=dt, n_steps=1, seed=3)
+    assert len(first.bonds()) == n // 2
+    out = run(first, model, dt=dt, n_steps=steps - 1, seed=3)
+    sep = out.positions[n // 2:, 0] - out.positions[: n // 2, 0]
+    assert np.all((sep > 1.04) & (sep < 1.1))
+    # steps stretched: from the first with r >= s (0.999 + 1e-4 k >= 1) to the last
+    stretched = steps - 10
+    p = (1.0 - dt / tau) ** stretched
+    k = len(out.bonds())
+    sigma = np.sqrt(n // 2 * p * (1 - p))
+    assert abs(k - n // 2 * p) < 4 * sigma, (k, n // 2 * p, sigma)
+    # the draw depends on (seed, step, i, j) only: a run in two parts is the same
+    half = run(run(first, model, dt=dt, n_steps=200, seed=3), model, dt=dt,
+               n_steps=steps - 201, seed=3)
+    assert half.bonds().tolist() == out.bonds().tolist()

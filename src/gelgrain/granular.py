@@ -4,8 +4,9 @@ The contact model is LAMMPS's ``pair gran/hooke/history`` (see :mod:`gelgrain._k
 for the formulas) with parameters per pair of grain types, and the floor is ``fix wall/gran
 hooke/history ... zplane``; the integrator is velocity Verlet for positions and angular
 velocities (``fix nve/sphere``), masses m = rho pi d^3 / 6 and moments of inertia 2/5 m R^2
-from each type's density. The box is periodic in x and y; in z the grains stay between the
-floor and the box's top (no pair crosses z, checked at each list build).
+from each type's density. The box is periodic in x and y; with a floor the grains stay
+between it and the box's top in z (no pair crosses z, checked at each list build), without
+one the box is periodic in z too.
 
 Units: reduced, as the rest of gelgrain (length = mean diameter, k_n = 1 by default, mass
 from density [mass / length^3]); times follow from k / m [1 / time^2].
@@ -87,6 +88,10 @@ class HookeHistory:
             types with ``pair_params``, e.g. {("coated", "coated"): {"k_att": 0.05}}); 0: no
             well. Not applied to the floor.
         r_c (float): the well's reach in units of s = (d_i + d_j) / 2, > 1.
+        bond_lifetime (float | None): None: a well pair attracts whenever s <= r < r_c s (the
+            paper's rule). A time tau [time] (inf allowed): bond states as the mechanics
+            engine's: a well pair bonds on contact, loses the bond beyond r_c s and, while
+            stretched, at rate 1 / tau; it attracts only while bonded.
         contact_torque (bool): lever arm R - delta/2 (the contact point, conserves angular
             momentum) instead of R (LAMMPS's classic styles).
         pair_params (mapping): {(type_a, type_b): {name: value}} overrides of ``kn``, ``kt``,
@@ -110,12 +115,17 @@ class HookeHistory:
     mu_roll: float = 0.0
     k_att: float = 0.0
     r_c: float = 1.05
+    bond_lifetime: float | None = None
     contact_torque: bool = False
     pair_params: Mapping = field(default_factory=dict)
     floor_params: Mapping = field(default_factory=dict)
     floor_tangential: str = "hooke"
 
     def __post_init__(self):
+        if self.bond_lifetime is not None and not (
+                isinstance(self.bond_lifetime, int | float) and self.bond_lifetime > 0):
+            raise ValueError(f"bond_lifetime: got {self.bond_lifetime!r}; expected None or a "
+                             "time > 0 (inf: bonds break only beyond r_c)")
         if self.floor_tangential not in ("hooke", "lammps_contact_radius"):
             raise ValueError(f"floor_tangential: got {self.floor_tangential!r}; expected "
                              "'hooke' or 'lammps_contact_radius'")
@@ -308,6 +318,15 @@ class GranularState:
                          for k, v in self._engine.items()}
         return c
 
+    def bonds(self) -> np.ndarray:
+        """The bonded pairs (K, 2) int64, i < j (with ``bond_lifetime``; empty otherwise)."""
+        if self._engine is None:
+            return np.empty((0, 2), np.int64)
+        e = self._engine
+        rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
+        sel = (e["touch"] & _kg.BONDED) != 0
+        return np.stack([rows[sel], e["nbr"][sel]], axis=1)
+
     def contacts(self):
         """The touching pairs and their tangential history: (pairs (K, 2) int64 with i < j,
         shear (K, 3) [length]); empty before the first run."""
@@ -315,21 +334,20 @@ class GranularState:
             return np.empty((0, 2), np.int64), np.empty((0, 3))
         e = self._engine
         rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
-        sel = e["touch"] != 0
+        sel = (e["touch"] & _kg.TOUCHING) != 0
         return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel, :3].copy()
 
 
 def _zlimits(state, floor):
-    """The z range the grains must stay in: no pair may reach across the periodic z faces
-    (the lower limit sits below the floor by a diameter, or at the box's bottom face plus the
-    largest cutoff when there is no floor)."""
+    """The z range the grains must stay in. With a floor the box is not periodic in z: no
+    pair may reach across its z faces (the range ends 2 diameters inside them, and a
+    diameter below the floor). Without a floor the box is periodic in all three directions."""
+    if floor is None:
+        return -np.inf, np.inf
     h = state.box.to_matrix()
     half = 0.5 * h[2, 2]
     rmax = float(np.max(state.diameters)) if state.n else 1.0
-    lo = -half + 2.0 * rmax
-    if floor is not None:
-        lo = max(lo, floor - rmax)
-    return lo, half - 2.0 * rmax
+    return max(-half + 2.0 * rmax, floor - rmax), half - 2.0 * rmax
 
 
 def _prepare(state, model, dt, skin, floor, gravity):
@@ -407,7 +425,8 @@ def _raise(status, where):
 
 def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         gravity=(0.0, 0.0, 0.0), floor: float | None = None, skin: float = 0.3,
-        drag: float = 0.0, verbose: bool = False, record: bool = False) -> GranularState:
+        drag: float = 0.0, verbose: bool = False, record: bool = False,
+        seed: int = 0) -> GranularState:
     """Integrate ``n_steps`` velocity Verlet steps; returns a new state (``state`` is left
     unchanged).
 
@@ -425,11 +444,16 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         verbose (bool): print the fraction of the contact time used.
         record (bool): keep the contact forces of the last step in ``last_pair_forces``:
             (pairs (K, 2), force on the first grain (K, 3), floor force per grain (N, 3)).
+        seed (int): seed of the bonds' breaking (with ``model.bond_lifetime``); the draw of a
+            pair and step depends on (seed, step, i, j) only, so a continued run is the same.
     """
     n_steps = check_int(n_steps, "n_steps", low=0)
+    seed = check_int(seed, "seed", low=0)
     drag = check_real(drag, "drag", low=0.0)
     dt, skin, g, h, masses, pair, wall, floor, tc = _prepare(state, model, dt, skin, floor,
                                                             gravity)
+    tau = model.bond_lifetime
+    p_break = 0.0 if tau is None or math.isinf(tau) else min(1.0, dt / tau)
     if verbose:
         print(f"granular run: dt = {dt:.6g} = t_c / {tc / dt:.3g}")
     out = state.copy()
@@ -449,7 +473,7 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         masses, out.typeid, len(out.types), pair, wall, floor is not None,
         0.0 if floor is None else floor, g, h, factor, skin, dt, n_steps, setup, e["start"],
         e["nbr"], e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi,
-        drag, bool(record))
+        drag, bool(record), model.bond_lifetime is not None, p_break, seed, state.step)
     _raise(status, "granular run")
     e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
     out._engine = e
@@ -458,7 +482,7 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     out.last_pair_forces = None
     if record:
         rows = np.repeat(np.arange(out.n), np.diff(start))
-        sel = touch != 0
+        sel = (touch & _kg.TOUCHING) != 0
         out.last_pair_forces = (np.stack([rows[sel], nbr[sel]], axis=1), rec[sel],
                                 wrec.copy())
     out.step = state.step + n_steps
@@ -498,7 +522,7 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
                    state.typeid, len(state.types), pair, wall, floor is not None,
                    0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
-                   np.empty((0, 3)))
+                   np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step)
     return f, tq
 
 
@@ -522,12 +546,16 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     unwrapped) [energy]."""
     _, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, 1e-12, 0.3, floor,
                                                         gravity)
-    pos = state.positions.copy()
-    img = state.images.copy()
-    _wrapped(pos, img, h)
-    start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
-                                          True)
-    _raise(status, "potential_energy")
+    if state._engine is not None:
+        # the run's list (positions moved less than its skin since it was built)
+        en = state._engine
+        pos, start, nbr, code = state.positions, en["start"], en["nbr"], en["code"]
+    else:
+        pos = state.positions.copy()
+        _wrapped(pos, state.images.copy(), h)
+        start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
+                                              True)
+        _raise(status, "potential_energy")
     rows = np.repeat(np.arange(state.n), np.diff(start))
     t = shift_table(h)
     d = pos[nbr] + t[code] - pos[rows]
@@ -538,6 +566,11 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     e = 0.5 * float(np.sum(pair[q[inside], _kg.KN] * (s - r)[inside] ** 2))
     # the well, as the engine's pair formula (not shifted: u = k_att/2 (r - s)^2 inside it)
     well = ~inside & (r < pair[q, _kg.RC] * s)
+    if model.bond_lifetime is not None:
+        if state._engine is None:
+            well[:] = False
+        else:
+            well &= (state._engine["touch"] & _kg.BONDED) != 0
     e += 0.5 * float(np.sum(pair[q[well], _kg.KA] * (r - s)[well] ** 2))
     if floor is not None:
         delta = np.maximum(0.5 * state.diameters - (pos[:, 2] - floor), 0.0)

@@ -21,7 +21,11 @@ gamma_r = 0) adds a torque from the rolling velocity R_eff (w_i - w_j) x n, R_ef
 (R_i + R_j) (R_i on the floor), see :func:`_rolling`. Pairs of types with a well (k_att > 0,
 typically coated-coated) attract with the engine's pair formula
 (:func:`gelgrain._kernels.pair.pair_terms`: -k_att (r - s) for s <= r < r_c s) when not in
-contact; in contact they are frictional as any other.
+contact; in contact they are frictional as any other. With bond states (as
+``_kernels/mechanics.py``) a well pair bonds when it touches, loses the bond beyond r_c s and,
+while stretched, with probability dt / tau per step (the counter-based hash
+:func:`gelgrain._kernels.mechanics.pair_uniform` of (seed, step, i, j): independent of the list
+order), and attracts only while bonded.
 
 History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
 touching forgets it. :func:`transfer_history` carries it from one list to the next by matching
@@ -43,6 +47,7 @@ from numba import njit
 from .._config import NJIT, NJIT_NP
 from .box import wrap_positions_serial
 from .cells import build_list, pair_bound2, shift_table, top_two
+from .mechanics import pair_uniform
 from .pair import pair_terms
 
 KN = 0
@@ -62,6 +67,9 @@ NHIST = 6  # tangential displacement (3), rolling displacement (3)
 
 EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
 
+TOUCHING = 1  # bits of an entry's ``touch``: in contact,
+BONDED = 2  # and a coated pair's bond (with bond states)
+
 INERTIA = 0.4  # I = 2/5 m R^2 (solid sphere; LAMMPS fix nve/sphere)
 
 STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic in z there)
@@ -69,14 +77,16 @@ STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic
 
 @njit(**NJIT)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
-                hist, touch, dt, update, f, tq, rec):
+                hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step):
     """Add the contact forces and torques of every listed pair to ``f``, ``tq`` (N, 3).
 
     ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``). ``hist``
     (M, 3) and ``touch`` (M,) are the list entries' history, updated in place (``update``
     False: the forces of the current history, LAMMPS's setup pass). ``rec`` (M, 3) or (0, 3):
     where it has a row per entry, the force on i of each entry (0 where not touching).
-    Returns the number of contacts."""
+    ``use_bonds``: bond states on the well pairs (bit BONDED of ``touch``, see the module
+    doc), broken at probability ``p_break`` per step while stretched, by the hash of (``seed``,
+    ``step``, i, j). Returns the number of contacts."""
     n = pos.shape[0]
     ncontact = 0
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
@@ -96,6 +106,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             radj = radius[j]
             radsum = radi + radj
             if rsq >= radsum * radsum:
+                bonded = touch[p] & BONDED
                 touch[p] = 0
                 for c in range(NHIST):
                     hist[p, c] = 0.0
@@ -105,7 +116,16 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 if ka > 0.0:
                     rc = params[q, RC]
                     lim = rc * radsum
-                    if rsq < lim * lim:
+                    inwell = rsq < lim * lim
+                    if use_bonds:
+                        if not inwell:
+                            bonded = 0
+                        elif bonded != 0 and update and p_break > 0.0:
+                            if pair_uniform(seed, step, i, j) < p_break:
+                                bonded = 0
+                        touch[p] = bonded
+                        inwell = inwell and bonded != 0
+                    if inwell:
                         # the coated pairs' well, the engine's pair formula
                         r = np.sqrt(rsq)
                         _, du, _ = pair_terms(r, radsum, params[q, KN], ka, rc, False)
@@ -149,7 +169,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             vtr1 = vt1 - (delz * wr2 - dely * wr3)
             vtr2 = vt2 - (delx * wr3 - delz * wr1)
             vtr3 = vt3 - (dely * wr1 - delx * wr2)
-            touch[p] = 1
+            touch[p] = TOUCHING
+            if use_bonds and params[q, KA] > 0.0:
+                touch[p] = TOUCHING | BONDED
             s1 = hist[p, 0]
             s2 = hist[p, 1]
             s3 = hist[p, 2]
@@ -397,9 +419,9 @@ def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, 
 
 @njit(**NJIT)
 def transfer_history(start, nbr, hist, touch, start2, nbr2):
-    """History (M2, 3) and touch flags (M2,) of the list (``start2``, ``nbr2``) from those of
-    (``start``, ``nbr``) by matching (i, j): a pair listed in both keeps its history if it was
-    touching, a new pair starts from zero."""
+    """History (M2, NHIST) and touch flags (M2,) of the list (``start2``, ``nbr2``) from those
+    of (``start``, ``nbr``) by matching (i, j): a pair listed in both keeps its history and
+    bond, a new pair starts from zero (a bonded pair is within r_c s, inside every list)."""
     n = start2.shape[0] - 1
     m2 = nbr2.shape[0]
     hist2 = np.zeros((m2, NHIST))
@@ -412,7 +434,7 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
             for q in range(lo, hi):
                 if nbr[q] == j:
                     if touch[q] != 0:
-                        touch2[p] = 1
+                        touch2[p] = touch[q]
                         for c in range(NHIST):
                             hist2[p, c] = hist[q, c]
                     break
@@ -422,7 +444,7 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 @njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq, rec, wrec):
+               tq, rec, wrec, use_bonds, p_break, seed, step):
     """Zero ``f``, ``tq`` and add pair contacts, gravity m g and the floor (LAMMPS's order:
     pair, then the fixes in the order gravity, wall). Returns (pair, floor) contact counts."""
     n = pos.shape[0]
@@ -431,7 +453,8 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
             f[i, a] = 0.0
             tq[i, a] = 0.0
     npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
-                        code, t, hist, touch, dt, update, f, tq, rec)
+                        code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break,
+                        seed, step)
     for i in range(n):
         for a in range(3):
             f[i, a] += mass[i] * gravity[a]
@@ -491,7 +514,8 @@ def rebuild(pos, images, h, diam, factor, skin, start, nbr, hist, touch, ref, zl
 def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
               has_floor, zwall, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
               hist,
-              touch, ref, whist, wtouch, zlo, zhi, drag, record):
+              touch, ref, whist, wtouch, zlo, zhi, drag, record, use_bonds, p_break, seed,
+              step0):
     """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
     displacements since the last build add up to ``skin``. ``setup``: first compute the
@@ -510,9 +534,9 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq, rec, wrec)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0)
     skin2 = skin * skin
-    for _ in range(n_steps):
+    for it in range(n_steps):
         for i in range(n):
             dtfm = dtf / mass[i]
             dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
@@ -531,7 +555,7 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
                 rec = np.empty((nbr.shape[0], 3))
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
-                   f, tq, rec, wrec)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1)
         if drag > 0.0:
             for i in range(n):
                 for a in range(3):
