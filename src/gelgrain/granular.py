@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._config import get_num_threads
 from ._kernels import box as _kbox
 from ._kernels import granular as _kg
 from ._kernels.cells import build_list, shift_table
@@ -351,6 +352,9 @@ def _zlimits(state, floor):
 
 
 def _prepare(state, model, dt, skin, floor, gravity):
+    # the kernels call the list builder's parallel regions: the threading layer must run
+    # before a cached caller of them is the process's first numba call (docs/architecture.md)
+    get_num_threads()
     if not isinstance(model, HookeHistory):
         raise TypeError(f"model: got {type(model).__name__}; expected HookeHistory")
     dt = check_real(dt, "dt", low=0.0, low_open=True)
