@@ -541,4 +541,3 @@ def test_stretched_bonds_break_at_rate_one_over_tau():
     half = run(run(first, model, dt=dt, n_steps=200, seed=3), model, dt=dt,
                n_steps=steps - 201, seed=3)
     assert half.bonds().tolist() == out.bonds().tolist()
-

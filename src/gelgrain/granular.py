@@ -526,7 +526,7 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
                    state.typeid, len(state.types), pair, wall, floor is not None,
                    0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
-                   np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step)
+                   np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0)
     return f, tq
 
 

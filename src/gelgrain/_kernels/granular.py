@@ -46,7 +46,7 @@ from numba import njit
 
 from .._config import NJIT, NJIT_NP
 from .box import wrap_positions_serial
-from .cells import build_list, pair_bound2, shift_table, top_two
+from .cells import build_list, shift_table, top_two
 from .mechanics import pair_uniform
 from .pair import pair_terms
 
@@ -444,42 +444,26 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 @njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq, rec, wrec, use_bonds, p_break, seed, step):
-    """Zero ``f``, ``tq`` and add pair contacts, gravity m g and the floor (LAMMPS's order:
-    pair, then the fixes in the order gravity, wall). Returns (pair, floor) contact counts."""
+               tq, rec, wrec, use_bonds, p_break, seed, step, drag):
+    """``f`` = m g - m drag v, ``tq`` = 0, then the floor and the pair contacts added (one
+    pass over the grains before the pairs; LAMMPS adds pair, gravity, wall: the same terms,
+    summed in another order). Returns (pair, floor) contact counts."""
     n = pos.shape[0]
     for i in range(n):
         for a in range(3):
-            f[i, a] = 0.0
+            f[i, a] = mass[i] * gravity[a]
             tq[i, a] = 0.0
-    npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
-                        code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break,
-                        seed, step)
-    for i in range(n):
-        for a in range(3):
-            f[i, a] += mass[i] * gravity[a]
+        if drag > 0.0:
+            for a in range(3):
+                f[i, a] -= mass[i] * drag * vel[i, a]
     nwall = 0
     if has_floor:
         nwall = floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist,
                              wtouch, dt, update, f, tq, wrec)
+    npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
+                        code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break,
+                        seed, step)
     return npair, nwall
-
-
-@njit(**NJIT)
-def displacement_bound2(pos, ref):
-    """(u_1 + u_2)^2 of the two largest displacements since ``ref`` (serial: a parallel region
-    per step costs more than the loop at the sizes this engine runs)."""
-    best = 0.0
-    second = 0.0
-    for i in range(pos.shape[0]):
-        dx = pos[i, 0] - ref[i, 0]
-        dy = pos[i, 1] - ref[i, 1]
-        dz = pos[i, 2] - ref[i, 2]
-        best, second = top_two(dx * dx + dy * dy + dz * dz, best, second)
-    part = np.empty((1, 2))
-    part[0, 0] = best
-    part[0, 1] = second
-    return pair_bound2(part)
 
 
 @njit(**NJIT)
@@ -534,9 +518,14 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0)
     skin2 = skin * skin
     for it in range(n_steps):
+        # one pass: the half kick, the drift and the two largest displacements since the
+        # build (the closing half kick stays a pass of its own: merged with the next opening
+        # one, fastmath may sum the two as one and a run in parts would differ in the last bit)
+        best = 0.0
+        second = 0.0
         for i in range(n):
             dtfm = dtf / mass[i]
             dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
@@ -544,7 +533,12 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
                 vel[i, a] += dtfm * f[i, a]
                 pos[i, a] += dt * vel[i, a]
                 omega[i, a] += dtirot * tq[i, a]
-        if displacement_bound2(pos, ref) > skin2:
+            dx = pos[i, 0] - ref[i, 0]
+            dy = pos[i, 1] - ref[i, 1]
+            dz = pos[i, 2] - ref[i, 2]
+            best, second = top_two(dx * dx + dy * dy + dz * dz, best, second)
+        u = np.sqrt(best) + np.sqrt(second)
+        if u * u > skin2:
             start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, factor, skin,
                                                             start, nbr, hist, touch, ref, zlo,
                                                             zhi)
@@ -555,11 +549,7 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
                 rec = np.empty((nbr.shape[0], 3))
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1)
-        if drag > 0.0:
-            for i in range(n):
-                for a in range(3):
-                    f[i, a] -= mass[i] * drag * vel[i, a]
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag)
         for i in range(n):
             dtfm = dtf / mass[i]
             dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
