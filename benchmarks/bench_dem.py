@@ -10,7 +10,9 @@ clock per step of the timed run (LAMMPS: the ``run`` command after a ``run 0`` s
 fresh process with ``OMP_NUM_THREADS`` threads; gelgrain: ``granular.run`` in a fresh process
 after a warm-up run that compiles the kernels). ``ns/contact`` divides by the contacts (pairs
 touching plus floor contacts) at the end of gelgrain's run; ``speed-up`` is LAMMPS's time per
-step over gelgrain's.
+step over gelgrain's. gelgrain's pair loop runs in ``_config.force_chunks(N)`` chunks (results
+bitwise the same for any thread count); LAMMPS's plain ``gran/hooke/history`` is serial in one
+MPI rank, so its rows with ``--threads 2`` run on one thread.
 
 Usage::
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._config import get_num_threads
+from ._config import force_chunks, get_num_threads
 from ._kernels import box as _kbox
 from ._kernels import granular as _kg
 from ._kernels.cells import build_list, shift_table
@@ -477,7 +477,8 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         masses, out.typeid, len(out.types), pair, wall, floor is not None,
         0.0 if floor is None else floor, g, h, factor, skin, dt, n_steps, setup, e["start"],
         e["nbr"], e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi,
-        drag, bool(record), model.bond_lifetime is not None, p_break, seed, state.step)
+        drag, bool(record), model.bond_lifetime is not None, p_break, seed, state.step,
+        force_chunks(out.n))
     _raise(status, "granular run")
     e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
     out._engine = e
@@ -526,8 +527,17 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
                    state.typeid, len(state.types), pair, wall, floor is not None,
                    0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
-                   np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0)
+                   np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0,
+                   *_buffers(state.n))
     return f, tq
+
+
+def _buffers(n):
+    """The pair loop's per-chunk force and torque buffers (C, N, 3) (C = 1: none)."""
+    c = force_chunks(n)
+    if c <= 1:
+        return np.empty((1, 0, 3)), np.empty((1, 0, 3))
+    return np.empty((c, n, 3)), np.empty((c, n, 3))
 
 
 def _wrapped(pos, img, h):

@@ -42,9 +42,9 @@ contact radius a = sqrt(delta R), and rescales the history on slip with the unsc
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .._config import NJIT, NJIT_NP
+from .._config import NJIT, NJIT_NP, NJIT_PAR
 from .box import wrap_positions_serial
 from .cells import build_list, shift_table, top_two
 from .mechanics import pair_uniform
@@ -77,8 +77,9 @@ STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic
 
 @njit(**NJIT)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
-                hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step):
-    """Add the contact forces and torques of every listed pair to ``f``, ``tq`` (N, 3).
+                hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step, r0, r1):
+    """Add the contact forces and torques of the pairs listed in rows ``r0`` .. ``r1`` to
+    ``f``, ``tq`` (N, 3).
 
     ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``). ``hist``
     (M, 3) and ``touch`` (M,) are the list entries' history, updated in place (``update``
@@ -87,10 +88,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     ``use_bonds``: bond states on the well pairs (bit BONDED of ``touch``, see the module
     doc), broken at probability ``p_break`` per step while stretched, by the hash of (``seed``,
     ``step``, i, j). Returns the number of contacts."""
-    n = pos.shape[0]
     ncontact = 0
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
-    for i in range(n):
+    for i in range(r0, r1):
         xi = pos[i, 0]
         yi = pos[i, 1]
         zi = pos[i, 2]
@@ -444,10 +444,11 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 @njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq, rec, wrec, use_bonds, p_break, seed, step, drag):
+               tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf):
     """``f`` = m g - m drag v, ``tq`` = 0, then the floor and the pair contacts added (one
     pass over the grains before the pairs; LAMMPS adds pair, gravity, wall: the same terms,
-    summed in another order). Returns (pair, floor) contact counts."""
+    summed in another order). The pairs go through :func:`chunked_pair_forces` with the
+    buffers ``fbuf``, ``tbuf`` (C, N, 3) where C > 1. Returns (pair, floor) contact counts."""
     n = pos.shape[0]
     for i in range(n):
         for a in range(3):
@@ -460,10 +461,58 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
     if has_floor:
         nwall = floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist,
                              wtouch, dt, update, f, tq, wrec)
-    npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
-                        code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break,
-                        seed, step)
+    if fbuf.shape[0] > 1:
+        npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
+                                    start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
+                                    use_bonds, p_break, seed, step, fbuf, tbuf)
+    else:
+        npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
+                            nbr, code, t, hist, touch, dt, update, f, tq, rec, use_bonds,
+                            p_break, seed, step, 0, n)
     return npair, nwall
+
+
+@njit(**NJIT_PAR)
+def chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
+                        code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed,
+                        step, fbuf, tbuf):
+    """:func:`pair_forces` over C = ``fbuf.shape[0]`` chunks of rows with about equal numbers
+    of entries, each into its own buffers ``fbuf[c]``, ``tbuf[c]`` (N, 3), run in parallel,
+    then added to ``f``, ``tq`` in chunk order: C is fixed by the machine and N
+    (``_config.force_chunks``), never by the thread count, so the result is bitwise the same
+    for any number of threads. Each entry's history belongs to its row's chunk."""
+    n = pos.shape[0]
+    nc = fbuf.shape[0]
+    m = nbr.shape[0]
+    bounds = np.empty(nc + 1, np.int64)
+    bounds[0] = 0
+    bounds[nc] = n
+    row = 0
+    for c in range(1, nc):
+        target = (m * c) // nc
+        while row < n and start[row] < target:
+            row += 1
+        bounds[c] = row
+    counts = np.zeros(nc, np.int64)
+    for c in prange(nc):
+        fb = fbuf[c]
+        tb = tbuf[c]
+        for i in range(n):
+            for a in range(3):
+                fb[i, a] = 0.0
+                tb[i, a] = 0.0
+        counts[c] = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
+                                start, nbr, code, t, hist, touch, dt, update, fb, tb, rec,
+                                use_bonds, p_break, seed, step, bounds[c], bounds[c + 1])
+    for i in prange(n):
+        for c in range(nc):
+            for a in range(3):
+                f[i, a] += fbuf[c, i, a]
+                tq[i, a] += tbuf[c, i, a]
+    total = 0
+    for c in range(nc):
+        total += counts[c]
+    return total
 
 
 @njit(**NJIT)
@@ -499,7 +548,7 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
               has_floor, zwall, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
               hist,
               touch, ref, whist, wtouch, zlo, zhi, drag, record, use_bonds, p_break, seed,
-              step0):
+              step0, nchunks):
     """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
     displacements since the last build add up to ``skin``. ``setup``: first compute the
@@ -507,9 +556,13 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     a run). ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
     keep the pair and floor forces of the last step. Returns (start, nbr, code, hist, touch,
     status, builds, rec (M, 3) pair forces on i, wrec (N, 3) floor forces; both (0, 3)
-    unless ``record``)."""
+    unless ``record``). ``nchunks``: force chunks of the pair loop (see
+    :func:`chunked_pair_forces`)."""
     n = pos.shape[0]
     dtf = 0.5 * dt
+    nb = nchunks if nchunks > 1 else 0
+    fbuf = np.empty((max(nb, 1), n if nb else 0, 3))
+    tbuf = np.empty((max(nb, 1), n if nb else 0, 3))
     diam = 2.0 * radius
     t = shift_table(h)
     builds = 0
@@ -518,7 +571,7 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf)
     skin2 = skin * skin
     for it in range(n_steps):
         # one pass: the half kick, the drift and the two largest displacements since the
@@ -549,7 +602,8 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
                 rec = np.empty((nbr.shape[0], 3))
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
                    zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag, fbuf,
+                   tbuf)
         for i in range(n):
             dtfm = dtf / mass[i]
             dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
