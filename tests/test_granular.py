@@ -541,3 +541,20 @@ def test_stretched_bonds_break_at_rate_one_over_tau():
     half = run(run(first, model, dt=dt, n_steps=200, seed=3), model, dt=dt,
                n_steps=steps - 201, seed=3)
     assert half.bonds().tolist() == out.bonds().tolist()
+
+
+def test_same_run_on_any_thread_count():
+    """The pair loop's force chunks are fixed by the machine and N, not the threads."""
+    import numba
+
+    from gelgrain._config import num_threads
+
+    st = _lattice_state(300, 6.0, 1.02, seed=2, z0=0.6)
+    m = _model(**PARAMS)
+    outs = []
+    for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+        with num_threads(k):
+            outs.append(run(st, m, dt=0.02, n_steps=300, gravity=(0, 0, -0.02), floor=0.0))
+    for o in outs[1:]:
+        np.testing.assert_array_equal(o.positions, outs[0].positions)
+        np.testing.assert_array_equal(o.omegas, outs[0].omegas)
