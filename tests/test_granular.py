@@ -13,6 +13,7 @@ from gelgrain.granular import (
     GranularState,
     HookeHistory,
     TimeStepError,
+    Wall,
     angular_momentum,
     contact_forces,
     contact_time,
@@ -62,13 +63,14 @@ def _lattice_state(n, L, spacing, seed, z0=0.6, vel=0.1, omega=0.1, types=2):
                          omegas=rng.normal(0.0, omega, (n, 3)))
 
 
-def _lammps_run(tmp_path, state, model, dt, n_steps, g, floor):
+def _lammps_run(tmp_path, state, model, dt, n_steps, g, floor, ceiling=None):
     """Run the state in LAMMPS (the deck of gelgrain.io.lammps_granular); returns x
     (unwrapped), v, omega, f, torque in gelgrain's order."""
     lammps = _lammps_module()
     data = tmp_path / "grains.data"
     data.write_text(data_file_text(state))
-    cmds = input_commands(model, state, data, dt=dt, n_steps=n_steps, gravity=g, floor=floor)
+    cmds = input_commands(model, state, data, dt=dt, n_steps=n_steps, gravity=g, floor=floor,
+                          ceiling=ceiling)
     lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
         for cmd in cmds:
@@ -558,3 +560,70 @@ def test_same_run_on_any_thread_count():
     for o in outs[1:]:
         np.testing.assert_array_equal(o.positions, outs[0].positions)
         np.testing.assert_array_equal(o.omegas, outs[0].omegas)
+
+
+def test_plate_above_matches_lammps_zplane_hi(tmp_path):
+    """A second wall, facing down, over grains pressed against it: as LAMMPS's ``zplane lo
+    hi`` (forces of one step to 1e-12, 300 steps to 1e-8)."""
+    st = _lattice_state(200, 5.0, 0.98, seed=9, z0=0.5, vel=0.05)
+    top = float(np.median(np.sort(st.positions[:, 2])[-25:])) + 0.47
+    lid = [Wall((0.0, 0.0, top), (0.0, 0.0, -1.0))]
+    m = _model(**PARAMS)
+    for steps, tol in ((1, 1e-12), (300, 1e-8)):
+        out = run(st, m, dt=0.02, n_steps=steps, gravity=(0, 0, -0.01), floor=0.0, walls=lid)
+        ref = _lammps_run(tmp_path, st, m, dt=0.02, n_steps=steps, g=0.01, floor=0.0,
+                          ceiling=top)
+        touching = out._engine["wtouch"].reshape(st.n, 2)
+        assert np.count_nonzero(touching[:, 1]) > 10
+        assert _rel(out.forces, ref["f"]) < tol
+        assert _rel(out.torques, ref["torque"]) < tol
+        assert _rel(out.unwrapped_positions(), ref["x"]) < tol
+        assert _rel(out.omegas, ref["omega"]) < tol
+
+
+def test_sphere_rolls_down_a_tilted_wall():
+    """A plane through the origin tilted by theta (normal (sin, 0, cos)), vertical gravity:
+    the ball rolls downhill along (cos, 0, -sin) at a = 5/7 g sin theta, as on the tilted
+    floor, and keeps its distance R - delta from the plane."""
+    theta = np.arctan(0.3)
+    nrm = np.array([np.sin(theta), 0.0, np.cos(theta)])
+    down = np.array([np.cos(theta), 0.0, -np.sin(theta)])
+    g0 = 1e-3
+    m = np.pi / 6.0
+    delta = m * g0 * np.cos(theta)
+    st = GranularState(Box(10.0, 10.0, 10.0), [(0.5 - delta) * nrm], [1.0], [0])
+    model = HookeHistory(kn=1.0, restitution=0.3, mu=0.2)
+    plane = [Wall((0.0, 0.0, 0.0), tuple(nrm))]
+    xs = []
+    for _ in range(40):
+        st = run(st, model, dt=0.02, n_steps=100, gravity=(0, 0, -g0), walls=plane)
+        xs.append(st.unwrapped_positions()[0] @ down)
+    assert np.isclose(st.unwrapped_positions()[0] @ nrm, 0.5 - delta, rtol=1e-6)
+    t = 2.0 * np.arange(1, 41)
+    sel = t > 40
+    a = 2.0 * np.polyfit(t[sel], np.array(xs)[sel], 2)[0]
+    assert np.isclose(a, 5.0 / 7.0 * g0 * np.sin(theta), rtol=1e-9)
+
+
+def test_moving_plate_squeezes_a_grain():
+    """A plate coming down at v onto a grain resting on the floor (no gravity, damped):
+    quasi-statically the two overlaps are equal and sum to the plate's advance, so the plate
+    pushes with k_n (v t - gap) / 2; the plate passed on continues where it stopped."""
+    st = GranularState(Box(6.0, 6.0, 10.0), [[0.0, 0.0, 0.5]], [1.0], [0])
+    model = HookeHistory(kn=1.0, restitution=0.1, mu=0.5)
+    v = 1e-3
+    plate = [Wall((0.0, 0.0, 1.01), (0.0, 0.0, -1.0), (0.0, 0.0, -v))]
+    out = run(st, model, dt=0.02, n_steps=2000, floor=0.0, walls=plate)
+    gap_t = 0.01 / v
+    t = 2000 * 0.02
+    assert np.isclose(out.walls[0].point[2], 1.01 - v * t, rtol=1e-12)
+    squeeze = v * (t - gap_t)
+    z = out.positions[0, 2]
+    assert np.isclose(0.5 - z, squeeze / 2, rtol=1e-6)
+    both = run(run(st, model, dt=0.02, n_steps=1200, floor=0.0, walls=plate), model,
+               dt=0.02, n_steps=800, floor=0.0, walls=())
+    assert both.walls == ()
+    part = run(st, model, dt=0.02, n_steps=1200, floor=0.0, walls=plate)
+    rest = run(part, model, dt=0.02, n_steps=800, floor=0.0, walls=part.walls)
+    np.testing.assert_array_equal(rest.positions, out.positions)
+    assert rest.walls == out.walls

@@ -42,6 +42,48 @@ class TimeStepError(GelgrainError, ValueError):
     """The time step is too long for the contact time of the model."""
 
 
+@dataclass(frozen=True)
+class Wall:
+    """A frictional plane: through ``point`` [length] with unit ``normal`` towards the grains,
+    moving at ``velocity`` [length / time] (a plate; it does not rotate). Its contacts follow
+    ``fix wall/gran hooke/history`` with the model's ``floor_params`` (both sides of the plane
+    repel, as LAMMPS's ``zplane``). The distance is taken from the grains' positions in the
+    box's primary cell: a plane whose normal has a component along a periodic direction
+    needs the grains to stay clear of the box faces there (a tilted plate inside a wide box,
+    side plates inside the box)."""
+
+    point: tuple = (0.0, 0.0, 0.0)
+    normal: tuple = (0.0, 0.0, 1.0)
+    velocity: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        p = convert_array(self.point, "Wall.point", (3,))
+        nv = convert_array(self.normal, "Wall.normal", (3,))
+        v = convert_array(self.velocity, "Wall.velocity", (3,))
+        norm = float(np.linalg.norm(nv))
+        if norm == 0.0:
+            raise ValueError("Wall.normal: got the zero vector; expected a direction")
+        if abs(norm - 1.0) < 1e-12:
+            norm = 1.0  # already unit: kept bit for bit (a moving wall passed on is the same)
+        object.__setattr__(self, "point", tuple(float(x) for x in p))
+        object.__setattr__(self, "normal", tuple(float(x) for x in nv / norm))
+        object.__setattr__(self, "velocity", tuple(float(x) for x in v))
+
+    def row(self) -> list:
+        return [*self.point, *self.normal, *self.velocity]
+
+
+def _wall_array(floor, walls):
+    rows = []
+    if floor is not None:
+        rows.append(Wall((0.0, 0.0, floor)).row())
+    for w in walls:
+        if not isinstance(w, Wall):
+            raise TypeError(f"walls: got {type(w).__name__}; expected gelgrain.granular.Wall")
+        rows.append(w.row())
+    return np.array(rows, float).reshape(-1, 9)
+
+
 def contact_time(kn: float, gamma_n: float, meff: float) -> float:
     """Duration of a binary Hooke contact with viscous damping: pi / sqrt(k_n / m_eff -
     (gamma_n / 2)^2) [time] (the undamped pi sqrt(m_eff / k_n) when overdamped, a bound for
@@ -272,6 +314,7 @@ class GranularState:
         self.step = 0
         self.list_builds = 0
         self.last_pair_forces = None
+        self.walls = ()
         self._engine = None
 
     @classmethod
@@ -351,7 +394,7 @@ def _zlimits(state, floor):
     return max(-half + 2.0 * rmax, floor - rmax), half - 2.0 * rmax
 
 
-def _prepare(state, model, dt, skin, floor, gravity):
+def _prepare(state, model, dt, skin, floor, gravity, walls=()):
     # the kernels call the list builder's parallel regions: the threading layer must run
     # before a cached caller of them is the process's first numba call (docs/architecture.md)
     get_num_threads()
@@ -380,7 +423,7 @@ def _prepare(state, model, dt, skin, floor, gravity):
             m1, m2 = ma.min(), mb.min()
             row = pair[a * s + b]
             tcs.append(contact_time(row[_kg.KN], row[_kg.GN], m1 * m2 / (m1 + m2)))
-        if floor is not None:
+        if floor is not None or walls:
             tcs.append(contact_time(wall[a, _kg.KN], wall[a, _kg.GN], ma.min()))
     tc = min(tcs) if tcs else math.inf
     if dt > tc / 10.0:
@@ -388,7 +431,7 @@ def _prepare(state, model, dt, skin, floor, gravity):
                             f"t_c = {tc:.6g}; expected at most t_c / 10")
     if floor is not None:
         floor = check_real(floor, "floor", low=-0.5 * h[2, 2], high=0.5 * h[2, 2])
-    return dt, skin, g, h, masses, pair, wall, floor, tc
+    return dt, skin, g, h, masses, pair, wall, floor, tc, _wall_array(floor, tuple(walls or ()))
 
 
 def _engine_for(state, factor, skin, h, zlo, zhi):
@@ -428,7 +471,7 @@ def _raise(status, where):
 
 
 def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
-        gravity=(0.0, 0.0, 0.0), floor: float | None = None, skin: float = 0.3,
+        gravity=(0.0, 0.0, 0.0), floor: float | None = None, walls=(), skin: float = 0.3,
         drag: float = 0.0, verbose: bool = False, record: bool = False,
         seed: int = 0) -> GranularState:
     """Integrate ``n_steps`` velocity Verlet steps; returns a new state (``state`` is left
@@ -442,7 +485,11 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
             :class:`TimeStepError`.
         n_steps (int): steps, >= 0.
         gravity (3,): acceleration [length / time^2].
-        floor (float | None): z of a fixed frictional plane below the grains [length].
+        floor (float | None): z of a fixed frictional plane below the grains [length] (the
+            box is then not periodic in z).
+        walls (sequence of Wall): more planes (plates, side walls), moving at their
+            velocities; the returned state's ``walls`` holds them where they are at its end,
+            to pass to the next run.
         skin (float): Verlet skin [length], > 0.
         drag (float): background damping rate [1 / time] (force -m drag v), >= 0.
         verbose (bool): print the fraction of the contact time used.
@@ -454,19 +501,24 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     n_steps = check_int(n_steps, "n_steps", low=0)
     seed = check_int(seed, "seed", low=0)
     drag = check_real(drag, "drag", low=0.0)
-    dt, skin, g, h, masses, pair, wall, floor, tc = _prepare(state, model, dt, skin, floor,
-                                                            gravity)
+    dt, skin, g, h, masses, pair, wall, floor, tc, wa = _prepare(state, model, dt, skin, floor,
+                                                                gravity, walls)
     tau = model.bond_lifetime
     p_break = 0.0 if tau is None or math.isinf(tau) else min(1.0, dt / tau)
     if verbose:
         print(f"granular run: dt = {dt:.6g} = t_c / {tc / dt:.3g}")
     out = state.copy()
     zlo, zhi = _zlimits(out, floor)
-    # the stored forces hold for the same model, gravity and floor
-    key = (pair.tobytes(), wall.tobytes(), g.tobytes(), floor)
+    # the stored forces hold for the same model, gravity and walls (where they are now)
+    key = (pair.tobytes(), wall.tobytes(), g.tobytes(), wa.tobytes())
     carried = out._engine is not None and out._engine.get("key") == key
     factor = _list_factor(pair)
     e = _engine_for(out, factor, skin, h, zlo, zhi)
+    if e["whist"].shape[0] != out.n * wa.shape[0]:
+        # another set of walls: their contacts start afresh
+        e["whist"] = np.zeros((out.n * wa.shape[0], _kg.NHIST))
+        e["wtouch"] = np.zeros(out.n * wa.shape[0], np.int8)
+        carried = False
     # a state that carries its list and forces goes on bit for bit; otherwise the forces of
     # the current state first, the history not advanced (LAMMPS's setup)
     setup = out.forces is None or not carried
@@ -474,13 +526,16 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     tq = np.zeros((out.n, 3)) if out.torques is None else out.torques
     start, nbr, code, hist, touch, status, builds, rec, wrec = _kg.run_steps(
         out.positions, out.images, out.velocities, out.omegas, f, tq, 0.5 * out.diameters,
-        masses, out.typeid, len(out.types), pair, wall, floor is not None,
-        0.0 if floor is None else floor, g, h, factor, skin, dt, n_steps, setup, e["start"],
+        masses, out.typeid, len(out.types), pair, wall, wa, g, h, factor, skin, dt, n_steps,
+        setup, e["start"],
         e["nbr"], e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi,
         drag, bool(record), model.bond_lifetime is not None, p_break, seed, state.step,
         force_chunks(out.n))
     _raise(status, "granular run")
+    key = (pair.tobytes(), wall.tobytes(), g.tobytes(), wa.tobytes())
     e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
+    out.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:]))
+                      for r in wa[(0 if floor is None else 1):])
     out._engine = e
     out.forces = f
     out.torques = tq
@@ -498,11 +553,12 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
 
 
 def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
-                   gravity=(0.0, 0.0, 0.0), floor: float | None = None):
+                   gravity=(0.0, 0.0, 0.0), floor: float | None = None, walls=()):
     """Forces and torques (N, 3) of the state's contacts with their current history (not
     advanced: LAMMPS's setup pass), gravity and the floor. ``dt`` only enters the time step
     check."""
-    dt, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, dt, 0.3, floor, gravity)
+    dt, _, g, h, masses, pair, wall, floor, _, wa = _prepare(state, model, dt, 0.3, floor,
+                                                             gravity, walls)
     pos = state.positions.copy()
     img = state.images.copy()
     zlo, zhi = _zlimits(state, floor)
@@ -511,6 +567,9 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
         start, nbr, code = e["start"], e["nbr"], e["code"]
         hist, touch = e["hist"].copy(), e["touch"].copy()
         whist, wtouch = e["whist"].copy(), e["wtouch"].copy()
+        if whist.shape[0] != state.n * wa.shape[0]:
+            whist = np.zeros((state.n * wa.shape[0], _kg.NHIST))
+            wtouch = np.zeros(state.n * wa.shape[0], np.int8)
     else:
         if not _kg.z_range_ok(_wrapped(pos, img, h), zlo, zhi):
             _raise(_kg.STATUS_LEFT_BOX, "contact_forces")
@@ -519,13 +578,13 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
         _raise(status, "contact_forces")
         hist = np.zeros((nbr.shape[0], _kg.NHIST))
         touch = np.zeros(nbr.shape[0], np.int8)
-        whist = np.zeros((state.n, _kg.NHIST))
-        wtouch = np.zeros(state.n, np.int8)
+        whist = np.zeros((state.n * wa.shape[0], _kg.NHIST))
+        wtouch = np.zeros(state.n * wa.shape[0], np.int8)
     f = np.empty((state.n, 3))
     tq = np.empty((state.n, 3))
     _kg.all_forces(pos, state.velocities, state.omegas, 0.5 * state.diameters, masses,
-                   state.typeid, len(state.types), pair, wall, floor is not None,
-                   0.0 if floor is None else floor, g, start, nbr, code, shift_table(h), hist,
+                   state.typeid, len(state.types), pair, wall, wa, g, start, nbr, code,
+                   shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
                    np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0,
                    *_buffers(state.n))
@@ -554,12 +613,12 @@ def kinetic_energy(state: GranularState) -> tuple[float, float]:
 
 
 def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.0, 0.0),
-                     floor: float | None = None) -> float:
+                     floor: float | None = None, walls=()) -> float:
     """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2 and k_roll
     |xi_r|^2 / 2 of the stored history, pairs and floor) plus the gravitational -m g . r (r
     unwrapped) [energy]."""
-    _, _, g, h, masses, pair, wall, floor, _ = _prepare(state, model, 1e-12, 0.3, floor,
-                                                        gravity)
+    _, _, g, h, masses, pair, wall, floor, _, wa = _prepare(state, model, 1e-12, 0.3, floor,
+                                                            gravity, walls)
     if state._engine is not None:
         # the run's list (positions moved less than its skin since it was built)
         en = state._engine
@@ -586,8 +645,9 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         else:
             well &= (state._engine["touch"] & _kg.BONDED) != 0
     e += 0.5 * float(np.sum(pair[q[well], _kg.KA] * (r - s)[well] ** 2))
-    if floor is not None:
-        delta = np.maximum(0.5 * state.diameters - (pos[:, 2] - floor), 0.0)
+    for w in wa:
+        dist = np.abs((pos - w[:3]) @ w[3:6])
+        delta = np.maximum(0.5 * state.diameters - dist, 0.0)
         e += 0.5 * float(np.sum(wall[state.typeid, _kg.KN] * delta**2))
     if state._engine is not None:
         en = state._engine
@@ -595,7 +655,8 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
         for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR)):
             e += 0.5 * float(np.sum(pair[qe, kcol] * np.sum(en["hist"][:, col] ** 2, axis=1)))
-            e += 0.5 * float(np.sum(wall[state.typeid, kcol]
+            nw = en["whist"].shape[0] // max(state.n, 1)
+            e += 0.5 * float(np.sum(wall[np.repeat(state.typeid, nw), kcol]
                                     * np.sum(en["whist"][:, col] ** 2, axis=1)))
     e -= float(np.sum(masses * (state.unwrapped_positions() @ g)))
     return e
@@ -610,6 +671,6 @@ def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray
             + np.sum(state.inertia[:, None] * state.omegas, axis=0))
 
 
-__all__ = ["GranularState", "HookeHistory", "TimeStepError", "angular_momentum",
+__all__ = ["GranularState", "HookeHistory", "TimeStepError", "Wall", "angular_momentum",
            "contact_forces", "contact_time", "gamma_from_restitution",
            "kinetic_energy", "potential_energy", "run"]

@@ -1,6 +1,6 @@
 """Frictional granular contacts with tangential history and their velocity Verlet integrator.
 
-The contact law is LAMMPS's ``pair gran/hooke/history`` (and, for the floor, ``fix wall/gran
+The contact law is LAMMPS's ``pair gran/hooke/history`` (and, for plane walls, ``fix wall/gran
 hooke/history``), term by term and in its order of operations, so that forces can be checked
 against LAMMPS to rounding. For a pair (i, j) with del = r_i - r_j, r = |del|, n = del / r,
 overlap delta = r_i + r_j - r > 0, m_eff = m_i m_j / (m_i + m_j):
@@ -18,7 +18,7 @@ styles; angular momentum then changes by (delta / r) del x F_t per contact) or l
 
 Rolling resistance (``k_r``, ``gamma_r``, ``mu_r``; LAMMPS ``rolling sds``, off where k_r =
 gamma_r = 0) adds a torque from the rolling velocity R_eff (w_i - w_j) x n, R_eff = R_i R_j /
-(R_i + R_j) (R_i on the floor), see :func:`_rolling`. Pairs of types with a well (k_att > 0,
+(R_i + R_j) (R_i on a wall), see :func:`_rolling`. Pairs of types with a well (k_att > 0,
 typically coated-coated) attract with the engine's pair formula
 (:func:`gelgrain._kernels.pair.pair_terms`: -k_att (r - s) for s <= r < r_c s) when not in
 contact; in contact they are frictional as any other. With bond states (as
@@ -32,8 +32,8 @@ touching forgets it. :func:`transfer_history` carries it from one list to the ne
 (i, j) (the half list from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with
 i < j, so the key is unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
-point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the floor's table the
-column WALL_KT: 0 for the law above, 1 for the floor of LAMMPS 22 Jul 2025 (``fix wall/gran
+point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the walls' table the
+column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
 hooke/history``, through its GranularModel classic path, scales the tangential spring by the
 contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
 ``pair gran/hooke/history`` does not).
@@ -308,112 +308,127 @@ def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
 
 
 @njit(**NJIT)
-def floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist, wtouch, dt,
-                 update, f, tq, rec):
-    """Add the forces and torques of a fixed plane z = ``zwall`` (grains above it) to ``f``,
-    ``tq``, with LAMMPS ``fix wall/gran hooke/history ... zplane`` semantics (the wall has
-    radius 0, velocity 0, m_eff = m_i); ``wparams`` (S, NPARAM) per species, ``whist`` (N, 3)
-    and ``wtouch`` (N,) the history of each grain's wall contact; ``rec`` (N, 3) or (0, 3):
-    where given, each grain's floor force. Returns the contacts."""
+def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, wtouch, dt,
+                update, f, tq, rec):
+    """Add the forces and torques of the planes ``walls`` (W, 9: a point, the unit normal
+    towards the grains, the velocity) to ``f``, ``tq``, with LAMMPS ``fix wall/gran
+    hooke/history`` semantics (a plane of radius 0, m_eff = m_i, contact while the distance d
+    = (x - p) . n to the plane is below R in magnitude, both sides as LAMMPS's ``zplane``);
+    ``wparams`` (S, NPARAM) per species, ``whist`` (N W, NHIST) and ``wtouch`` (N W,) the
+    history of each grain's contact with each wall (row i W + w); ``rec`` (N, 3) or (0, 3):
+    where given, each grain's total wall force. Returns the contacts."""
     n = pos.shape[0]
+    nw = walls.shape[0]
     ncontact = 0
     record = rec.shape[0] == n and n > 0
     for i in range(n):
-        dz = pos[i, 2] - zwall
-        radi = radius[i]
-        rsq = dz * dz
-        if not rsq < radi * radi:
-            wtouch[i] = 0
-            for c in range(NHIST):
-                whist[i, c] = 0.0
-            if record:
-                rec[i, 0] = 0.0
-                rec[i, 1] = 0.0
-                rec[i, 2] = 0.0
-            continue
-        ncontact += 1
-        si = species[i]
-        kn = wparams[si, KN]
-        kt = wparams[si, KT]
-        gamman = wparams[si, GN]
-        gammat = wparams[si, GT]
-        xmu = wparams[si, MU]
-        r = np.sqrt(rsq)
-        rinv = 1.0 / r
-        delta = radi - r
-        n3 = dz * rinv
-        vr1 = vel[i, 0]
-        vr2 = vel[i, 1]
-        vr3 = vel[i, 2]
-        vnnr = vr3 * n3
-        vt1 = vr1
-        vt2 = vr2
-        vt3 = vr3 - vnnr * n3
-        wr1 = radi * omega[i, 0]
-        wr2 = radi * omega[i, 1]
-        # (wr x n) with n = (0, 0, n3)
-        vtr1 = vt1 - wr2 * n3
-        vtr2 = vt2 + wr1 * n3
-        vtr3 = vt3
-        meff = mass[i]
-        fntot = kn * delta - meff * gamman * vnnr
-        fscrit = abs(fntot) * xmu
-        damp = meff * gammat
-        wtouch[i] = 1
-        s1 = whist[i, 0]
-        s2 = whist[i, 1]
-        s3 = whist[i, 2]
-        if update:
-            s1 += dt * vtr1
-            s2 += dt * vtr2
-            s3 += dt * vtr3
-        shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-        if update:
-            rsht = s3 * n3
-            s3 -= rsht * n3
-        ks = kt
-        if wparams[si, WALL_KT] != 0.0:
-            ks = kt * np.sqrt(delta * radi)
-        fs1 = -ks * s1 - damp * vtr1
-        fs2 = -ks * s2 - damp * vtr2
-        fs3 = -ks * s3 - damp * vtr3
-        magfs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
-        if magfs > fscrit:
-            if shrmag != 0.0 and kt > 0.0:
-                c = fscrit / magfs
-                fs1 *= c
-                fs2 *= c
-                fs3 *= c
-                # the elastic part of the capped force, over k_t unscaled (as LAMMPS)
-                s1 = -(fs1 + damp * vtr1) / kt
-                s2 = -(fs2 + damp * vtr2) / kt
-                s3 = -(fs3 + damp * vtr3) / kt
-            else:
-                fs1 = 0.0
-                fs2 = 0.0
-                fs3 = 0.0
-        whist[i, 0] = s1
-        whist[i, 1] = s2
-        whist[i, 2] = s3
-        f[i, 0] += fs1
-        f[i, 1] += fs2
-        f[i, 2] += fntot * n3 + fs3
         if record:
-            rec[i, 0] = fs1
-            rec[i, 1] = fs2
-            rec[i, 2] = fntot * n3 + fs3
-        # tau = -R (n x F_t)
-        tq[i, 0] -= radi * (-n3 * fs2)
-        tq[i, 1] -= radi * (n3 * fs1)
-        kr = wparams[si, KR]
-        gr = wparams[si, GR]
-        if kr > 0.0 or gr > 0.0:
-            t1, t2, t3 = _rolling(whist, i, 0.0, 0.0, n3, radi, omega[i, 0], omega[i, 1],
-                                  omega[i, 2], kr, gr, wparams[si, MUR] * abs(fntot), dt,
-                                  update)
-            tq[i, 0] += t1
-            tq[i, 1] += t2
-            tq[i, 2] += t3
+            rec[i, 0] = 0.0
+            rec[i, 1] = 0.0
+            rec[i, 2] = 0.0
+        radi = radius[i]
+        for w in range(nw):
+            p = i * nw + w
+            d = ((pos[i, 0] - walls[w, 0]) * walls[w, 3] + (pos[i, 1] - walls[w, 1]) * walls[w, 4]
+                 + (pos[i, 2] - walls[w, 2]) * walls[w, 5])
+            rsq = d * d
+            if not rsq < radi * radi:
+                wtouch[p] = 0
+                for c in range(NHIST):
+                    whist[p, c] = 0.0
+                continue
+            ncontact += 1
+            si = species[i]
+            kn = wparams[si, KN]
+            kt = wparams[si, KT]
+            gamman = wparams[si, GN]
+            gammat = wparams[si, GT]
+            xmu = wparams[si, MU]
+            r = np.sqrt(rsq)
+            rinv = 1.0 / r
+            delta = radi - r
+            # n: the unit vector from the plane to the grain
+            n1 = d * walls[w, 3] * rinv
+            n2 = d * walls[w, 4] * rinv
+            n3 = d * walls[w, 5] * rinv
+            vr1 = vel[i, 0] - walls[w, 6]
+            vr2 = vel[i, 1] - walls[w, 7]
+            vr3 = vel[i, 2] - walls[w, 8]
+            vnnr = vr1 * n1 + vr2 * n2 + vr3 * n3
+            vt1 = vr1 - vnnr * n1
+            vt2 = vr2 - vnnr * n2
+            vt3 = vr3 - vnnr * n3
+            wr1 = radi * omega[i, 0]
+            wr2 = radi * omega[i, 1]
+            wr3 = radi * omega[i, 2]
+            vtr1 = vt1 - (wr2 * n3 - wr3 * n2)
+            vtr2 = vt2 - (wr3 * n1 - wr1 * n3)
+            vtr3 = vt3 - (wr1 * n2 - wr2 * n1)
+            meff = mass[i]
+            fntot = kn * delta - meff * gamman * vnnr
+            fscrit = abs(fntot) * xmu
+            damp = meff * gammat
+            wtouch[p] = TOUCHING
+            s1 = whist[p, 0]
+            s2 = whist[p, 1]
+            s3 = whist[p, 2]
+            if update:
+                s1 += dt * vtr1
+                s2 += dt * vtr2
+                s3 += dt * vtr3
+            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+            if update:
+                rsht = s1 * n1 + s2 * n2 + s3 * n3
+                s1 -= rsht * n1
+                s2 -= rsht * n2
+                s3 -= rsht * n3
+            ks = kt
+            if wparams[si, WALL_KT] != 0.0:
+                ks = kt * np.sqrt(delta * radi)
+            fs1 = -ks * s1 - damp * vtr1
+            fs2 = -ks * s2 - damp * vtr2
+            fs3 = -ks * s3 - damp * vtr3
+            magfs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+            if magfs > fscrit:
+                if shrmag != 0.0 and kt > 0.0:
+                    c = fscrit / magfs
+                    fs1 *= c
+                    fs2 *= c
+                    fs3 *= c
+                    # the elastic part of the capped force, over k_t unscaled (as LAMMPS)
+                    s1 = -(fs1 + damp * vtr1) / kt
+                    s2 = -(fs2 + damp * vtr2) / kt
+                    s3 = -(fs3 + damp * vtr3) / kt
+                else:
+                    fs1 = 0.0
+                    fs2 = 0.0
+                    fs3 = 0.0
+            whist[p, 0] = s1
+            whist[p, 1] = s2
+            whist[p, 2] = s3
+            fx = fntot * n1 + fs1
+            fy = fntot * n2 + fs2
+            fz = fntot * n3 + fs3
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            if record:
+                rec[i, 0] += fx
+                rec[i, 1] += fy
+                rec[i, 2] += fz
+            # tau = -R (n x F_t)
+            tq[i, 0] -= radi * (n2 * fs3 - n3 * fs2)
+            tq[i, 1] -= radi * (n3 * fs1 - n1 * fs3)
+            tq[i, 2] -= radi * (n1 * fs2 - n2 * fs1)
+            kr = wparams[si, KR]
+            gr = wparams[si, GR]
+            if kr > 0.0 or gr > 0.0:
+                t1, t2, t3 = _rolling(whist, p, n1, n2, n3, radi, omega[i, 0], omega[i, 1],
+                                      omega[i, 2], kr, gr, wparams[si, MUR] * abs(fntot), dt,
+                                      update)
+                tq[i, 0] += t1
+                tq[i, 1] += t2
+                tq[i, 2] += t3
     return ncontact
 
 
@@ -442,13 +457,13 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 
 
 @njit(**NJIT)
-def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
-               zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
+def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
+               gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
                tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf):
-    """``f`` = m g - m drag v, ``tq`` = 0, then the floor and the pair contacts added (one
+    """``f`` = m g - m drag v, ``tq`` = 0, then the walls and the pair contacts added (one
     pass over the grains before the pairs; LAMMPS adds pair, gravity, wall: the same terms,
     summed in another order). The pairs go through :func:`chunked_pair_forces` with the
-    buffers ``fbuf``, ``tbuf`` (C, N, 3) where C > 1. Returns (pair, floor) contact counts."""
+    buffers ``fbuf``, ``tbuf`` (C, N, 3) where C > 1. Returns (pair, wall) contact counts."""
     n = pos.shape[0]
     for i in range(n):
         for a in range(3):
@@ -458,9 +473,9 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
             for a in range(3):
                 f[i, a] -= mass[i] * drag * vel[i, a]
     nwall = 0
-    if has_floor:
-        nwall = floor_forces(pos, vel, omega, radius, mass, species, wparams, zwall, whist,
-                             wtouch, dt, update, f, tq, wrec)
+    if walls.shape[0] > 0:
+        nwall = wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist,
+                            wtouch, dt, update, f, tq, wrec)
     if fbuf.shape[0] > 1:
         npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
                                     start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
@@ -545,7 +560,7 @@ def rebuild(pos, images, h, diam, factor, skin, start, nbr, hist, touch, ref, zl
 
 @njit(**NJIT)
 def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
-              has_floor, zwall, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
+              walls, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
               hist,
               touch, ref, whist, wtouch, zlo, zhi, drag, record, use_bonds, p_break, seed,
               step0, nchunks):
@@ -553,9 +568,10 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
     displacements since the last build add up to ``skin``. ``setup``: first compute the
     forces of the current state without advancing the history (as LAMMPS does at the start of
-    a run). ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
-    keep the pair and floor forces of the last step. Returns (start, nbr, code, hist, touch,
-    status, builds, rec (M, 3) pair forces on i, wrec (N, 3) floor forces; both (0, 3)
+    a run). ``walls`` (W, 9) move by their velocities each step (updated in place).
+    ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
+    keep the pair and wall forces of the last step. Returns (start, nbr, code, hist, touch,
+    status, builds, rec (M, 3) pair forces on i, wrec (N, 3) wall forces; both (0, 3)
     unless ``record``). ``nchunks``: force chunks of the pair loop (see
     :func:`chunked_pair_forces`)."""
     n = pos.shape[0]
@@ -569,8 +585,8 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     rec = np.empty((nbr.shape[0] if record else 0, 3))
     wrec = np.empty((n if record else 0, 3))
     if setup:
-        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
-                   zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
+        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
+                   gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
                    f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf)
     skin2 = skin * skin
     for it in range(n_steps):
@@ -600,8 +616,12 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
             builds += 1
             if record:
                 rec = np.empty((nbr.shape[0], 3))
-        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, has_floor,
-                   zwall, gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
+        # the walls move with their velocities (positions at each force evaluation)
+        for w in range(walls.shape[0]):
+            for a in range(3):
+                walls[w, a] += dt * walls[w, 6 + a]
+        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
+                   gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
                    f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag, fbuf,
                    tbuf)
         for i in range(n):

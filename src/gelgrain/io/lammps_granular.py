@@ -6,8 +6,9 @@ vz wx wy wz``), every number as the shortest repr that reads back to the same fl
 is periodic in x and y, ``f`` in z with the state's z range. :func:`input_commands` gives the
 commands of the same run: ``gran/hooke/history`` with the model's k_n, k_t, gamma_n, gamma_t,
 mu (``newton off``, ``comm_modify vel yes``), ``fix nve/sphere``, ``fix gravity`` and ``fix
-wall/gran hooke/history ... zplane`` for the floor. Only models LAMMPS's classic style can say
-are accepted: one set of parameters for every pair of types and the floor, no rolling
+wall/gran hooke/history ... zplane`` for the floor and a ceiling. Only models LAMMPS's
+classic style can say are accepted: one set of parameters for every pair of types and the
+walls, no rolling
 resistance, no well, torque arm R.
 
 LAMMPS 22 Jul 2025 (the PyPI wheel) scales the floor's tangential spring by sqrt(delta R):
@@ -71,9 +72,12 @@ def classic_coefficients(model, state) -> tuple[float, float, float, float, floa
 
 
 def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity: float = 0.0,
-                   floor: float | None = None, skin: float = 0.3) -> list[str]:
+                   floor: float | None = None, ceiling: float | None = None,
+                   skin: float = 0.3) -> list[str]:
     """The LAMMPS commands of ``granular.run(state, model, dt, n_steps, gravity=(0, 0,
-    -gravity), floor=floor, skin=skin)`` reading ``data_path``."""
+    -gravity), floor=floor, walls=[Wall((0, 0, ceiling), (0, 0, -1))], skin=skin)`` reading
+    ``data_path`` (the floor and the ceiling are LAMMPS's ``zplane lo hi``, which lets a
+    grain touch the nearer of the two only: keep them more than a diameter apart)."""
     kn, kt, gn, gt, mu = classic_coefficients(model, state)
     coeffs = f"{_g(kn)} {_g(kt)} {_g(gn)} {_g(gt)} {_g(mu)} 1"
     cmds = ["units lj", "atom_style sphere", "atom_modify map array", "boundary p p f",
@@ -83,7 +87,9 @@ def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity:
             f"timestep {_g(dt)}", "fix 1 all nve/sphere"]
     if gravity:
         cmds.append(f"fix 2 all gravity {_g(gravity)} vector 0 0 -1")
-    if floor is not None:
-        cmds.append(f"fix 3 all wall/gran hooke/history {coeffs} zplane {_g(floor)} NULL")
+    if floor is not None or ceiling is not None:
+        lo = "NULL" if floor is None else _g(floor)
+        hi = "NULL" if ceiling is None else _g(ceiling)
+        cmds.append(f"fix 3 all wall/gran hooke/history {coeffs} zplane {lo} {hi}")
     cmds.append(f"run {int(n_steps)}")
     return cmds
