@@ -239,7 +239,7 @@ class HookeHistory:
                 p["k_roll"], p["gamma_roll"], p["mu_roll"], p["k_att"], p["r_c"]]
 
     def tables(self, types, ref_mass):
-        """(S * S, NPARAM) pair table and (S, NPARAM) floor table for the type names
+        """(S * S, NPARAM) pair table and (S, NPARAM) wall table for the type names
         ``types``; ``ref_mass`` (S,): the mass of each type's mean grain [mass] (for
         restitution)."""
         s = len(types)
@@ -263,7 +263,6 @@ class HookeHistory:
         for a in range(s):
             wall[a] = self._row(pw, ref_mass[a])
             wall[a, _kg.KA] = 0.0
-
         return pair, wall
 
 
@@ -271,14 +270,17 @@ class GranularState:
     """Grains with translational and rotational state and their contact history.
 
     Attributes:
-        box (Box): periodic in x, y; z must hold the grains (floor to top).
+        box (Box): periodic in x, y, and in z unless a floor is given (then z must hold the
+            grains, floor to top).
         positions (N, 3): wrapped positions [length]; ``images`` (N, 3) int64.
         diameters (N,) [length]; ``typeid`` (N,) int64 into ``types``.
         density (S,): mass density per type [mass / length^3].
         velocities, omegas (N, 3): [length / time], [1 / time].
         forces, torques (N, 3) or None: of the current state (None: computed at the next run).
         step (int): steps run; ``list_builds`` (int): list rebuilds during them.
-    The list, its history and the floor's history are private (``_engine``); a state that
+        walls (tuple of Wall): the ``walls`` of the last run where they ended (moving plates
+            advanced), to pass to the next one.
+    The list, its history and the walls' history are private (``_engine``); a state that
     holds them continues a run bit for bit.
     """
 
