@@ -54,20 +54,22 @@ def test_resort_and_build_from_cache_in_fresh_processes(tmp_path):
     assert outs[0] == outs[1] == outs[2]
 
 
-def test_kernel_cached_follows_numbas_cache_and_the_cli_says_it_compiles(tmp_path):
-    """kernel_cached is False for a cache=True kernel never compiled into this cache directory
-    and True once its first call wrote it; a CLI command on an empty cache says that it is
-    compiling before any work."""
-    mod = tmp_path / "tiny_kernel.py"
-    mod.write_text("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import tiny_kernel as t; "
-            "from gelgrain._config import kernel_cached as k; "
-            "a = k(t.f); t.f(1); print(a, k(t.f))")
+
+def test_cli_says_when_it_compiles_and_only_then(tmp_path):
+    """The first compile of a gelgrain kernel inside a command prints one line on stderr; the
+    same kernel loaded from the cache by a second process prints nothing, and so does a
+    command refused by its checks before any kernel runs."""
+    code = ("import numpy as np; from gelgrain.cli._compile_notice import compile_notice; "
+            "from gelgrain._kernels.graph import degrees\n"
+            "with compile_notice():\n"
+            "    degrees(3, np.array([0, 1]), np.array([1, 2]), np.ones(2, np.bool_))\n"
+            "    degrees(3, np.array([0, 1]), np.array([1, 2]), np.ones(2, np.bool_))\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
-                         capture_output=True, text=True, check=True).stdout.split()
-    assert out == ["False", "True"]
-    r = subprocess.run([sys.executable, "-m", "gelgrain.cli", "pack", "--n", "-5"], env=env,
+    line = "Compiling gelgrain's numba kernels: first run"
+    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, check=True).stderr for _ in range(2)]
+    assert runs[0].count(line) == 1 and line not in runs[1]
+    r = subprocess.run([sys.executable, "-m", "gelgrain.cli", "pack", "--n", "-5"],
+                       env={**env, "NUMBA_CACHE_DIR": str(tmp_path / "empty")},
                        capture_output=True, text=True)
-    assert r.returncode != 0
-    assert "Compiling gelgrain's numba kernels: first run" in r.stderr
+    assert r.returncode != 0 and r.stderr.startswith("Error: ") and line not in r.stderr

@@ -92,14 +92,6 @@ def parallel_and_serial(fn):
     return numba.njit(**NJIT_PAR)(fn), numba.njit(**NJIT)(twin)
 
 
-def kernel_cached(dispatcher) -> bool:
-    """Whether numba's on-disk cache holds ``dispatcher`` (a ``cache=True`` kernel) already, so
-    that its first call loads machine code instead of compiling. False with the cache off."""
-    cache = getattr(dispatcher, "_cache", None)
-    path = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    return path is not None and os.path.exists(path)
-
-
 def get_num_threads() -> int:
     """Number of threads numba's parallel kernels use."""
     return numba.get_num_threads()

@@ -12,10 +12,9 @@ import importlib
 import sys
 
 from .._version import __version__
+from ._compile_notice import compile_notice
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
-# commands that only read and write files: no numba kernel runs
-FILE_COMMANDS = ("labdata", "export-lammps")
 COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "labdata", "sweep", "elasticity",
             "slump", "compress", "shear", "rate"]
 
@@ -39,10 +38,9 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    if args.command not in FILE_COMMANDS:
-        _say_if_compiling()
     try:
-        rc = args.func(args)
+        with compile_notice():
+            rc = args.func(args)
     except KeyboardInterrupt:
         print("Interrupted.", file=sys.stderr)
         return 130
@@ -52,20 +50,6 @@ def main(argv=None) -> int:
         print(f"Error: {exc}", file=sys.stderr)
         return 1
     return 0 if rc is None else int(rc)
-
-
-def _say_if_compiling() -> None:
-    """One line before a first run, which spends its first minute or two in numba compiling the
-    engine (FIRE's kernel alone ~40 s on 2 cores) with no progress to show."""
-    from .._config import CACHE, kernel_cached
-    from .._kernels.fire import fire_minimize
-
-    if not CACHE:
-        print("numba's cache is off (GELGRAIN_NUMBA_CACHE=0): compiling gelgrain's kernels "
-              "first, about 1-2 minutes on 2 cores.", file=sys.stderr)
-    elif not kernel_cached(fire_minimize):
-        print("Compiling gelgrain's numba kernels: first run on this machine only, about 1-2 "
-              "minutes on 2 cores; later runs load them from the cache.", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover
