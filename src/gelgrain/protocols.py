@@ -13,6 +13,7 @@ Lengths are in units of the mean diameter: every distribution is rescaled to mea
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -162,6 +163,7 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         n = d.size
         distribution = "given"
     p = random_packing(d, phi0, seed, types=types, typeid=typeid)
+    _check_box_fits(p, n, phi0)
     pot = Harmonic(k_att=0.0)
     chunk = max_steps_per_stage
     ckpt = None
@@ -229,6 +231,20 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         params["checkpoint_every"] = chunk
     return _finish(p, "paper", params, seed, t0, stages=stage + 1, steps=total_steps,
                    d_stats=size_stats(d))
+
+
+def _check_box_fits(p: Packing, n: int, phi0: float, skin: float = 0.3) -> None:
+    """Refuse, before any step, a box too small for FIRE's neighbour list: the reach of a pair
+    (largest diameter + skin) must stay below half the box width (the box keeps its size while
+    the grains shrink, so the first stage is the tightest)."""
+    w = float(np.min(p.box.perpendicular_widths))
+    reach = float(np.max(p.diameters)) + skin
+    if reach >= 0.5 * w:
+        n_min = math.ceil(n * (2.0 * reach / w) ** 3 * 1.05)
+        raise ValueError(f"n: got {n} grains, a box {w:.3g} wide at phi0 = {phi0}; the pair "
+                         f"reach (largest diameter {reach - skin:.3g} + skin {skin}) must stay "
+                         f"below half of it: expected more grains (about {n_min} or more for "
+                         "these diameters)")
 
 
 def _finish(p: Packing, protocol: str, params: dict, seed, t0: float, **extra) -> Packing:

@@ -969,8 +969,9 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
     t_start = time.perf_counter()
     params = StudyParams() if params is None else StudyParams.from_dict(params)
     seed = check_int(seed, "seed", low=0)
+    if workers is not None:
+        workers = check_int(workers, "workers", low=0)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     packdir = out / "packings"
     given = []
     if packing_files:
@@ -984,6 +985,7 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
     if given and params.drawn:
         raise ValueError(f"--packings: mixture {params.mixture!r} draws species before packing "
                          "(one packing per alpha); given packings cannot be used with it")
+    out.mkdir(parents=True, exist_ok=True)  # the inputs are read: nothing is left on an error
     mix = study_mixture(params)
     rows: list[dict] = []
     packings = []

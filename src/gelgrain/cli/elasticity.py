@@ -29,7 +29,17 @@ def run(args) -> int:
     from ..io.atomic import atomic_write
     from ..packing import Packing
     from ..potentials import Harmonic
+    from . import _checks as ck
+    from ._checks import check_output_file, note_replaced
 
+    ck.check_input_file(args.packing, "PACKING")
+    ck.positive(args.stiffness, "--stiffness", "a spring constant > 0")
+    if not args.k_att >= 0:
+        raise ValueError(f"--k-att: got {args.k_att!r}; expected a well stiffness >= 0")
+    if not args.rc >= 1:
+        raise ValueError(f"--rc: got {args.rc!r}; expected a well range >= 1")
+    if args.out is not None:
+        check_output_file(args.out, "--out", inputs=[args.packing])
     pk = Packing.load(args.packing, frame=args.frame)
     pot = Harmonic(k_att=args.k_att, rc=args.rc)
     el = Elasticity(args.mode, pot, bonds=args.bonds, stiffness=args.stiffness,
@@ -41,7 +51,8 @@ def run(args) -> int:
           f"K = {el.bulk_modulus:.5g}, G = {el.shear_modulus:.5g}, E = {el.youngs_modulus:.5g}, "
           f"E_z = {el.youngs_modulus_z:.5g}, nu = {el.poisson_ratio:.4f} "
           f"({el.info['total_s']:.2f} s)")
-    if args.out:
+    if args.out is not None:
+        note_replaced(args.out)
         with atomic_write(args.out) as tmp, open(tmp, "w") as fh:
             json.dump(out, fh, indent=1)
         print(f"wrote {args.out}")

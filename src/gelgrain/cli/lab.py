@@ -56,10 +56,24 @@ def run(args) -> int:
     from ..experiment.analysis import LabParams, analyze
     from ..experiment.manifest import read_manifest
     from ..experiment.report import write_outputs
+    from . import _checks as ck
 
     folder = Path(args.folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"FOLDER: {folder} is not a directory")
+    # every value and input is checked before anything is written
+    ck.check_output_dir(args.out, "--out")
+    ck.probability(args.p_value, "--p-value")
+    ck.positive(args.max_strain, "--max-strain", "a strain > 0")
+    ck.positive(args.grain_size, "--grain-size", "a grain size > 0 [mm]")
+    ck.positive(args.resolution, "--resolution", "a force resolution > 0 [N]")
+    ck.positive(args.density_coated, "--density-coated", "a density > 0 [g/cm^3]")
+    ck.positive(args.density_uncoated, "--density-uncoated", "a density > 0 [g/cm^3]")
+    ck.positive(args.overlay_speed, "--overlay-speed", "a speed > 0 [mm/s]")
+    if args.overlay_speed is not None and args.simulation is None:
+        raise ValueError("--overlay-speed: given without --simulation; it picks the lab speed "
+                         "of the simulation overlay")
+    sim = read_simulation_table(args.simulation) if args.simulation is not None else None
     mpath = args.manifest
     if mpath is None:
         for cand in ("manifest.toml", "manifest.csv"):
@@ -84,11 +98,12 @@ def run(args) -> int:
             flags = f"  [{'; '.join(fr.flags)}]" if fr.flags else ""
             print(f"  [{i}/{n}] {fr.entry.file}: {E}{flags}", flush=True)
     result = analyze(manifest, folder, params, progress=progress)
+    overlay_v = _overlay_speed(result, args.overlay_speed) if sim is not None else None
     command = "gelgrain " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     paths = write_outputs(result, args.out, folder=folder, command=command,
                           figures=not args.no_figures)
     if args.simulation is not None:
-        paths["overlay"] = _overlay(result, args.simulation, args.overlay_speed, args.out)
+        paths["overlay"] = _overlay(result, sim, args.simulation, overlay_v, args.out)
     tr = result.transition
     n_fit = sum(fr.fit is not None for fr in result.files)
     msg = f"wrote {args.out}: {n_fit}/{len(result.files)} recordings fitted"
@@ -112,31 +127,52 @@ def read_simulation_table(path):
 
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"--simulation: {path} does not exist")
-    with open(path, newline="") as fh:
-        lines = [ln for ln in fh if not ln.startswith("#") and ln.strip()]
+        what = "is a folder" if path.is_dir() else "does not exist"
+        raise FileNotFoundError(f"--simulation: {path} {what}; expected a CSV file")
+    try:
+        with open(path, newline="") as fh:
+            lines = [ln for ln in fh if not ln.startswith("#") and ln.strip()]
+    except UnicodeDecodeError:
+        raise ValueError(f"--simulation: {path} is not a text file; expected a CSV") from None
     rows = list(csv.DictReader(lines))
     if not rows or "alpha" not in rows[0] or "E" not in rows[0]:
         raise ValueError(f"--simulation: {path} needs columns 'alpha' and 'E'; found "
                          f"{list(rows[0]) if rows else 'no rows'}")
     def col(name):
-        return np.array([float(r[name]) if r.get(name, "") not in ("", None) else np.nan
-                         for r in rows])
+        try:
+            return np.array([float(r[name]) if r.get(name, "") not in ("", None) else np.nan
+                             for r in rows])
+        except ValueError:
+            raise ValueError(f"--simulation: {path}: column {name!r} holds a value that is not "
+                             "a number") from None
     return col("alpha"), col("E"), (col("E_err") if "E_err" in rows[0] else None)
 
 
-def _overlay(result, sim_path, speed, out):
-    """Draw lab E(alpha) at one speed against the simulated E(alpha); returns the PNG path."""
+def _overlay_speed(result, speed):
+    """The lab speed of the overlay: ``speed`` when the recordings have it, else the slowest."""
+    import math
+
+    speeds = sorted({r["v"] for r in result.summary})
+    if not speeds:
+        raise ValueError("--simulation: no fitted laboratory recordings to overlay")
+    if speed is None:
+        return speeds[0]
+    for s in speeds:
+        if math.isclose(s, speed, rel_tol=1e-6):
+            return s
+    raise ValueError(f"--overlay-speed: got {speed:g} mm/s; the recordings have speeds "
+                     f"{', '.join(f'{s:g}' for s in speeds)} mm/s")
+
+
+def _overlay(result, sim, sim_path, v, out):
+    """Draw lab E(alpha) at speed ``v`` against the simulated E(alpha) ``sim``; returns the
+    PNG path."""
     import numpy as np
 
     from ..experiment.plots import plot_lab_vs_simulation
     from ..io.atomic import atomic_write
 
-    sa, sE, serr = read_simulation_table(sim_path)
-    speeds = sorted({r["v"] for r in result.summary})
-    if not speeds:
-        raise ValueError("no fitted laboratory recordings to overlay")
-    v = speeds[0] if speed is None else min(speeds, key=lambda s: abs(s - speed))
+    sa, sE, serr = sim
     rows = sorted((r for r in result.summary if r["v"] == v), key=lambda r: r["alpha"])
     la = np.array([r["alpha"] for r in rows], float)
     lE = np.array([r["E_mean"] for r in rows], float)

@@ -33,7 +33,20 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..protocols import bisection_protocol, paper_protocol
+    from . import _checks as ck
+    from ._checks import check_output_file, note_replaced
 
+    ck.nonnegative_int(args.seed, "--seed")
+    ck.positive_int(args.checkpoint_every, "--checkpoint-every")
+    ck.positive(args.energy_tol, "--energy-tol", "an energy > 0")
+    if not 0 < args.phi0 < 1:
+        raise ValueError(f"--phi0: got {args.phi0!r}; expected a packing fraction in (0, 1)")
+    if not 0 <= args.polydispersity < 1:
+        raise ValueError(f"--polydispersity: got {args.polydispersity!r}; expected a ratio "
+                         "std/mean in [0, 1)")
+    check_output_file(args.out, "--out")
+    if args.checkpoint is not None:
+        check_output_file(args.checkpoint, "--checkpoint", inputs=[args.out])
     t0 = time.perf_counter()
     progress = None
     if not args.quiet:
@@ -51,6 +64,7 @@ def run(args) -> int:
                                 variant=args.variant, progress=progress)
     pk.metadata["command"] = "gelgrain pack"
     pk.metadata["total_time_s"] = time.perf_counter() - t0
+    note_replaced(args.out)
     pk.save(args.out)
     m = pk.metadata
     summary = {k: m[k] for k in ("phi", "energy", "pressure", "z_mean", "z_backbone",

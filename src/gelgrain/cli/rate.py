@@ -53,6 +53,9 @@ def run(args) -> int:
     alphas = mo.parse_floats(args.alphas, "--alphas")
     speeds = [check_real(v, "--speeds", low=0.0, low_open=True)
               for v in mo.parse_floats(args.speeds, "--speeds")]
+    if len(set(speeds)) < 4:
+        raise ValueError(f"--speeds: got {len(set(speeds))} distinct speed(s) {args.speeds!r}; "
+                         "the sigmoid fit of v_t needs at least 4")
     bond_tau = check_real(args.bond_tau, "--bond-tau", low=0.0, low_open=True)
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
                      high_open=True)

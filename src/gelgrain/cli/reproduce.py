@@ -17,23 +17,27 @@ DEFAULTS = {"n": 10000, "configs": 3, "replacements": 5, "alphas": "0.05:1.0:0.0
 DEFAULT_RIGIDITY_ALPHAS = "0.1:1.0:0.1"
 
 
-def parse_alphas(text) -> list[float]:
+def parse_alphas(text, option: str = "--alphas") -> list[float]:
     """``"start:stop:step"`` (stop included) or a comma-separated list, or a list of numbers."""
-    if isinstance(text, (list, tuple)):
-        return [float(v) for v in text]
-    text = str(text).strip()
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"--alphas: got {text!r}; expected start:stop:step, e.g. "
-                             "0.05:1.0:0.05, or a list 0.2,0.3")
-        a, b, s = (float(x) for x in parts)
-        if s <= 0 or b < a:
-            raise ValueError(f"--alphas: got {text!r}; expected step > 0 and stop >= start")
-        m = round((b - a) / s)
-        vals = [a + k * s for k in range(m + 1) if a + k * s <= b + 1e-9]
-        return [round(v, 10) for v in vals]
-    return [float(x) for x in text.split(",") if x.strip()]
+    want = "start:stop:step, e.g. 0.05:1.0:0.05, or a list 0.2,0.3"
+    try:
+        if isinstance(text, (list, tuple)):
+            return [float(v) for v in text]
+        text = str(text).strip()
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            a, b, s = (float(x) for x in parts)
+        else:
+            return [float(x) for x in text.split(",") if x.strip()]
+    except (TypeError, ValueError):
+        raise ValueError(f"{option}: got {text!r}; expected {want}") from None
+    if s <= 0 or b < a:
+        raise ValueError(f"{option}: got {text!r}; expected step > 0 and stop >= start")
+    m = round((b - a) / s)
+    vals = [a + k * s for k in range(m + 1) if a + k * s <= b + 1e-9]
+    return [round(v, 10) for v in vals]
 
 
 def add_parser(sub):
@@ -142,8 +146,36 @@ def resolve(args) -> dict:
         opts["rigidity_alphas"] = DEFAULT_RIGIDITY_ALPHAS
     opts["alphas"] = parse_alphas(opts["alphas"])
     if opts["rigidity_alphas"] is not None:
-        opts["rigidity_alphas"] = parse_alphas(opts["rigidity_alphas"])
+        opts["rigidity_alphas"] = parse_alphas(opts["rigidity_alphas"], "--rigidity-alphas")
+    check_options(opts, args)
     return opts
+
+
+def check_options(opts: dict, args) -> None:
+    """Refuse values that mean nothing, naming the option, before anything is written."""
+    from . import _checks as ck
+
+    a = opts["alphas"]
+    if len(set(a)) < 2:
+        raise ValueError(f"--alphas: got {len(set(a))} distinct value(s) {a}; a threshold "
+                         "crossing needs at least 2 coated fractions")
+    bad = [v for v in a if not 0.0 <= v <= 1.0]
+    if bad:
+        raise ValueError(f"--alphas: got {bad}; expected coated fractions in [0, 1]")
+    ck.contact_threshold(opts["threshold"], "--threshold")
+    ck.nonnegative_int(opts["seed"], "--seed")
+    ck.positive_int(opts["configs"], "--configs")
+    ck.positive_int(opts["replacements"], "--replacements")
+    ck.nonnegative_int(opts["rigidity_max_steps"], "--rigidity-max-steps")
+    ck.positive_int(opts["rigidity_draws"], "--rigidity-draws")
+    ck.positive_int(opts["rigidity_configs"], "--rigidity-configs")
+    for rc in opts["rc"]:
+        if not rc >= 1.0:
+            raise ValueError(f"--rc: got {rc}; expected contact factors >= 1")
+    if args.packings is None:
+        ck.grain_count(opts["n"], "--n")
+    ck.workers(args.workers)
+    ck.check_output_dir(opts["out"], "--out")
 
 
 def _fm(v) -> str:

@@ -61,15 +61,30 @@ def run(args) -> int:
     from ..io.atomic import atomic_write
     from ..io.gsd import write_packing
     from ..packing import Packing
+    from . import _checks as ck
+    from ._checks import check_output_file, note_replaced
 
+    ck.check_input_file(args.packing, "PACKING")
+    ck.contact_threshold(args.threshold, "--threshold")
+    if not args.rc >= 1:
+        raise ValueError(f"--rc: got {args.rc!r}; expected a bond criterion factor >= 1")
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    bad = [k for k in kinds if k not in ("proxy", "central", "frictional")] or (
+        [] if kinds else [args.kinds])
+    if bad:
+        raise ValueError(f"--kinds: got {args.kinds!r}; expected a comma-separated subset of "
+                         "proxy,central,frictional")
+    out = Path(args.out) if args.out is not None else Path(args.packing).with_name(
+        Path(args.packing).stem + "_rigidity.gsd")
+    check_output_file(out, "--out", inputs=[args.packing])
+    check_output_file(out.with_suffix(".json"), "--out (its .json summary)",
+                      inputs=[args.packing])
     pk = Packing.load(args.packing, frame=args.frame)
     if pk.coated.sum() == 0:
         raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first, "
                          "e.g. with gelgrain.mixture.coat")
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
     summary, ids = rigidity_summary(pk, args.rc, args.threshold, kinds)
-    out = Path(args.out) if args.out else Path(args.packing).with_name(
-        Path(args.packing).stem + "_rigidity.gsd")
+    note_replaced(out, out.with_suffix(".json"))
     pk.metadata["rigidity"] = {"rc": args.rc, "threshold": args.threshold, "summary": summary}
     write_packing(out, pk, extra={"coated": pk.coated, **ids})
     summary.update({"packing": str(args.packing), "frame": args.frame, "rc": args.rc,

@@ -18,10 +18,12 @@ def add_parser(sub):
 def run(args) -> int:
     from pathlib import Path
 
+    from .._validate import check_real
     from ..mechanics import output as mo
     from ..mechanics.plots import slump_figure
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
+    check_real(args.duration, "--duration", low=0.0, low_open=True)
     opts, rows, akey = mo.run_lab(args, "slump", "slump", [{"alpha": a} for a in alphas],
                                   duration=float(args.duration), records=40)
     out = Path(opts["out"])

@@ -55,12 +55,32 @@ def _load_function(spec: str):
     return obj
 
 
+def _read_grid(path):
+    """The grid file's JSON; errors name the file."""
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        what = "is a folder" if p.is_dir() else "does not exist"
+        raise FileNotFoundError(f"GRID: {str(p)!r} {what}; expected a JSON file")
+    try:
+        return json.loads(p.read_text())
+    except UnicodeDecodeError:
+        raise ValueError(f"GRID: {str(p)!r} is not a text file; expected JSON") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"GRID: {str(p)!r} is not valid JSON ({exc})") from None
+
+
 def run(args) -> int:
     from .. import sweep
+    from ._checks import check_output_dir, nonnegative_int, positive_int
 
+    check_output_dir(args.store, "STORE", inputs=[args.grid])
+    positive_int(args.workers, "--workers")
+    positive_int(args.threads_per_worker, "--threads-per-worker")
+    nonnegative_int(args.retries, "--retries")
     fn = _load_function(args.function)
-    with open(args.grid) as fh:
-        spec = json.load(fh)
+    spec = _read_grid(args.grid)
     grid = sweep.Grid(spec, parameters=getattr(fn, "sweep_parameters", None), seed=args.seed,
                       seed_keys=args.seed_keys)
     res = sweep.run(fn, grid, store=args.store, client=False if args.serial else None,

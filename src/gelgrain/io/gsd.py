@@ -120,6 +120,8 @@ def read_packing(path, frame: int = -1) -> Packing:
         ValueError: the file is not a readable GSD file, or ``frame`` is out of range.
     """
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"packing file {str(path)!r} is a folder; expected a GSD file")
     if not path.is_file():
         raise FileNotFoundError(f"packing file {str(path)!r} does not exist")
     try:
@@ -132,4 +134,12 @@ def read_packing(path, frame: int = -1) -> Packing:
             fr = f[frame]
     except (RuntimeError, OSError) as exc:
         raise ValueError(f"{path}: not a readable GSD file ({exc})") from exc
-    return frame_to_packing(fr)
+    box = np.asarray(fr.configuration.box, dtype=np.float64)
+    if fr.configuration.dimensions == 2 or box[2] == 0:
+        raise ValueError(f"{path}: 2D boxes are not supported (configuration/dimensions = "
+                         f"{fr.configuration.dimensions}, Lz = {box[2]:g}); expected a 3D "
+                         "periodic box")
+    try:
+        return frame_to_packing(fr)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: frame {frame} is not a valid packing ({exc})") from exc

@@ -117,11 +117,18 @@ def params_from_args(args, **override):
 def lab_options(args, test: str, command: str, **settings) -> dict:
     """The JSON options dict of :mod:`gelgrain.mechanics.lab` from parsed CLI arguments
     (validated here, so bad input fails before anything runs)."""
+    from ..cli import _checks as ck
     from ..mixture import check_fraction_kind, get_mixture
     from .samples import MIN_GRAINS
 
     if args.n < MIN_GRAINS:
         raise ValueError(f"--n: {args.n} grains; expected at least {MIN_GRAINS}")
+    ck.nonnegative_int(args.seed, "--seed")
+    ck.positive_int(getattr(args, "checkpoint", None), "--checkpoint")
+    ck.workers(args.workers)
+    if args.bulk is not None:
+        ck.check_input_file(args.bulk, "--bulk")
+    ck.check_output_dir(args.out, "--out")
     mix = get_mixture(args.mixture)
     prm = params_from_args(args).as_dict()
     prm.pop("pair_params")

@@ -278,6 +278,8 @@ def run(fn: Callable, grid: Grid, *, store, client=None, scheduler=None, n_worke
     if not callable(fn):
         raise TypeError(f"fn: got {type(fn).__name__}; expected a callable")
     fname = function_name(fn)
+    if client is None and scheduler is None:  # a bad cluster size leaves no store behind
+        plan_local_cluster(max(1, len(grid)), n_workers, threads_per_worker)
     st = store if isinstance(store, ResultStore) else ResultStore(store)
     own_store = st is not store
     try:

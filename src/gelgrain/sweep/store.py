@@ -106,8 +106,9 @@ class ResultStore:
 
     Args:
         root: the directory (created if missing).
-        lock (bool): take an exclusive lock (``flock`` on ``root/.lock``, released by the OS if
-            the process dies) so two sweeps never write one store at once.
+        lock (bool): take an exclusive lock (``flock`` on the store directory itself, released
+            by the OS if the process dies, and no lock file left behind) so two sweeps never
+            write one store at once.
         clean (bool): remove temporary files of interrupted writes. Workers open the store
             with ``lock=False, clean=False`` (other workers may be writing).
     """
@@ -119,14 +120,14 @@ class ResultStore:
         self.corrupt_dir = self.root / "corrupt"
         for d in (self.tasks_dir, self.failed_dir, self.corrupt_dir):
             d.mkdir(parents=True, exist_ok=True)
-        self._lock_fh = None
+        self._lock_fd = None
         if lock:
-            self._lock_fh = open(self.root / ".lock", "a+")  # held while the store is open
+            self._lock_fd = os.open(self.root, os.O_RDONLY)  # held while the store is open
             try:
-                fcntl.flock(self._lock_fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(self._lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
-                self._lock_fh.close()
-                self._lock_fh = None
+                os.close(self._lock_fd)
+                self._lock_fd = None
                 raise StoreError(f"store {str(self.root)!r} is in use by another running sweep"
                                  ) from None
         self.removed_temporaries = self._clean_temporaries() if clean else []
@@ -134,10 +135,10 @@ class ResultStore:
     # ---------------------------------------------------------------------- lifetime
     def close(self) -> None:
         """Release the lock."""
-        if self._lock_fh is not None:
-            fcntl.flock(self._lock_fh.fileno(), fcntl.LOCK_UN)
-            self._lock_fh.close()
-            self._lock_fh = None
+        if self._lock_fd is not None:
+            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     def __enter__(self):
         return self
@@ -150,7 +151,7 @@ class ResultStore:
         removed = []
         for d in (self.root, self.tasks_dir, self.failed_dir, self.corrupt_dir):
             for p in d.glob(".*"):
-                if p.name != ".lock" and p.is_file():
+                if p.is_file():  # (a .lock of older versions goes too)
                     p.unlink()
                     removed.append(p)
         return removed
