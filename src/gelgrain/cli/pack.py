@@ -33,6 +33,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..protocols import bisection_protocol, paper_protocol
+    from ..resources import check_memory
     from . import _checks as ck
     from ._checks import check_output_file, note_replaced
 
@@ -45,6 +46,7 @@ def run(args) -> int:
         raise ValueError(f"--polydispersity: got {args.polydispersity!r}; expected a ratio "
                          "std/mean in [0, 1)")
     check_output_file(args.out, "--out")
+    check_memory("pack", args.n)
     if args.checkpoint is not None:
         check_output_file(args.checkpoint, "--checkpoint", inputs=[args.out])
     t0 = time.perf_counter()

@@ -173,7 +173,10 @@ def check_options(opts: dict, args) -> None:
         if not rc >= 1.0:
             raise ValueError(f"--rc: got {rc}; expected contact factors >= 1")
     if args.packings is None:
+        from ..resources import check_memory
+
         ck.grain_count(opts["n"], "--n")
+        check_memory("reproduce", opts["n"])
     ck.workers(args.workers)
     ck.check_output_dir(opts["out"], "--out")
 

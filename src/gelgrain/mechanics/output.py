@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 from .._version import __version__
@@ -129,6 +130,10 @@ def lab_options(args, test: str, command: str, **settings) -> dict:
     if args.bulk is not None:
         ck.check_input_file(args.bulk, "--bulk")
     ck.check_output_dir(args.out, "--out")
+    from ..resources import check_memory
+
+    # the bulk packing carved from has 1.3 x --n grains (lab._bulk_n)
+    check_memory("mechanics", math.ceil(1.3 * args.n), f"--n {args.n} (a bulk of 1.3 x --n)")
     mix = get_mixture(args.mixture)
     prm = params_from_args(args).as_dict()
     prm.pop("pair_params")
