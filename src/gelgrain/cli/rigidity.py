@@ -3,7 +3,8 @@
 The paper's proxy (coated grains with >= 6 coated contacts, clustered), the central-force (3,6)
 pebble game on the coated bond network, and the frictional body-bar game. Writes a GSD frame
 with per-particle cluster ids for OVITO (``log/particles/rigid_proxy_id``,
-``rigid_central_id``, ``rigid_frictional_id``; -1 = not in a rigid cluster) and a JSON summary.
+``rigid_central_id``, ``rigid_frictional_id``; -1 = not in a rigid cluster), the coated bond
+network as GSD bonds (``--bonds``) and a JSON summary.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ def add_parser(sub):
                    help="proxy: coated contacts of a rigid grain (default 6)")
     p.add_argument("--kinds", default="proxy,central,frictional",
                    help="comma-separated subset of proxy,central,frictional")
+    p.add_argument("--bonds", choices=["coated", "contacts", "none"], default="coated",
+                   help="pairs written as GSD bonds, drawn by OVITO: coated (the coated network "
+                        "r < rc (d_i + d_j)/2, default), contacts (every overlapping pair) or "
+                        "none")
     p.add_argument("--out", default=None,
                    help="output GSD (default PACKING stem + _rigidity.gsd); a .json beside it")
     p.set_defaults(func=run)
@@ -86,7 +91,17 @@ def run(args) -> int:
     summary, ids = rigidity_summary(pk, args.rc, args.threshold, kinds)
     note_replaced(out, out.with_suffix(".json"))
     pk.metadata["rigidity"] = {"rc": args.rc, "threshold": args.threshold, "summary": summary}
-    write_packing(out, pk, extra={"coated": pk.coated, **ids})
+    bonds = None
+    if args.bonds != "none":
+        import numpy as np
+
+        from ..analysis.contacts import contact_pairs
+        from ..analysis.rigidity import coated_bonds
+
+        pr = coated_bonds(pk, args.rc) if args.bonds == "coated" else contact_pairs(pk)
+        bonds = np.column_stack([pr.i, pr.j])
+    write_packing(out, pk, extra={"coated": pk.coated, **ids}, bonds=bonds,
+                  bond_type=args.bonds)
     summary.update({"packing": str(args.packing), "frame": args.frame, "rc": args.rc,
                     "threshold": args.threshold, "gelgrain_version": __version__})
     with atomic_write(out.with_suffix(".json")) as tmp, open(tmp, "w") as fh:

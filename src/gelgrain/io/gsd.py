@@ -2,10 +2,15 @@
 
 Standard chunks (read by OVITO, freud, HOOMD): ``configuration/box``, ``particles/position``
 (float32), ``particles/diameter``, ``particles/typeid``, ``particles/types``,
-``particles/image``. The exact float64 state goes into log chunks ``gelgrain/position`` and
-``gelgrain/diameter`` so that a round trip is bit-exact, and the metadata dict is stored as JSON
-bytes in ``gelgrain/metadata_json``. Extra per-particle arrays (cluster ids, flags) go to
-``log/particles/<name>``, which OVITO shows as particle properties.
+``particles/image``, ``configuration/step`` (the packing's ``metadata["step"]``, so a
+trajectory's frames show their time step). The exact float64 state goes into log chunks
+``gelgrain/position`` and ``gelgrain/diameter`` so that a round trip is bit-exact, and the
+metadata dict is stored as JSON text in the string chunk ``log/gelgrain/metadata`` (gsd >= 3.4
+string chunks, the type HOOMD-blue writes its string quantities with, so viewers show text, not
+byte codes; files with the older uint8 ``gelgrain/metadata_json`` are still read). Extra
+per-particle arrays (cluster ids, flags) go to ``log/particles/<name>``, which OVITO shows as
+particle properties. Bonds (the coated network, contacts) go to the standard ``bonds/`` chunks,
+which OVITO and HOOMD draw and use as topology.
 """
 
 from __future__ import annotations
@@ -22,14 +27,20 @@ from ..packing import Packing
 from .atomic import atomic_write
 
 
-def packing_to_frame(packing: Packing, step: int = 0, extra: dict | None = None) -> gsd.hoomd.Frame:
+def packing_to_frame(packing: Packing, step: int | None = None, extra: dict | None = None,
+                     bonds=None, bond_type: str = "bond") -> gsd.hoomd.Frame:
     """Build a ``gsd.hoomd.Frame`` from a packing.
 
     Args:
         packing (Packing): the configuration.
-        step (int): the frame's step number.
+        step (int): the frame's step number (default: ``packing.metadata["step"]``, else 0).
         extra (dict): per-particle arrays (N,) or (N, k) written to ``log/particles/<name>``.
+        bonds: (M, 2) particle index pairs written as GSD bonds (``bonds/N``, ``bonds/group``,
+            ``bonds/types``, ``bonds/typeid``), or None.
+        bond_type (str): the name of the bonds' one type.
     """
+    if step is None:
+        step = packing.metadata.get("step", 0)
     fr = gsd.hoomd.Frame()
     fr.configuration.step = int(step)
     fr.configuration.box = np.array(packing.box.to_list(), dtype=np.float32)
@@ -43,8 +54,21 @@ def packing_to_frame(packing: Packing, step: int = 0, extra: dict | None = None)
     fr.log["gelgrain/position"] = np.ascontiguousarray(packing.positions, dtype=np.float64)
     fr.log["gelgrain/diameter"] = np.ascontiguousarray(packing.diameters, dtype=np.float64)
     fr.log["gelgrain/box"] = np.array(packing.box.to_list(), dtype=np.float64)
-    meta = json.dumps(packing.metadata, sort_keys=True, default=_json_default).encode()
-    fr.log["gelgrain/metadata_json"] = np.frombuffer(meta, dtype=np.uint8).copy()
+    fr.log["gelgrain/metadata"] = json.dumps(packing.metadata, sort_keys=True,
+                                             default=_json_default)
+    if bonds is not None:
+        b = np.asarray(bonds)
+        if b.size == 0:
+            b = b.reshape(0, 2)
+        if b.ndim != 2 or b.shape[1] != 2:
+            raise ValueError(f"bonds: shape {b.shape}; expected (M, 2) particle index pairs")
+        if b.size and (b.min() < 0 or b.max() >= packing.n):
+            raise ValueError(f"bonds: indices in [{b.min()}, {b.max()}]; expected [0, "
+                             f"{packing.n - 1}]")
+        fr.bonds.N = len(b)
+        fr.bonds.types = [str(bond_type)]
+        fr.bonds.typeid = np.zeros(len(b), np.uint32)
+        fr.bonds.group = b.astype(np.uint32)
     for name, arr in (extra or {}).items():
         a = np.ascontiguousarray(arr)
         if a.shape[0] != packing.n:
@@ -67,17 +91,23 @@ def _json_default(o):
     raise TypeError(f"metadata value {o!r} of type {type(o).__name__} is not JSON-serialisable")
 
 
-def write_packing(path, packing: Packing, mode: str = "w", extra: dict | None = None) -> None:
+def write_packing(path, packing: Packing, mode: str = "w", extra: dict | None = None,
+                  bonds=None, bond_type: str = "bond") -> None:
     """Write ``packing`` as one GSD frame.
 
     Args:
         path: output file.
         packing (Packing): configuration.
         mode (str): ``"w"`` writes a new file atomically (temporary file then rename);
-            ``"a"`` appends a frame to an existing trajectory.
+            ``"a"`` appends a frame to an existing trajectory (a missing file is written as
+            with ``"w"``).
         extra (dict): per-particle arrays for ``log/particles/<name>``.
+        bonds: (M, 2) index pairs for the GSD ``bonds/`` chunks (see :func:`packing_to_frame`).
+        bond_type (str): their type name.
     """
-    frame = packing_to_frame(packing, extra=extra)
+    frame = packing_to_frame(packing, extra=extra, bonds=bonds, bond_type=bond_type)
+    if mode == "a" and not Path(path).exists():
+        mode = "w"  # through the atomic writer: the file gets the umask's mode
     if mode == "w":
         with atomic_write(path) as tmp:
             with gsd.hoomd.open(tmp, mode="w") as f:
@@ -102,7 +132,11 @@ def frame_to_packing(frame) -> Packing:
         diam = np.ones(len(pos)) if d is None else np.asarray(d, dtype=np.float64)
         box = Box(*np.asarray(frame.configuration.box, dtype=np.float64).tolist())
     meta = {}
-    if "gelgrain/metadata_json" in log:
+    if "gelgrain/metadata" in log:
+        text = log["gelgrain/metadata"]
+        text = text if isinstance(text, str) else str(np.asarray(text).ravel()[0])
+        meta = json.loads(text)
+    elif "gelgrain/metadata_json" in log:  # files written before string chunks
         meta = json.loads(bytes(np.asarray(log["gelgrain/metadata_json"], dtype=np.uint8)).decode())
     types = tuple(frame.particles.types) if frame.particles.types else ("A",)
     typeid = frame.particles.typeid
