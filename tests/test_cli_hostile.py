@@ -228,3 +228,24 @@ def test_meaningless_values_are_refused(work, capsys, argv, needles):
     out = ["--out", "o"] if argv[0] in ("slump", "compress", "rate", "reproduce", "pack") else []
     _fails([*argv, *out], capsys, *needles)
     assert _files(work) == before
+
+
+def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, capsys):
+    folder, manifest = lab_data
+    secret = tmp_path / "secret.txt"
+    secret.write_text("top-secret-content\n")
+    text = Path(manifest).read_text()
+    first = text.split('name = "')[1].split('"')[0]
+    for bad in (str(secret), f"../{tmp_path.name}/secret.txt", "/etc/hostname"):
+        m = tmp_path / "m.toml"
+        m.write_text(text.replace(f'name = "{first}"', f'name = "{bad}"', 1))
+        out = tmp_path / "out"
+        err = _fails(["lab", str(folder), "--manifest", str(m), "--out", str(out), "--quiet",
+                      "--no-figures"], capsys, "outside the data folder", bad)
+        assert "top-secret" not in err and not out.exists()
+    # allowed explicitly, the file is read (and fails as a recording, naming it)
+    m.write_text(text.replace(f'name = "{first}"', f'name = "{secret}"', 1))
+    err = _fails(["lab", str(folder), "--manifest", str(m), "--out", str(tmp_path / "o2"),
+                  "--quiet", "--no-figures", "--allow-folder", str(tmp_path)], capsys,
+                 "secret.txt")
+    assert "outside" not in err

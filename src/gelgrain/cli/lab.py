@@ -48,6 +48,9 @@ def add_parser(sub):
                         "lab_vs_simulation.png (each series normalised by its maximum)")
     p.add_argument("--overlay-speed", type=float, default=None,
                    help="lab speed v [mm/s] drawn in the overlay (default: the slowest)")
+    p.add_argument("--allow-folder", action="append", default=[], metavar="DIR",
+                   help="also read recordings listed in the manifest from DIR (by default only "
+                        "files inside FOLDER are read); may be repeated")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -86,6 +89,11 @@ def run(args) -> int:
     manifest = read_manifest(mpath, density_coated=args.density_coated,
                              density_uncoated=args.density_uncoated,
                              resolution_N=args.resolution)
+    from ..io.paths import check_inside
+
+    for e in manifest.entries:
+        where = f"{mpath} " + (f"entry/line {e.line}" if e.line else f"entry {e.file!r}")
+        check_inside(folder / e.file, [folder, *args.allow_folder], where)
     params = LabParams(resolution_N=manifest.resolution_N, p_value=args.p_value,
                        max_strain=args.max_strain, e1_range=_pair(args.e1_range),
                        e2_range=_pair(args.e2_range), alpha_basis=args.alpha_basis,

@@ -13,7 +13,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["check_not_input", "check_output_dir", "check_output_file"]
+__all__ = ["check_inside", "check_not_input", "check_output_dir", "check_output_file"]
 
 
 def _text(path) -> str:
@@ -111,3 +111,26 @@ def check_not_input(path, option: str, inputs=()) -> None:
         if _same(p, q) or p.resolve() == q.resolve():
             raise ValueError(f"{option}: {_text(path)} is the input {_text(inp)}; refusing to "
                              "overwrite an input, choose another output")
+
+
+def check_inside(path, roots, what: str) -> Path:
+    """Refuse a ``path`` that resolves (symbolic links and ``..`` followed) outside every folder
+    of ``roots``: a list of input files names files of one folder, not of the whole machine.
+
+    Args:
+        path: the path to check.
+        roots: folders the path may lie in.
+        what (str): where the path came from, for the message (``"manifest line 3"``).
+
+    Returns:
+        Path: the resolved path.
+    """
+    p = Path(path).resolve()
+    for r in roots:
+        r = Path(r).resolve()
+        if p == r or r in p.parents:
+            return p
+    shown = ", ".join(repr(str(r)) for r in roots)
+    raise PermissionError(f"{what}: {str(path)!r} lies outside the data folder ({shown}); "
+                          "recordings are read from there only (allow another folder "
+                          "explicitly with --allow-folder)")
