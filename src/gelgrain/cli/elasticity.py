@@ -24,6 +24,59 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
+def _finite_or_null(obj):
+    """NaN and infinities as JSON null (strict JSON has no NaN)."""
+    import math
+
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
+def _not_converged(el) -> list[str]:
+    """Voigt strains whose CG residual stayed far above the tolerance."""
+    from ..analysis.elasticity import VOIGT
+
+    res = el.info.get("residuals", [])
+    return [f"{VOIGT[s]} (residual {r:.1e})" for s, r in enumerate(res) if r > 1e3 * el.tol]
+
+
+def _compute(Elasticity, pk, pot, args):
+    """The elastic tensor; CG that does not converge is reported in one line and solved again
+    with the direct solver; a result that is still not finite is an error."""
+    import math
+    import sys
+    import warnings
+
+    def solve(solver):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # judged below, in one line
+            return Elasticity(args.mode, pot, bonds=args.bonds, stiffness=args.stiffness,
+                              solver=solver).compute(pk)
+
+    el = solve(args.solver)
+    bad = _not_converged(el) if args.solver == "cg" else []
+    if bad:
+        print(f"elasticity: CG did not converge for strain(s) {', '.join(bad)}; solving again "
+              "with --solver direct", file=sys.stderr)
+        el = solve("direct")
+    moduli = {"K": el.bulk_modulus, "G": el.shear_modulus}
+    nonfinite = [k for k, v in moduli.items() if not math.isfinite(v)]
+    if nonfinite:
+        raise ValueError(f"{args.packing}: no valid elastic moduli ({', '.join(nonfinite)} not "
+                         f"finite: {moduli}); check --mode, --bonds, --rc and that the packing "
+                         "is relaxed")
+    if not math.isfinite(el.poisson_ratio):
+        print(f"elasticity: Poisson's ratio undefined (K = {el.bulk_modulus:.3g}, G = "
+              f"{el.shear_modulus:.3g}: nothing rigid to strain); written as null",
+              file=sys.stderr)
+    return el, bad
+
+
 def run(args) -> int:
     from ..analysis.elasticity import Elasticity
     from ..io.atomic import atomic_write
@@ -42,9 +95,10 @@ def run(args) -> int:
         check_output_file(args.out, "--out", inputs=[args.packing])
     pk = Packing.load(args.packing, frame=args.frame)
     pot = Harmonic(k_att=args.k_att, rc=args.rc)
-    el = Elasticity(args.mode, pot, bonds=args.bonds, stiffness=args.stiffness,
-                    solver=args.solver).compute(pk)
+    el, cg_failed = _compute(Elasticity, pk, pot, args)
     out = el.as_dict()
+    if cg_failed:
+        out["cg_not_converged"] = cg_failed  # the result is the direct solver's
     out.update({"packing": str(args.packing), "frame": args.frame, "n": pk.n, "phi": pk.phi,
                 "k_att": args.k_att, "rc": args.rc, "info": el.info})
     print(f"{args.packing}: N = {pk.n}, phi = {pk.phi:.5f}, mode = {args.mode}: "
@@ -54,6 +108,6 @@ def run(args) -> int:
     if args.out is not None:
         note_replaced(args.out)
         with atomic_write(args.out) as tmp, open(tmp, "w") as fh:
-            json.dump(out, fh, indent=1)
+            json.dump(_finite_or_null(out), fh, indent=1)
         print(f"wrote {args.out}")
     return 0
