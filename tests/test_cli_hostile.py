@@ -249,3 +249,26 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
                   "--quiet", "--no-figures", "--allow-folder", str(tmp_path)], capsys,
                  "secret.txt")
     assert "outside" not in err
+
+
+# --------------------------------------------------------------------------- --threads
+
+@pytest.mark.parametrize("command", ["pack", "rigidity", "reproduce", "lab", "sweep",
+                                     "elasticity", "slump", "compress", "shear", "rate",
+                                     "export-lammps"])
+def test_threads_option_on_every_command(monkeypatch, capsys, command):
+    import importlib
+
+    import numba
+
+    mod = importlib.import_module(f"gelgrain.cli.{command.replace('-', '_')}")
+    seen = []
+    monkeypatch.setattr(mod, "run", lambda args: seen.append(numba.get_num_threads()) or 0)
+    positional = {"rigidity": ["x.gsd"], "lab": ["d"], "sweep": ["m:f", "g.json", "s"],
+                  "elasticity": ["x.gsd"], "export-lammps": ["x.gsd", "d"]}.get(command, [])
+    before = numba.get_num_threads()
+    assert main([command, *positional, "--threads", "1"]) == 0
+    assert seen == [1] and numba.get_num_threads() == before  # restored afterwards
+    top = numba.config.NUMBA_NUM_THREADS
+    for bad in ("0", str(top + 1)):
+        _fails([command, *positional, "--threads", bad], capsys, "--threads", bad)

@@ -28,7 +28,29 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name.replace('-', '_')}").add_parser(sub)
+    for p in sub.choices.values():  # one --threads for every command
+        p.add_argument("--threads", type=int, default=None, metavar="N",
+                       help="threads of numba's parallel kernels in this process (default: "
+                            "NUMBA_NUM_THREADS, all cores); Dask workers of --workers get "
+                            "cores / workers each")
     return parser
+
+
+def _threads(n):
+    """A context that runs the command on ``n`` numba threads (None: numba's default)."""
+    import contextlib
+
+    if n is None:
+        return contextlib.nullcontext()
+    import numba
+
+    from .._config import num_threads
+
+    top = numba.config.NUMBA_NUM_THREADS
+    if isinstance(n, bool) or not 1 <= n <= top:
+        raise ValueError(f"--threads: got {n}; expected an integer in [1, {top}] (at most "
+                         "NUMBA_NUM_THREADS, the cores numba may use)")
+    return num_threads(n)
 
 
 def main(argv=None) -> int:
@@ -38,7 +60,8 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     try:
-        rc = args.func(args)
+        with _threads(getattr(args, "threads", None)):
+            rc = args.func(args)
     except KeyboardInterrupt:
         print("Interrupted.", file=sys.stderr)
         return 130
