@@ -253,7 +253,7 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
 
 # --------------------------------------------------------------------------- --threads
 
-@pytest.mark.parametrize("command", ["pack", "rigidity", "reproduce", "lab", "sweep",
+@pytest.mark.parametrize("command", ["pack", "coat", "rigidity", "reproduce", "lab", "sweep",
                                      "elasticity", "slump", "compress", "shear", "rate",
                                      "export-lammps"])
 def test_threads_option_on_every_command(monkeypatch, capsys, command):
@@ -264,11 +264,35 @@ def test_threads_option_on_every_command(monkeypatch, capsys, command):
     mod = importlib.import_module(f"gelgrain.cli.{command.replace('-', '_')}")
     seen = []
     monkeypatch.setattr(mod, "run", lambda args: seen.append(numba.get_num_threads()) or 0)
-    positional = {"rigidity": ["x.gsd"], "lab": ["d"], "sweep": ["m:f", "g.json", "s"],
-                  "elasticity": ["x.gsd"], "export-lammps": ["x.gsd", "d"]}.get(command, [])
+    positional = {"rigidity": ["x.gsd"], "coat": ["x.gsd", "--alpha", "0.5"], "lab": ["d"],
+                  "sweep": ["m:f", "g.json", "s"], "elasticity": ["x.gsd"],
+                  "export-lammps": ["x.gsd", "d"]}.get(command, [])
     before = numba.get_num_threads()
     assert main([command, *positional, "--threads", "1"]) == 0
     assert seen == [1] and numba.get_num_threads() == before  # restored afterwards
     top = numba.config.NUMBA_NUM_THREADS
     for bad in ("0", str(top + 1)):
         _fails([command, *positional, "--threads", bad], capsys, "--threads", bad)
+
+
+# --------------------------------------------------------------------------- gelgrain coat
+
+def test_coat_then_rigidity(work, capsys):
+    plain = make_random(n=80, frac_coated=0.0)
+    plain.save(work / "plain.gsd")
+    err = _fails(["rigidity", "plain.gsd"], capsys, "no coated grains")
+    assert "gelgrain coat plain.gsd --alpha" in err
+    assert main(["coat", "plain.gsd", "--alpha", "0.5", "--seed", "3"]) == 0
+    assert "40 of 80 grains coated" in capsys.readouterr().out
+    coated = Packing.load(work / "plain_alpha0.5.gsd")
+    assert coated.coated.sum() == 40
+    np.testing.assert_array_equal(coated.positions, plain.positions)
+    again = work / "again.gsd"
+    assert main(["coat", "plain.gsd", "--alpha", "0.5", "--seed", "3", "--out", str(again)]) == 0
+    np.testing.assert_array_equal(Packing.load(again).coated, coated.coated)  # same draw
+    assert main(["rigidity", "plain_alpha0.5.gsd", "--kinds", "proxy"]) == 0
+    src = (work / "plain.gsd").read_bytes()
+    for argv, needle in [(["--alpha", "1.5"], "--alpha"), (["--alpha", "0.5", "--seed", "-2"],
+                         "--seed"), (["--alpha", "0.5", "--out", "plain.gsd"], "input")]:
+        _fails(["coat", "plain.gsd", *argv], capsys, needle)
+    assert (work / "plain.gsd").read_bytes() == src

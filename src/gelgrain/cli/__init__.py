@@ -14,8 +14,8 @@ import sys
 from .._version import __version__
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
-COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "lab", "sweep", "elasticity", "slump",
-            "compress", "shear", "rate"]
+COMMANDS = ["pack", "coat", "rigidity", "export-lammps", "reproduce", "lab", "sweep", "elasticity",
+            "slump", "compress", "shear", "rate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -86,8 +86,8 @@ def run(args) -> int:
                       inputs=[args.packing])
     pk = Packing.load(args.packing, frame=args.frame)
     if pk.coated.sum() == 0:
-        raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first, "
-                         "e.g. with gelgrain.mixture.coat")
+        raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first: "
+                         f"gelgrain coat {args.packing} --alpha 0.6")
     summary, ids = rigidity_summary(pk, args.rc, args.threshold, kinds)
     note_replaced(out, out.with_suffix(".json"))
     pk.metadata["rigidity"] = {"rc": args.rc, "threshold": args.threshold, "summary": summary}
