@@ -296,3 +296,30 @@ def test_coat_then_rigidity(work, capsys):
                          "--seed"), (["--alpha", "0.5", "--out", "plain.gsd"], "input")]:
         _fails(["coat", "plain.gsd", *argv], capsys, needle)
     assert (work / "plain.gsd").read_bytes() == src
+
+
+# --------------------------------------------------------------------------- run logs
+
+def _task(x, seed):
+    print(f"task x = {x}")
+    return {"y": 2 * x}
+
+
+def test_log_of_the_run_beside_its_outputs(work, capsys):
+    assert main(["rigidity", "c.gsd", "--kinds", "proxy", "--threads", "1"]) == 0
+    out = capsys.readouterr().out
+    log = (work / "c_rigidity.gsd.log").read_text()
+    assert "# command: gelgrain rigidity c.gsd --kinds proxy --threads 1" in log
+    assert "# exit status: 0" in log and "# threads: 1" in log
+    assert out.strip().splitlines()[-1] in log  # what the command printed
+    (work / "grid.json").write_text('{"x": [1, 2]}')
+    assert main(["sweep", "tests.test_cli_hostile:_task", "grid.json", "st", "--serial",
+                 "--quiet"]) == 0
+    assert "# command: gelgrain sweep" in (work / "st" / "gelgrain-sweep.log").read_text()
+
+
+def test_no_log_from_a_refused_command(work, capsys):
+    (work / "out").mkdir()
+    _fails(["slump", "--checkpoint", "0", "--out", "out"], capsys, "--checkpoint")
+    _fails(["rigidity", "c.gsd", "--threshold", "0"], capsys, "--threshold")
+    assert not list(work.rglob("*.log"))

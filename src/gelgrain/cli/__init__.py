@@ -59,6 +59,15 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    from ._log import run_log
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with run_log(args, argv) as status:
+        status["rc"] = rc = _run(args)
+    return rc
+
+
+def _run(args) -> int:
     try:
         with _threads(getattr(args, "threads", None)):
             rc = args.func(args)
