@@ -95,6 +95,12 @@ def test_replacing_an_existing_output_says_so(work, capsys):
     assert main(["rigidity", "c.gsd", "--kinds", "proxy"]) == 0
     err = capsys.readouterr().err
     assert "replacing existing c_rigidity.gsd" in err and "c_rigidity.json" in err
+    # a folder of outputs: one line naming its main file
+    assert main(["export-lammps", "c.gsd", "lmp"]) == 0
+    assert "replacing" not in capsys.readouterr().err
+    assert main(["export-lammps", "c.gsd", "lmp"]) == 0
+    assert "replacing existing lmp/packing.data and the other outputs in lmp" in \
+        capsys.readouterr().err
 
 
 def test_reproduce_refusals_leave_no_output_folder(work, capsys):

@@ -9,8 +9,10 @@ from pathlib import Path
 
 from ..io.paths import check_not_input, check_output_dir, check_output_file
 
-__all__ = ["check_not_input", "check_output_dir", "check_output_file", "nonnegative_int",
-           "note_replaced", "positive", "positive_int", "probability", "workers"]
+__all__ = ["KISSING_NUMBER", "check_input_file", "check_not_input", "check_output_dir",
+           "check_output_file", "contact_threshold", "grain_count", "nonnegative_int",
+           "note_replaced", "note_replaced_run", "positive", "positive_int", "probability",
+           "workers"]
 
 
 def check_input_file(path, option: str) -> Path:
@@ -28,6 +30,14 @@ def note_replaced(*paths) -> None:
     for p in paths:
         if p is not None and Path(p).is_file():
             print(f"replacing existing {p}", file=sys.stderr)
+
+
+def note_replaced_run(folder, main_file: str) -> None:
+    """One line on stderr when ``folder`` holds the outputs of an earlier run (its
+    ``main_file``), which this run replaces."""
+    p = Path(folder) / main_file
+    if p.is_file():
+        print(f"replacing existing {p} and the other outputs in {folder}", file=sys.stderr)
 
 
 def _num(value, option: str) -> float:

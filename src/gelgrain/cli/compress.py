@@ -31,6 +31,7 @@ def run(args) -> int:
     from ..mechanics import output as mo
     from ..mechanics.compress import branch_moduli
     from ..mechanics.plots import compress_figure
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     v = check_real(args.v, "--v", low=0.0, low_open=True)
@@ -40,6 +41,7 @@ def run(args) -> int:
                                   [{"alpha": a, "v": v, "tau": args.tau} for a in alphas],
                                   max_strain=eps, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
+    note_replaced_run(out, "compress.csv")  # the tests ran: their tables replace the old ones
     curves = mo.expand(rows, akey, CURVES)
     bulges = [{akey: b[akey], "alpha_number": b["alpha_number"], "strain": b["bulge_strain"],
                "bulge": b["bulge"]} for b in mo.expand(rows, akey, BULGE)]

@@ -40,9 +40,10 @@ def run(args) -> int:
     from ..io.lammps import export_lammps
     from ..packing import Packing
     from ..potentials import Harmonic
-    from ._checks import check_output_dir
+    from ._checks import check_output_dir, note_replaced_run
 
     check_output_dir(args.directory, "DIRECTORY", inputs=[args.packing])
+    note_replaced_run(args.directory, "packing.data")
     pk = Packing.load(args.packing, frame=args.frame)
     pot = Harmonic(k=args.k, k_att=args.k_att, rc=args.rc, shift_well=args.shift_well)
     paths = export_lammps(pk, args.directory, pot, ftol=args.ftol, maxiter=args.maxiter,

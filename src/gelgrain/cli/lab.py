@@ -77,6 +77,7 @@ def run(args) -> int:
         raise ValueError("--overlay-speed: given without --simulation; it picks the lab speed "
                          "of the simulation overlay")
     sim = read_simulation_table(args.simulation) if args.simulation is not None else None
+    ck.note_replaced_run(args.out, "moduli.csv")
     mpath = args.manifest
     if mpath is None:
         for cand in ("manifest.toml", "manifest.csv"):

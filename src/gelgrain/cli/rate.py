@@ -46,6 +46,7 @@ def run(args) -> int:
     from ..mechanics import output as mo
     from ..mechanics.plots import rate_figure
     from ..mechanics.rate import rate_analysis, tau_label
+    from ._checks import note_replaced_run
 
     if args.tau is not None:
         raise ValueError(f"--tau: got {args.tau}; the rate test compares no lifetime with "
@@ -64,6 +65,7 @@ def run(args) -> int:
     opts, rows, akey = mo.run_lab(args, "compress", "rate", points, max_strain=eps,
                                   trajectories=False, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
+    note_replaced_run(out, "rate.csv")  # the tests ran: their tables replace the old ones
     table = [{**r, "tau": tau_label(r["tau"])} for r in mo.summary(rows, CURVES)]
     branches, transitions = rate_analysis(table, akey)
     lo, hi = math.log10(min(speeds)), math.log10(max(speeds))

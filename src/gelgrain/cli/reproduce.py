@@ -195,8 +195,10 @@ def _pebble(opts) -> list[str]:
 
 def run(args) -> int:
     from ..reproduce import StudyParams, reproduce
+    from ._checks import note_replaced_run
 
     opts = resolve(args)
+    note_replaced_run(opts["out"], "percolation.csv")
     params = StudyParams(n=opts["n"], n_configs=opts["configs"],
                          n_replacements=opts["replacements"], alphas=opts["alphas"],
                          rcs=opts["rc"], threshold=opts["threshold"],

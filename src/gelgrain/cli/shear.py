@@ -24,6 +24,7 @@ def run(args) -> int:
     from .._validate import check_real
     from ..mechanics import output as mo
     from ..mechanics.plots import shear_figure
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
@@ -32,6 +33,7 @@ def run(args) -> int:
     opts, rows, akey = mo.run_lab(args, "shear", "shear", [{"alpha": a} for a in alphas],
                                   max_strain=eps, rate=rate)
     out = Path(opts["out"])
+    note_replaced_run(out, "shear.csv")  # the tests ran: their tables replace the old ones
     curves = mo.expand(rows, akey, CURVES)
     table = mo.summary(rows, CURVES)
     hdr = mo.header(opts, rate=rate, max_strain=eps,

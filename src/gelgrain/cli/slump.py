@@ -21,12 +21,14 @@ def run(args) -> int:
     from .._validate import check_real
     from ..mechanics import output as mo
     from ..mechanics.plots import slump_figure
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     check_real(args.duration, "--duration", low=0.0, low_open=True)
     opts, rows, akey = mo.run_lab(args, "slump", "slump", [{"alpha": a} for a in alphas],
                                   duration=float(args.duration), records=40)
     out = Path(opts["out"])
+    note_replaced_run(out, "slump.csv")  # the tests ran: their tables replace the old ones
     curves = mo.expand(rows, akey, ("time", "height", "com_height"))
     table = mo.summary(rows, ("time", "height", "com_height"))
     hdr = mo.header(opts, duration_tg=args.duration)
