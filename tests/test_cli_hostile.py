@@ -119,6 +119,11 @@ def test_sweep_refusals_leave_no_store(work, capsys):
     (work / "grid.json").write_text('{"x": [1, 2]}')
     _fails(["sweep", "math:hypot", "grid.json", "st", "--workers", "-2"], capsys, "--workers")
     _fails(["sweep", "math:hypot", "nogrid.json", "st"], capsys, "nogrid.json")
+    _fails(["sweep", "math:hypot", "grid.json", "st", "--seed", "-1"], capsys, "--seed")
+    _fails(["sweep", "nomodule_xyz:f", "grid.json", "st"], capsys, "nomodule_xyz")
+    _fails(["sweep", "math:nofunction", "grid.json", "st"], capsys, "nofunction")
+    (work / "grid.json").write_text('{"x": []}')
+    _fails(["sweep", "math:hypot", "grid.json", "st"], capsys, "grid.json", "empty")
     assert not (work / "st").exists()
 
 

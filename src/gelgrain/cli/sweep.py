@@ -47,8 +47,13 @@ def _load_function(spec: str):
     if ":" not in spec:
         raise ValueError(f"function: got {spec!r}; expected MODULE:FUNCTION")
     mod, _, name = spec.partition(":")
-    obj = importlib.import_module(mod)
+    try:
+        obj = importlib.import_module(mod)
+    except ImportError as exc:
+        raise ValueError(f"function: cannot import module {mod!r} of {spec!r} ({exc})") from None
     for part in name.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"function: {spec!r}: {mod!r} has no attribute {part!r}")
         obj = getattr(obj, part)
     if not callable(obj):
         raise ValueError(f"function: {spec!r} is not callable")
@@ -79,10 +84,14 @@ def run(args) -> int:
     positive_int(args.workers, "--workers")
     positive_int(args.threads_per_worker, "--threads-per-worker")
     nonnegative_int(args.retries, "--retries")
+    nonnegative_int(args.seed, "--seed")
     fn = _load_function(args.function)
     spec = _read_grid(args.grid)
-    grid = sweep.Grid(spec, parameters=getattr(fn, "sweep_parameters", None), seed=args.seed,
-                      seed_keys=args.seed_keys)
+    try:
+        grid = sweep.Grid(spec, parameters=getattr(fn, "sweep_parameters", None),
+                          seed=args.seed, seed_keys=args.seed_keys)
+    except sweep.GridError as exc:
+        raise sweep.GridError(f"GRID {str(args.grid)!r}: {exc}") from None
     res = sweep.run(fn, grid, store=args.store, client=False if args.serial else None,
                     scheduler=args.scheduler, n_workers=args.workers,
                     threads_per_worker=args.threads_per_worker, retries=args.retries,
