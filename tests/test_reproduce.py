@@ -204,7 +204,7 @@ def test_cli_bad_inputs(tmp_path, capsys):
 def test_cli_analyses_given_packings(cache, tmp_path):
     files = sorted(str(f) for f in cache.glob("*.gsd"))
     out = tmp_path / "given"
-    assert main(["reproduce", "--packings", *files, "--replacements", "1", "--alphas", "0.5",
+    assert main(["reproduce", "--packings", *files, "--replacements", "1", "--alphas", "0.4,0.5",
                  "--rc", "1.05", "--out", str(out), "--quiet", "--no-rigidity"]) == 0
     meta = json.loads((out / "percolation.json").read_text())
     assert meta["parameters"]["n"] == 300 and meta["parameters"]["n_configs"] == len(files)
