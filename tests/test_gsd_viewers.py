@@ -43,14 +43,34 @@ def test_metadata_is_a_text_chunk_and_round_trips(tmp_path):
     assert read_packing(path).metadata == json.loads(json.dumps(p.metadata))
 
 
-def test_files_with_the_old_byte_metadata_are_still_read(tmp_path):
+def test_global_log_chunks_hold_no_per_particle_arrays(tmp_path):
+    """OVITO turns every global ``log/`` chunk into one attribute: per-particle data (the
+    exact float64 state included) belongs under ``log/particles/``."""
+    p = make_random(n=50)
+    write_packing(tmp_path / "g.gsd", p, extra={"coated": p.coated})
+    with gsd.fl.open(tmp_path / "g.gsd", mode="r") as f:
+        names = f.find_matching_chunk_names("log/")
+        glob = [n for n in names if not n.startswith("log/particles/")]
+        assert set(glob) == {"log/gelgrain/box", "log/gelgrain/metadata"}
+        assert f.read_chunk(0, "log/particles/gelgrain_position").shape == (50, 3)
+    q = read_packing(tmp_path / "g.gsd")
+    np.testing.assert_array_equal(q.positions, p.positions)  # bit-exact float64
+    np.testing.assert_array_equal(q.diameters, p.diameters)
+
+
+def test_files_in_the_older_layout_are_still_read(tmp_path):
+    """Metadata as uint8 JSON bytes and the exact state as global gelgrain/* chunks."""
     p = make_random(n=20)
     fr = packing_to_frame(p)
     text = fr.log.pop("gelgrain/metadata")
     fr.log["gelgrain/metadata_json"] = np.frombuffer(text.encode(), np.uint8).copy()
+    fr.log["gelgrain/position"] = fr.log.pop("particles/gelgrain_position")
+    fr.log["gelgrain/diameter"] = fr.log.pop("particles/gelgrain_diameter")
     with gsd.hoomd.open(tmp_path / "old.gsd", "w") as f:
         f.append(fr)
-    assert read_packing(tmp_path / "old.gsd").metadata == json.loads(text)
+    q = read_packing(tmp_path / "old.gsd")
+    assert q.metadata == json.loads(text)
+    np.testing.assert_array_equal(q.positions, p.positions)
 
 
 def test_bonds_round_trip_as_gsd_bonds(tmp_path):

@@ -3,8 +3,10 @@
 Standard chunks (read by OVITO, freud, HOOMD): ``configuration/box``, ``particles/position``
 (float32), ``particles/diameter``, ``particles/typeid``, ``particles/types``,
 ``particles/image``, ``configuration/step`` (the packing's ``metadata["step"]``, so a
-trajectory's frames show their time step). The exact float64 state goes into log chunks
-``gelgrain/position`` and ``gelgrain/diameter`` so that a round trip is bit-exact, and the
+trajectory's frames show their time step). The exact float64 state goes into the per-particle
+log chunks ``log/particles/gelgrain_position`` and ``gelgrain_diameter`` (OVITO shows them as
+particle properties; as global ``log/gelgrain/*`` chunks, the names older files use, it made
+each an attribute tuple of 3N numbers) so that a round trip is bit-exact, and the
 metadata dict is stored as JSON text in the string chunk ``log/gelgrain/metadata`` (gsd >= 3.4
 string chunks, the type HOOMD-blue writes its string quantities with, so viewers show text, not
 byte codes; files with the older uint8 ``gelgrain/metadata_json`` are still read). Extra
@@ -51,8 +53,10 @@ def packing_to_frame(packing: Packing, step: int | None = None, extra: dict | No
     fr.particles.position = packing.positions.astype(np.float32)
     fr.particles.diameter = packing.diameters.astype(np.float32)
     fr.particles.image = packing.images.astype(np.int32)
-    fr.log["gelgrain/position"] = np.ascontiguousarray(packing.positions, dtype=np.float64)
-    fr.log["gelgrain/diameter"] = np.ascontiguousarray(packing.diameters, dtype=np.float64)
+    fr.log["particles/gelgrain_position"] = np.ascontiguousarray(packing.positions,
+                                                                 dtype=np.float64)
+    fr.log["particles/gelgrain_diameter"] = np.ascontiguousarray(packing.diameters,
+                                                                 dtype=np.float64)
     fr.log["gelgrain/box"] = np.array(packing.box.to_list(), dtype=np.float64)
     fr.log["gelgrain/metadata"] = json.dumps(packing.metadata, sort_keys=True,
                                              default=_json_default)
@@ -122,9 +126,10 @@ def write_packing(path, packing: Packing, mode: str = "w", extra: dict | None = 
 def frame_to_packing(frame) -> Packing:
     """Convert a ``gsd.hoomd.Frame`` to a packing, using exact float64 chunks when present."""
     log = getattr(frame, "log", {}) or {}
-    if "gelgrain/position" in log:
-        pos = np.asarray(log["gelgrain/position"], dtype=np.float64).reshape(-1, 3)
-        diam = np.asarray(log["gelgrain/diameter"], dtype=np.float64)
+    exact = "particles/gelgrain_" if "particles/gelgrain_position" in log else "gelgrain/"
+    if exact + "position" in log:  # (gelgrain/...: files written before)
+        pos = np.asarray(log[exact + "position"], dtype=np.float64).reshape(-1, 3)
+        diam = np.asarray(log[exact + "diameter"], dtype=np.float64)
         box = Box(*np.asarray(log["gelgrain/box"], dtype=np.float64).tolist())
     else:
         pos = np.asarray(frame.particles.position, dtype=np.float64)
