@@ -201,6 +201,7 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
     (["rigidity", "c.gsd", "--threshold", "0"], ["--threshold"]),
     (["rigidity", "c.gsd", "--kinds", "proxy,bogus"], ["--kinds", "bogus"]),
     (["rigidity", "c.gsd", "--rc", "0.5"], ["--rc"]),
+    (["rigidity", "c.gsd", "--out", "r.json"], ["--out", "'r.json'", "GSD file name"]),
     (["rigidity", "flat.gsd"], ["flat.gsd", "2D boxes are not supported"]),
     (["reproduce", "--threshold", "100"], ["--threshold", "100"]),
     (["reproduce", "--alphas", "0.5:0.5:0.1"], ["--alphas", "at least 2"]),

@@ -81,6 +81,9 @@ def run(args) -> int:
                          "proxy,central,frictional")
     out = Path(args.out) if args.out is not None else Path(args.packing).with_name(
         Path(args.packing).stem + "_rigidity.gsd")
+    if out.suffix.lower() == ".json":
+        raise ValueError(f"--out: got {str(out)!r}; expected a GSD file name (the JSON summary "
+                         "is written beside it, with the suffix .json)")
     check_output_file(out, "--out", inputs=[args.packing])
     check_output_file(out.with_suffix(".json"), "--out (its .json summary)",
                       inputs=[args.packing])
