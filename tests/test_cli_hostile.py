@@ -222,6 +222,17 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
     (["rate", "--speeds", "1e-3,1e-4"], ["--speeds", "at least 4"]),
     (["rate", "--speeds", "1e-3,1e-3,1e-3,1e-3"], ["--speeds", "1 distinct"]),
     (["export-lammps", "c.gsd", "f"], ["DIRECTORY", "'f' is a file"]),
+    (["export-lammps", "c.gsd", "l", "--maxiter", "0"], ["--maxiter"]),
+    (["export-lammps", "c.gsd", "l", "--ftol", "-1"], ["--ftol", "-1"]),
+    (["export-lammps", "c.gsd", "l", "--skin", "0"], ["--skin"]),
+    (["slump", "--mixture", "nothere.toml"], ["--mixture", "nothere.toml"]),
+    (["reproduce", "--mixture", "bogus"], ["--mixture", "bogus"]),
+    (["reproduce", "--rigidity-alphas", "0.33"], ["--rigidity-alphas", "0.33"]),
+    (["slump", "--dt", "0"], ["--dt"]),
+    (["slump", "--gravity", "-1"], ["--gravity"]),
+    (["shear", "--rc", "0.9"], ["--rc", "0.9"]),
+    (["compress", "--tau", "0"], ["--tau"]),
+    (["compress", "--k-wall", "0"], ["--k-wall"]),
     (["export-lammps", "d", "lmp"], ["'d' is a folder"]),
 ])
 def test_meaningless_values_are_refused(work, capsys, argv, needles):

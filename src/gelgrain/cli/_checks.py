@@ -9,8 +9,9 @@ from pathlib import Path
 
 from ..io.paths import check_not_input, check_output_dir, check_output_file
 
-__all__ = ["KISSING_NUMBER", "check_input_file", "check_not_input", "check_output_dir",
-           "check_output_file", "contact_threshold", "grain_count", "nonnegative_int",
+__all__ = ["KISSING_NUMBER", "at_least", "check_input_file", "check_not_input", "check_output_dir",
+           "check_output_file", "contact_threshold", "grain_count", "mixture", "model_values",
+           "nonnegative_int",
            "note_replaced", "note_replaced_run", "positive", "positive_int", "probability",
            "workers"]
 
@@ -114,3 +115,42 @@ def grain_count(value, option: str = "--n", low: int = 64):
     """Grains of a periodic packing: enough that the box is wider than twice a pair's reach."""
     return _int(value, option, low, f"an integer >= {low} (smaller periodic boxes are narrower "
                                    "than twice the neighbour reach)")
+
+
+def mixture(spec, option: str = "--mixture"):
+    """The mixture of ``spec`` (preset or TOML file); its errors name the option."""
+    from ..mixture import get_mixture
+
+    try:
+        return get_mixture(spec)
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        msg = str(exc)
+        if msg.startswith("mixture: "):
+            msg = msg[len("mixture: "):]
+        raise ValueError(f"{option}: {msg}") from None
+
+
+def at_least(value, option: str, low: float, *, open_: bool = False, what: str = ""):
+    """A finite number >= low (> low with ``open_``); None passes."""
+    if value is None:
+        return None
+    v = _num(value, option)
+    if v < low or (open_ and v == low):
+        rel = ">" if open_ else ">="
+        raise ValueError(f"{option}: got {value!r}; expected {what or 'a number'} {rel} {low:g}")
+    return v
+
+
+def model_values(args) -> None:
+    """The interaction and dynamics options shared by the commands, checked by name."""
+    for opt, attr, low, open_, what in (
+            ("--k", "k", 0.0, True, "a stiffness"),
+            ("--k-att", "k_att", 0.0, False, "a well stiffness"),
+            ("--rc", "rc", 1.0, False, "a well range"),
+            ("--k-wall", "k_wall", 0.0, True, "a wall stiffness"),
+            ("--gravity", "gravity", 0.0, False, "a gravity number"),
+            ("--dt", "dt", 0.0, True, "a time step"),
+            ("--tau", "tau", 0.0, True, "a bond lifetime"),
+            ("--skin", "skin", 0.0, True, "a neighbour skin"),
+            ("--ftol", "ftol", 0.0, True, "a force tolerance")):
+        at_least(getattr(args, attr, None), opt, low, open_=open_, what=what)

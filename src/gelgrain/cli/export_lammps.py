@@ -40,8 +40,11 @@ def run(args) -> int:
     from ..io.lammps import export_lammps
     from ..packing import Packing
     from ..potentials import Harmonic
+    from . import _checks as ck
     from ._checks import check_output_dir, note_replaced_run
 
+    ck.model_values(args)
+    ck.positive_int(args.maxiter, "--maxiter")
     check_output_dir(args.directory, "DIRECTORY", inputs=[args.packing])
     note_replaced_run(args.directory, "packing.data")
     pk = Packing.load(args.packing, frame=args.frame)

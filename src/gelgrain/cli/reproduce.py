@@ -163,6 +163,13 @@ def check_options(opts: dict, args) -> None:
     if bad:
         raise ValueError(f"--alphas: got {bad}; expected coated fractions in [0, 1]")
     ck.contact_threshold(opts["threshold"], "--threshold")
+    ck.mixture(opts["mixture"])
+    ra = opts["rigidity_alphas"]
+    if ra is not None:
+        bad = [v for v in ra if not any(abs(v - x) < 1e-9 for x in a)]
+        if bad or not ra:
+            raise ValueError(f"--rigidity-alphas: got {bad or ra}; expected a non-empty "
+                             f"subset of --alphas {a}")
     ck.nonnegative_int(opts["seed"], "--seed")
     ck.positive_int(opts["configs"], "--configs")
     ck.positive_int(opts["replacements"], "--replacements")

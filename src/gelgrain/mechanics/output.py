@@ -125,6 +125,8 @@ def lab_options(args, test: str, command: str, **settings) -> dict:
     if args.n < MIN_GRAINS:
         raise ValueError(f"--n: {args.n} grains; expected at least {MIN_GRAINS}")
     ck.nonnegative_int(args.seed, "--seed")
+    ck.model_values(args)
+    ck.mixture(args.mixture)
     ck.positive_int(getattr(args, "checkpoint", None), "--checkpoint")
     ck.workers(args.workers)
     if args.bulk is not None:
