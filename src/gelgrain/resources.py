@@ -7,8 +7,10 @@ refuses at once, naming both.
 The per-grain costs are peak resident memory (``ru_maxrss``) against N, measured on runs of
 N = 2 x 10^4 and 8 x 10^4 grains (the slope; the interpreter, numba's compiled kernels and
 matplotlib make the fixed part): ``paper_protocol`` 0.7 kB per grain, ``gelgrain reproduce
---no-rigidity`` (one packing, two draws) 1.8 kB per grain. The constants below round these up,
-so the guard refuses only runs that certainly do not fit.
+--no-rigidity`` (one packing, two draws) 1.8 kB per grain; ``gelgrain slump`` peaked at 280 MiB
+for both N = 4000 and 16000 (the fixed part dominates there), so the mechanics commands use the
+reproduce figure per grain of their bulk packing (1.3 N grains). The constants below round these
+up, so the guard refuses only runs that certainly do not fit.
 """
 
 from __future__ import annotations
