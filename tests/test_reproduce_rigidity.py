@@ -242,9 +242,9 @@ def test_cli_rigidity_options(cache, tmp_path, capsys):
     assert {int(r["replacement"]) for r in _read(two / "rigidity_samples.csv")} == {0, 1}
     capsys.readouterr()
     assert main([*ARGV, "--out", str(two), "--rigidity-draws", "3"]) == 1
-    assert "rigidity_draws" in capsys.readouterr().err
+    assert "--rigidity-draws" in capsys.readouterr().err
     assert main([*ARGV, "--out", str(two), "--rigidity-alphas", "0.5"]) == 1
-    assert "rigidity_alphas" in capsys.readouterr().err
+    assert "--rigidity-alphas" in capsys.readouterr().err
 
 
 def test_cli_default_rigidity_alphas():

@@ -175,6 +175,9 @@ def check_options(opts: dict, args) -> None:
     ck.positive_int(opts["replacements"], "--replacements")
     ck.nonnegative_int(opts["rigidity_max_steps"], "--rigidity-max-steps")
     ck.positive_int(opts["rigidity_draws"], "--rigidity-draws")
+    if opts["rigidity_draws"] > opts["replacements"]:
+        raise ValueError(f"--rigidity-draws: got {opts['rigidity_draws']}; expected at most "
+                         f"--replacements = {opts['replacements']} (the study's draws)")
     ck.positive_int(opts["rigidity_configs"], "--rigidity-configs")
     for rc in opts["rc"]:
         if not rc >= 1.0:
