@@ -230,6 +230,9 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
     (["reproduce", "--rigidity-alphas", "0.33"], ["--rigidity-alphas", "0.33"]),
     (["slump", "--dt", "0"], ["--dt"]),
     (["slump", "--gravity", "-1"], ["--gravity"]),
+    (["slump", "--gravity", "0"], ["--gravity", "slump test"]),
+    (["slump", "--k-att", "0"], ["--k-att", "slump test"]),
+    (["slump", "--rc", "1"], ["--rc", "slump test"]),
     (["shear", "--rc", "0.9"], ["--rc", "0.9"]),
     (["compress", "--tau", "0"], ["--tau"]),
     (["compress", "--k-wall", "0"], ["--k-wall"]),
@@ -279,8 +282,10 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
 @pytest.mark.parametrize("command", ["pack", "coat", "rigidity", "reproduce", "lab", "sweep",
                                      "elasticity", "slump", "compress", "shear", "rate",
                                      "export-lammps"])
-def test_threads_option_on_every_command(monkeypatch, capsys, command):
+def test_threads_option_on_every_command(tmp_path, monkeypatch, capsys, command):
     import importlib
+
+    monkeypatch.chdir(tmp_path)  # the default --out "." gets the run's log
 
     import numba
 

@@ -25,6 +25,12 @@ def run(args) -> int:
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     check_real(args.duration, "--duration", low=0.0, low_open=True)
+    # the grain weight is G k_att (r_c - 1) <d> (gravity_time): all three must be positive
+    for opt, v, low in (("--gravity", args.gravity, 0.0), ("--k-att", args.k_att, 0.0),
+                        ("--rc", args.rc, 1.0)):
+        if not v > low:
+            raise ValueError(f"{opt}: got {v!r}; expected > {low:g} for a slump test (the grain "
+                             "weight is --gravity x --k-att x (--rc - 1) x <d>)")
     opts, rows, akey = mo.run_lab(args, "slump", "slump", [{"alpha": a} for a in alphas],
                                   duration=float(args.duration), records=40)
     out = Path(opts["out"])
