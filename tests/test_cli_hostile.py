@@ -236,6 +236,8 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
     (["shear", "--rc", "0.9"], ["--rc", "0.9"]),
     (["compress", "--tau", "0"], ["--tau"]),
     (["compress", "--k-wall", "0"], ["--k-wall"]),
+    (["shear", "--k-att", "0"], ["--k-att", "--gravity"]),
+    (["rate", "--rc", "1"], ["--rc", "--gravity"]),
     (["export-lammps", "d", "lmp"], ["'d' is a folder"]),
 ])
 def test_meaningless_values_are_refused(work, capsys, argv, needles):

@@ -154,3 +154,9 @@ def model_values(args) -> None:
             ("--skin", "skin", 0.0, True, "a neighbour skin"),
             ("--ftol", "ftol", 0.0, True, "a force tolerance")):
         at_least(getattr(args, attr, None), opt, low, open_=open_, what=what)
+    g = getattr(args, "gravity", None)
+    if g is not None and g > 0 and not (args.k_att > 0 and args.rc > 1):
+        opt = "--k-att" if not args.k_att > 0 else "--rc"
+        raise ValueError(f"{opt}: got --k-att {args.k_att:g}, --rc {args.rc:g}; --gravity "
+                         f"{g:g} is in units of the well's force k_att (r_c - 1) <d>, so it "
+                         "needs --k-att > 0 and --rc > 1 (or --gravity 0)")
