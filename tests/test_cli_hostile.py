@@ -13,7 +13,8 @@ import pytest
 
 from gelgrain import Box, Packing
 from gelgrain.cli import main
-from gelgrain.experiment.synthetic import make_dataset
+from gelgrain.io.gsd import read_packing, write_packing
+from gelgrain.labdata.synthetic import make_dataset
 from gelgrain.sweep.store import ResultStore, StoreError
 
 from .conftest import make_random
@@ -38,7 +39,7 @@ def _fails(argv, capsys, *needles):
 def work(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     pk = make_random(n=80, frac_coated=0.6)
-    pk.save(tmp_path / "c.gsd")
+    write_packing(tmp_path / "c.gsd", pk)
     (tmp_path / "d").mkdir()
     (tmp_path / "f").write_text("a plain file\n")
     return tmp_path
@@ -81,7 +82,7 @@ def test_an_input_is_never_overwritten(work, capsys):
     _fails(["rigidity", "c.gsd", "--out", "link.gsd"], capsys, "input")
     _fails(["elasticity", "c.gsd", "--out", "c.gsd"], capsys, "--out", "input")
     # the JSON summary beside the output may not land on the input either
-    Packing.load("c.gsd").save(work / "in.json")
+    write_packing(work / "in.json", read_packing("c.gsd"))
     src2 = (work / "in.json").read_bytes()
     _fails(["rigidity", "in.json", "--out", "in.gsd", "--kinds", "proxy"], capsys, "--out",
            "'in.json'")
@@ -180,7 +181,7 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
     extra = [{"SIM": str(tmp_path / "sim.csv"), "SIMBAD": str(tmp_path / "simbad.csv")}.get(
         a, a) for a in extra]
     out = tmp_path / "out"
-    _fails(["lab", str(folder), "--manifest", str(manifest), "--out", str(out), "--quiet",
+    _fails(["labdata", str(folder), "--manifest", str(manifest), "--out", str(out), "--quiet",
             "--no-figures", *extra], capsys, *needles)
     assert not out.exists()
 
@@ -242,7 +243,7 @@ def test_lab_refusals_write_nothing(lab_data, tmp_path, capsys, extra, needles):
 ])
 def test_meaningless_values_are_refused(work, capsys, argv, needles):
     flat = Packing(Box(5.0, 5.0, 1.0), np.zeros((1, 3)), np.ones(1))
-    flat.save(work / "flat.gsd")
+    write_packing(work / "flat.gsd", flat)
     import gsd.hoomd
 
     with gsd.hoomd.open(work / "flat.gsd", "r") as f:
@@ -268,12 +269,12 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
         m = tmp_path / "m.toml"
         m.write_text(text.replace(f'name = "{first}"', f'name = "{bad}"', 1))
         out = tmp_path / "out"
-        err = _fails(["lab", str(folder), "--manifest", str(m), "--out", str(out), "--quiet",
+        err = _fails(["labdata", str(folder), "--manifest", str(m), "--out", str(out), "--quiet",
                       "--no-figures"], capsys, "outside the data folder", bad)
         assert "top-secret" not in err and not out.exists()
     # allowed explicitly, the file is read (and fails as a recording, naming it)
     m.write_text(text.replace(f'name = "{first}"', f'name = "{secret}"', 1))
-    err = _fails(["lab", str(folder), "--manifest", str(m), "--out", str(tmp_path / "o2"),
+    err = _fails(["labdata", str(folder), "--manifest", str(m), "--out", str(tmp_path / "o2"),
                   "--quiet", "--no-figures", "--allow-folder", str(tmp_path)], capsys,
                  "secret.txt")
     assert "outside" not in err
@@ -281,7 +282,7 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
 
 # --------------------------------------------------------------------------- --threads
 
-@pytest.mark.parametrize("command", ["pack", "coat", "rigidity", "reproduce", "lab", "sweep",
+@pytest.mark.parametrize("command", ["pack", "coat", "rigidity", "reproduce", "labdata", "sweep",
                                      "elasticity", "slump", "compress", "shear", "rate",
                                      "export-lammps"])
 def test_threads_option_on_every_command(tmp_path, monkeypatch, capsys, command):
@@ -294,7 +295,7 @@ def test_threads_option_on_every_command(tmp_path, monkeypatch, capsys, command)
     mod = importlib.import_module(f"gelgrain.cli.{command.replace('-', '_')}")
     seen = []
     monkeypatch.setattr(mod, "run", lambda args: seen.append(numba.get_num_threads()) or 0)
-    positional = {"rigidity": ["x.gsd"], "coat": ["x.gsd", "--alpha", "0.5"], "lab": ["d"],
+    positional = {"rigidity": ["x.gsd"], "coat": ["x.gsd", "--alpha", "0.5"], "labdata": ["d"],
                   "sweep": ["m:f", "g.json", "s"], "elasticity": ["x.gsd"],
                   "export-lammps": ["x.gsd", "d"]}.get(command, [])
     before = numba.get_num_threads()
@@ -309,17 +310,17 @@ def test_threads_option_on_every_command(tmp_path, monkeypatch, capsys, command)
 
 def test_coat_then_rigidity(work, capsys):
     plain = make_random(n=80, frac_coated=0.0)
-    plain.save(work / "plain.gsd")
+    write_packing(work / "plain.gsd", plain)
     err = _fails(["rigidity", "plain.gsd"], capsys, "no coated grains")
     assert "gelgrain coat plain.gsd --alpha" in err
     assert main(["coat", "plain.gsd", "--alpha", "0.5", "--seed", "3"]) == 0
     assert "40 of 80 grains coated" in capsys.readouterr().out
-    coated = Packing.load(work / "plain_alpha0.5.gsd")
+    coated = read_packing(work / "plain_alpha0.5.gsd")
     assert coated.coated.sum() == 40
     np.testing.assert_array_equal(coated.positions, plain.positions)
     again = work / "again.gsd"
     assert main(["coat", "plain.gsd", "--alpha", "0.5", "--seed", "3", "--out", str(again)]) == 0
-    np.testing.assert_array_equal(Packing.load(again).coated, coated.coated)  # same draw
+    np.testing.assert_array_equal(read_packing(again).coated, coated.coated)  # same draw
     assert main(["rigidity", "plain_alpha0.5.gsd", "--kinds", "proxy"]) == 0
     src = (work / "plain.gsd").read_bytes()
     for argv, needle in [(["--alpha", "1.5"], "--alpha"), (["--alpha", "0.5", "--seed", "-2"],

@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from gelgrain.cli import main
-from gelgrain.experiment.reader import RecordingError, read_recording
-from gelgrain.experiment.synthetic import make_dataset
+from gelgrain.labdata.reader import RecordingError, read_recording
+from gelgrain.labdata.synthetic import make_dataset
 
 FAST = settings(max_examples=25, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -84,7 +84,7 @@ def test_lab_refuses_meaningless_values(lab_data, case):
     opt, value = case
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        _refused(["lab", str(folder), "--manifest", str(manifest), "--out", str(out),
+        _refused(["labdata", str(folder), "--manifest", str(manifest), "--out", str(out),
                   "--quiet", "--no-figures", f"{opt}={_text(value)}"], [opt], out)
 
 

@@ -9,6 +9,7 @@ import pytest
 import gelgrain.analysis.elasticity as elmod
 from gelgrain import Box, Packing
 from gelgrain.cli import main
+from gelgrain.io.gsd import write_packing
 
 
 def _fcc(m=2, coated=True):
@@ -22,7 +23,7 @@ def _fcc(m=2, coated=True):
 
 def test_cg_failure_is_one_line_and_falls_back_to_direct(tmp_path, capsys, monkeypatch):
     src = tmp_path / "fcc.gsd"
-    _fcc(3).save(src)
+    write_packing(src, _fcc(3))
     argv = ["elasticity", str(src), "--mode", "network", "--bonds", "contacts", "--rc", "1.01"]
     assert main([*argv, "--solver", "direct", "--out", str(tmp_path / "d.json")]) == 0
     want = json.loads((tmp_path / "d.json").read_text())
@@ -48,7 +49,7 @@ def test_cg_failure_is_one_line_and_falls_back_to_direct(tmp_path, capsys, monke
 def test_floppy_network_writes_null_poisson_ratio(tmp_path, capsys):
     """Coated bonds on a packing without coated grains: K = G = 0, nu = 0/0 undefined."""
     src = tmp_path / "f.gsd"
-    _fcc(2, coated=False).save(src)
+    write_packing(src, _fcc(2, coated=False))
     out = tmp_path / "f.json"
     rc = main(["elasticity", str(src), "--mode", "network", "--out", str(out)])
     err = capsys.readouterr().err

@@ -99,7 +99,7 @@ def test_rigidity_output_draws_the_coated_network(tmp_path):
     g = np.arange(m) - m / 2 + 0.25
     pos = np.array(np.meshgrid(g, g, g, indexing="ij")).reshape(3, -1).T
     pk = Packing(Box.cube(m), pos, np.ones(len(pos)), typeid=np.ones(len(pos), int))
-    pk.save(tmp_path / "sc.gsd")
+    write_packing(tmp_path / "sc.gsd", pk)
     assert main(["rigidity", str(tmp_path / "sc.gsd"), "--kinds", "proxy", "--threshold",
                  "1"]) == 0
     with gsd.hoomd.open(tmp_path / "sc_rigidity.gsd") as t:

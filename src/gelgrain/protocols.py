@@ -23,6 +23,7 @@ from ._version import __version__
 from .box import Box
 from .errors import ConvergenceError
 from .minimize import FireParams, FireState, MinimizeResult, fire
+from .mixture.sizes import truncated_normal
 from .packing import Packing
 from .potentials import Harmonic
 
@@ -56,12 +57,7 @@ def diameters(n: int, distribution: str = "gaussian", polydispersity: float = 0.
         d = np.where(np.arange(n) < n // 2, 1.0, r)
         rng.shuffle(d)
         return d / d.mean()
-    d = rng.normal(1.0, p, n)
-    lo, hi = 1.0 - GAUSSIAN_TRUNCATION * p, 1.0 + GAUSSIAN_TRUNCATION * p
-    bad = (d < lo) | (d > hi)
-    while np.any(bad):
-        d[bad] = rng.normal(1.0, p, int(bad.sum()))
-        bad = (d < lo) | (d > hi)
+    d = truncated_normal(n, 1.0, p, GAUSSIAN_TRUNCATION, rng)
     return d / d.mean()
 
 
@@ -134,7 +130,7 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
         typeid: optional (N,) type indices carried through the protocol (species drawn before
             packing); the protocol itself is purely repulsive.
         types (tuple): type names for ``typeid``.
-        checkpoint: path of a GSD checkpoint file (:class:`gelgrain.sweep.checkpoint.
+        checkpoint: path of a GSD checkpoint file (:class:`gelgrain.io.checkpoint.
             Checkpoint`). Each stage runs in continued FIRE calls of ``checkpoint_every`` steps
             and the state (packing, stage, FIRE velocities and scalars) is saved after each; a
             call with an existing checkpoint of the same parameters resumes from it and gives
@@ -169,7 +165,7 @@ def paper_protocol(n: int = 10000, *, distribution: str = "gaussian", polydisper
     ckpt = None
     ck_params = None
     if checkpoint is not None:
-        from .sweep.checkpoint import Checkpoint
+        from .io.checkpoint import Checkpoint
 
         chunk = check_int(5000 if checkpoint_every is None else checkpoint_every,
                           "checkpoint_every", low=1)

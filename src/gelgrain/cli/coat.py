@@ -25,8 +25,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    from ..io.gsd import read_packing, write_packing
     from ..mixture import coat
-    from ..packing import Packing
     from . import _checks as ck
 
     ck.check_input_file(args.packing, "PACKING")
@@ -38,10 +38,10 @@ def run(args) -> int:
     out = Path(args.out) if args.out is not None else src.with_name(
         f"{src.stem}_alpha{args.alpha:g}.gsd")
     ck.check_output_file(out, "--out", inputs=[src])
-    pk = coat(Packing.load(src, frame=args.frame), args.alpha, seed=args.seed)
+    pk = coat(read_packing(src, frame=args.frame), args.alpha, seed=args.seed)
     pk.metadata["coated_from"] = {"packing": str(src), "frame": args.frame}
     ck.note_replaced(out)
-    pk.save(out)
+    write_packing(out, pk)
     print(f"wrote {out}: {int(pk.coated.sum())} of {pk.n} grains coated (alpha = "
           f"{args.alpha:g}, seed {args.seed})")
     return 0

@@ -80,7 +80,7 @@ def _compute(Elasticity, pk, pot, args):
 def run(args) -> int:
     from ..analysis.elasticity import Elasticity
     from ..io.atomic import atomic_write
-    from ..packing import Packing
+    from ..io.gsd import read_packing
     from ..potentials import Harmonic
     from . import _checks as ck
     from ._checks import check_output_file, note_replaced
@@ -93,7 +93,7 @@ def run(args) -> int:
         raise ValueError(f"--rc: got {args.rc!r}; expected a well range >= 1")
     if args.out is not None:
         check_output_file(args.out, "--out", inputs=[args.packing])
-    pk = Packing.load(args.packing, frame=args.frame)
+    pk = read_packing(args.packing, frame=args.frame)
     pot = Harmonic(k_att=args.k_att, rc=args.rc)
     el, cg_failed = _compute(Elasticity, pk, pot, args)
     out = el.as_dict()

@@ -32,6 +32,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    from ..io.gsd import write_packing
     from ..protocols import bisection_protocol, paper_protocol
     from ..resources import check_memory
     from . import _checks as ck
@@ -67,7 +68,7 @@ def run(args) -> int:
     pk.metadata["command"] = "gelgrain pack"
     pk.metadata["total_time_s"] = time.perf_counter() - t0
     note_replaced(args.out)
-    pk.save(args.out)
+    write_packing(args.out, pk)
     m = pk.metadata
     summary = {k: m[k] for k in ("phi", "energy", "pressure", "z_mean", "z_backbone",
                                  "rattler_fraction", "steps", "wall_time_s") if k in m}

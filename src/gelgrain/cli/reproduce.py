@@ -204,7 +204,7 @@ def _pebble(opts) -> list[str]:
 
 
 def run(args) -> int:
-    from ..reproduce import StudyParams, reproduce
+    from ..studies.percolation import StudyParams, reproduce
     from ._checks import note_replaced_run
 
     opts = resolve(args)

@@ -64,8 +64,7 @@ def rigidity_summary(packing, rc=1.05, threshold=6, kinds=("proxy", "central", "
 def run(args) -> int:
     from .._version import __version__
     from ..io.atomic import atomic_write
-    from ..io.gsd import write_packing
-    from ..packing import Packing
+    from ..io.gsd import read_packing, write_packing
     from . import _checks as ck
     from ._checks import check_output_file, note_replaced
 
@@ -87,7 +86,7 @@ def run(args) -> int:
     check_output_file(out, "--out", inputs=[args.packing])
     check_output_file(out.with_suffix(".json"), "--out (its .json summary)",
                       inputs=[args.packing])
-    pk = Packing.load(args.packing, frame=args.frame)
+    pk = read_packing(args.packing, frame=args.frame)
     if pk.coated.sum() == 0:
         raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first: "
                          f"gelgrain coat {args.packing} --alpha 0.6")
