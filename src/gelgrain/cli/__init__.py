@@ -15,8 +15,8 @@ from .._version import __version__
 from ._compile_notice import compile_notice
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
-COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "labdata", "sweep", "elasticity",
-            "slump", "compress", "shear", "rate"]
+COMMANDS = ["pack", "coat", "rigidity", "export-lammps", "reproduce", "labdata", "sweep",
+            "elasticity", "slump", "compress", "shear", "rate"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,7 +29,29 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name.replace('-', '_')}").add_parser(sub)
+    for p in sub.choices.values():  # one --threads for every command
+        p.add_argument("--threads", type=int, default=None, metavar="N",
+                       help="threads of numba's parallel kernels in this process (default: "
+                            "NUMBA_NUM_THREADS, all cores); Dask workers of --workers get "
+                            "cores / workers each")
     return parser
+
+
+def _threads(n):
+    """A context that runs the command on ``n`` numba threads (None: numba's default)."""
+    import contextlib
+
+    if n is None:
+        return contextlib.nullcontext()
+    import numba
+
+    from .._config import num_threads
+
+    top = numba.config.NUMBA_NUM_THREADS
+    if isinstance(n, bool) or not 1 <= n <= top:
+        raise ValueError(f"--threads: got {n}; expected an integer in [1, {top}] (at most "
+                         "NUMBA_NUM_THREADS, the cores numba may use)")
+    return num_threads(n)
 
 
 def main(argv=None) -> int:
@@ -38,8 +60,17 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    from ._log import run_log
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with run_log(args, argv) as status:
+        status["rc"] = rc = _run(args)
+    return rc
+
+
+def _run(args) -> int:
     try:
-        with compile_notice():
+        with _threads(getattr(args, "threads", None)), compile_notice():
             rc = args.func(args)
     except KeyboardInterrupt:
         print("Interrupted.", file=sys.stderr)

@@ -4,6 +4,7 @@ argparse options, their validation into the options dict of
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 __all__ = ["add_common", "params_from_args", "parse_floats", "run_tests", "test_options"]
@@ -84,9 +85,22 @@ def test_options(args, test: str, command: str, **settings) -> dict:
     arguments (validated here, so bad input fails before anything runs)."""
     from ..mechanics.samples import MIN_GRAINS
     from ..mixture import check_fraction_kind, get_mixture
+    from . import _checks as ck
 
     if args.n < MIN_GRAINS:
         raise ValueError(f"--n: {args.n} grains; expected at least {MIN_GRAINS}")
+    ck.nonnegative_int(args.seed, "--seed")
+    ck.model_values(args)
+    ck.mixture(args.mixture)
+    ck.positive_int(getattr(args, "checkpoint", None), "--checkpoint")
+    ck.workers(args.workers)
+    if args.bulk is not None:
+        ck.check_input_file(args.bulk, "--bulk")
+    ck.check_output_dir(args.out, "--out")
+    from ..resources import check_memory
+
+    # the bulk packing carved from has 1.3 x --n grains (studies.mechanical_tests.tasks._bulk_n)
+    check_memory("mechanics", math.ceil(1.3 * args.n), f"--n {args.n} (a bulk of 1.3 x --n)")
     mix = get_mixture(args.mixture)
     prm = params_from_args(args).as_dict()
     prm.pop("pair_params")

@@ -34,6 +34,7 @@ def run(args) -> int:
     from ..studies.mechanical_tests import tables as mt
     from ..studies.mechanical_tests.figures import compress_figure
     from . import _mechanics_options as mo
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     v = check_real(args.v, "--v", low=0.0, low_open=True)
@@ -43,6 +44,7 @@ def run(args) -> int:
                                   [{"alpha": a, "v": v, "tau": args.tau} for a in alphas],
                                   max_strain=eps, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
+    note_replaced_run(out, "compress.csv")  # the tests ran: their tables replace the old ones
     curves = mt.expand(rows, akey, CURVES)
     bulges = [{akey: b[akey], "alpha_number": b["alpha_number"], "strain": b["bulge_strain"],
                "bulge": b["bulge"]} for b in mt.expand(rows, akey, BULGE)]

@@ -40,7 +40,13 @@ def run(args) -> int:
     from ..io.gsd import read_packing
     from ..io.lammps import export_lammps
     from ..potentials import Harmonic
+    from . import _checks as ck
+    from ._checks import check_output_dir, note_replaced_run
 
+    ck.model_values(args)
+    ck.positive_int(args.maxiter, "--maxiter")
+    check_output_dir(args.directory, "DIRECTORY", inputs=[args.packing])
+    note_replaced_run(args.directory, "packing.data")
     pk = read_packing(args.packing, frame=args.frame)
     pot = Harmonic(k=args.k, k_att=args.k_att, rc=args.rc, shift_well=args.shift_well)
     paths = export_lammps(pk, args.directory, pot, ftol=args.ftol, maxiter=args.maxiter,

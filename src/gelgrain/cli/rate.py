@@ -50,6 +50,7 @@ def run(args) -> int:
     from ..studies.mechanical_tests import tables as mt
     from ..studies.mechanical_tests.figures import rate_figure
     from . import _mechanics_options as mo
+    from ._checks import note_replaced_run
 
     if args.tau is not None:
         raise ValueError(f"--tau: got {args.tau}; the rate test compares no lifetime with "
@@ -57,6 +58,9 @@ def run(args) -> int:
     alphas = mo.parse_floats(args.alphas, "--alphas")
     speeds = [check_real(v, "--speeds", low=0.0, low_open=True)
               for v in mo.parse_floats(args.speeds, "--speeds")]
+    if len(set(speeds)) < 4:
+        raise ValueError(f"--speeds: got {len(set(speeds))} distinct speed(s) {args.speeds!r}; "
+                         "the sigmoid fit of v_t needs at least 4")
     bond_tau = check_real(args.bond_tau, "--bond-tau", low=0.0, low_open=True)
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
                      high_open=True)
@@ -65,6 +69,7 @@ def run(args) -> int:
     opts, rows, akey = mo.run_tests(args, "compress", "rate", points, max_strain=eps,
                                   trajectories=False, age_before_loading=args.age_before_loading)
     out = Path(opts["out"])
+    note_replaced_run(out, "rate.csv")  # the tests ran: their tables replace the old ones
     table = [{**r, "tau": tau_label(r["tau"])} for r in mt.summary(rows, CURVES)]
     branches, transitions = rate_analysis(table, akey)
     lo, hi = math.log10(min(speeds)), math.log10(max(speeds))

@@ -3,7 +3,8 @@
 The paper's proxy (coated grains with >= 6 coated contacts, clustered), the central-force (3,6)
 pebble game on the coated bond network, and the frictional body-bar game. Writes a GSD frame
 with per-particle cluster ids for OVITO (``log/particles/rigid_proxy_id``,
-``rigid_central_id``, ``rigid_frictional_id``; -1 = not in a rigid cluster) and a JSON summary.
+``rigid_central_id``, ``rigid_frictional_id``; -1 = not in a rigid cluster), the coated bond
+network as GSD bonds (``--bonds``) and a JSON summary.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ def add_parser(sub):
                    help="proxy: coated contacts of a rigid grain (default 6)")
     p.add_argument("--kinds", default="proxy,central,frictional",
                    help="comma-separated subset of proxy,central,frictional")
+    p.add_argument("--bonds", choices=["coated", "contacts", "none"], default="coated",
+                   help="pairs written as GSD bonds, drawn by OVITO: coated (the coated network "
+                        "r < rc (d_i + d_j)/2, default), contacts (every overlapping pair) or "
+                        "none")
     p.add_argument("--out", default=None,
                    help="output GSD (default PACKING stem + _rigidity.gsd); a .json beside it")
     p.set_defaults(func=run)
@@ -60,17 +65,45 @@ def run(args) -> int:
     from .._version import __version__
     from ..io.atomic import atomic_write
     from ..io.gsd import read_packing, write_packing
+    from . import _checks as ck
+    from ._checks import check_output_file, note_replaced
 
+    ck.check_input_file(args.packing, "PACKING")
+    ck.contact_threshold(args.threshold, "--threshold")
+    if not args.rc >= 1:
+        raise ValueError(f"--rc: got {args.rc!r}; expected a bond criterion factor >= 1")
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    bad = [k for k in kinds if k not in ("proxy", "central", "frictional")] or (
+        [] if kinds else [args.kinds])
+    if bad:
+        raise ValueError(f"--kinds: got {args.kinds!r}; expected a comma-separated subset of "
+                         "proxy,central,frictional")
+    out = Path(args.out) if args.out is not None else Path(args.packing).with_name(
+        Path(args.packing).stem + "_rigidity.gsd")
+    if out.suffix.lower() == ".json":
+        raise ValueError(f"--out: got {str(out)!r}; expected a GSD file name (the JSON summary "
+                         "is written beside it, with the suffix .json)")
+    check_output_file(out, "--out", inputs=[args.packing])
+    check_output_file(out.with_suffix(".json"), "--out (its .json summary)",
+                      inputs=[args.packing])
     pk = read_packing(args.packing, frame=args.frame)
     if pk.coated.sum() == 0:
-        raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first, "
-                         "e.g. with gelgrain.mixture.coat")
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+        raise ValueError(f"{args.packing}: no coated grains (type 'coated'); coat some first: "
+                         f"gelgrain coat {args.packing} --alpha 0.6")
     summary, ids = rigidity_summary(pk, args.rc, args.threshold, kinds)
-    out = Path(args.out) if args.out else Path(args.packing).with_name(
-        Path(args.packing).stem + "_rigidity.gsd")
+    note_replaced(out, out.with_suffix(".json"))
     pk.metadata["rigidity"] = {"rc": args.rc, "threshold": args.threshold, "summary": summary}
-    write_packing(out, pk, extra={"coated": pk.coated, **ids})
+    bonds = None
+    if args.bonds != "none":
+        import numpy as np
+
+        from ..analysis.contacts import contact_pairs
+        from ..analysis.rigidity import coated_bonds
+
+        pr = coated_bonds(pk, args.rc) if args.bonds == "coated" else contact_pairs(pk)
+        bonds = np.column_stack([pr.i, pr.j])
+    write_packing(out, pk, extra={"coated": pk.coated, **ids}, bonds=bonds,
+                  bond_type=args.bonds)
     summary.update({"packing": str(args.packing), "frame": args.frame, "rc": args.rc,
                     "threshold": args.threshold, "gelgrain_version": __version__})
     with atomic_write(out.with_suffix(".json")) as tmp, open(tmp, "w") as fh:

@@ -27,6 +27,7 @@ def run(args) -> int:
     from ..studies.mechanical_tests import tables as mt
     from ..studies.mechanical_tests.figures import shear_figure
     from . import _mechanics_options as mo
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
     eps = check_real(args.max_strain, "--max-strain", low=0.0, high=1.0, low_open=True,
@@ -35,6 +36,7 @@ def run(args) -> int:
     opts, rows, akey = mo.run_tests(args, "shear", "shear", [{"alpha": a} for a in alphas],
                                   max_strain=eps, rate=rate)
     out = Path(opts["out"])
+    note_replaced_run(out, "shear.csv")  # the tests ran: their tables replace the old ones
     curves = mt.expand(rows, akey, CURVES)
     table = mt.summary(rows, CURVES)
     hdr = mt.header(opts, rate=rate, max_strain=eps,

@@ -18,16 +18,26 @@ def add_parser(sub):
 def run(args) -> int:
     from pathlib import Path
 
+    from .._validate import check_real
     from ..io.tables import write_csv
     from ..plot import save
     from ..studies.mechanical_tests import tables as mt
     from ..studies.mechanical_tests.figures import slump_figure
     from . import _mechanics_options as mo
+    from ._checks import note_replaced_run
 
     alphas = mo.parse_floats(args.alphas, "--alphas")
+    check_real(args.duration, "--duration", low=0.0, low_open=True)
+    # the grain weight is G k_att (r_c - 1) <d> (gravity_time): all three must be positive
+    for opt, v, low in (("--gravity", args.gravity, 0.0), ("--k-att", args.k_att, 0.0),
+                        ("--rc", args.rc, 1.0)):
+        if not v > low:
+            raise ValueError(f"{opt}: got {v!r}; expected > {low:g} for a slump test (the grain "
+                             "weight is --gravity x --k-att x (--rc - 1) x <d>)")
     opts, rows, akey = mo.run_tests(args, "slump", "slump", [{"alpha": a} for a in alphas],
-                                  duration=float(args.duration), records=40)
+                                    duration=float(args.duration), records=40)
     out = Path(opts["out"])
+    note_replaced_run(out, "slump.csv")  # the tests ran: their tables replace the old ones
     curves = mt.expand(rows, akey, ("time", "height", "com_height"))
     table = mt.summary(rows, ("time", "height", "com_height"))
     hdr = mt.header(opts, duration_tg=args.duration)

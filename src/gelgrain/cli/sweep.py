@@ -47,22 +47,51 @@ def _load_function(spec: str):
     if ":" not in spec:
         raise ValueError(f"function: got {spec!r}; expected MODULE:FUNCTION")
     mod, _, name = spec.partition(":")
-    obj = importlib.import_module(mod)
+    try:
+        obj = importlib.import_module(mod)
+    except ImportError as exc:
+        raise ValueError(f"function: cannot import module {mod!r} of {spec!r} ({exc})") from None
     for part in name.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"function: {spec!r}: {mod!r} has no attribute {part!r}")
         obj = getattr(obj, part)
     if not callable(obj):
         raise ValueError(f"function: {spec!r} is not callable")
     return obj
 
 
+def _read_grid(path):
+    """The grid file's JSON; errors name the file."""
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        what = "is a folder" if p.is_dir() else "does not exist"
+        raise FileNotFoundError(f"GRID: {str(p)!r} {what}; expected a JSON file")
+    try:
+        return json.loads(p.read_text())
+    except UnicodeDecodeError:
+        raise ValueError(f"GRID: {str(p)!r} is not a text file; expected JSON") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"GRID: {str(p)!r} is not valid JSON ({exc})") from None
+
+
 def run(args) -> int:
     from .. import sweep
+    from ._checks import check_output_dir, nonnegative_int, positive_int
 
+    check_output_dir(args.store, "STORE", inputs=[args.grid])
+    positive_int(args.workers, "--workers")
+    positive_int(args.threads_per_worker, "--threads-per-worker")
+    nonnegative_int(args.retries, "--retries")
+    nonnegative_int(args.seed, "--seed")
     fn = _load_function(args.function)
-    with open(args.grid) as fh:
-        spec = json.load(fh)
-    grid = sweep.Grid(spec, parameters=getattr(fn, "sweep_parameters", None), seed=args.seed,
-                      seed_keys=args.seed_keys)
+    spec = _read_grid(args.grid)
+    try:
+        grid = sweep.Grid(spec, parameters=getattr(fn, "sweep_parameters", None),
+                          seed=args.seed, seed_keys=args.seed_keys)
+    except sweep.GridError as exc:
+        raise sweep.GridError(f"GRID {str(args.grid)!r}: {exc}") from None
     res = sweep.run(fn, grid, store=args.store, client=False if args.serial else None,
                     scheduler=args.scheduler, n_workers=args.workers,
                     threads_per_worker=args.threads_per_worker, retries=args.retries,
