@@ -209,6 +209,34 @@ def test_cli_analyses_given_packings(cache, tmp_path):
     meta = json.loads((out / "percolation.json").read_text())
     assert meta["parameters"]["n"] == 300 and meta["parameters"]["n_configs"] == len(files)
     assert meta["packing_files"] == files and not (out / "packings").exists()
+    report = (out / "report.md").read_text()
+    assert "given file(s)" in report and "the paper's protocol (" not in report
+    assert all(f in report for f in files)
+
+
+def test_cli_refuses_given_packings_of_other_types_or_sizes(cache, tmp_path, capsys):
+    """The study coats grains itself: a packing with a third type is refused naming the file
+    and its types (not silently mangled), and so are packings of different N."""
+    from gelgrain.io.gsd import read_packing, write_packing
+
+    files = sorted(cache.glob("*.gsd"))
+    p = read_packing(files[0])
+    three = tmp_path / "three.gsd"
+    write_packing(three, p.replace(typeid=np.arange(p.n) % 3,
+                                   types=("uncoated", "coated", "glass")))
+    out = tmp_path / "o"
+    assert main(["reproduce", "--packings", str(three), "--alphas", "0.4,0.5", "--out",
+                 str(out), "--quiet", "--no-rigidity"]) == 1
+    err = capsys.readouterr().err
+    assert "three.gsd" in err and "glass" in err and not out.exists()
+    small = tmp_path / "small.gsd"
+    keep = np.arange(p.n) < p.n - 10
+    write_packing(small, p.replace(positions=p.positions[keep], diameters=p.diameters[keep],
+                                   typeid=p.typeid[keep], images=p.images[keep]))
+    assert main(["reproduce", "--packings", str(files[0]), str(small), "--alphas", "0.4,0.5",
+                 "--out", str(out), "--quiet", "--no-rigidity"]) == 1
+    err = capsys.readouterr().err
+    assert "small.gsd" in err and "one N" in err and not out.exists()
 
 
 def test_configurations_through_the_sweep_layer_match_in_process(cache, tmp_path):

@@ -49,6 +49,21 @@ def mixture_sections(params: StudyParams, mix: Mixture, meta: dict) -> list[str]
 
 
 
+def _packings_sentence(params: StudyParams, meta: dict) -> str:
+    """What made the packings: the paper's protocol of this run, or the files given."""
+    if meta.get("packings_given"):
+        files = meta.get("packing_files", [])
+        protocols = sorted(set(meta.get("packing_protocols", [])))
+        return (f"Packings: the {len(files)} given file(s) " + ", ".join(f"`{f}`" for f in files)
+                + f" (made by: {', '.join(protocols) or 'unknown'}), not by this run's "
+                "protocol; their phi and Z are below.")
+    return ("Packings: the paper's protocol ("
+            + (f"diameters of the mixture {params.mixture!r}, see below"
+               if params.mixture != "equal" else
+               f"Gaussian diameters, polydispersity {params.polydispersity}")
+            + f", overpacked at phi = {params.phi0}, shrunk until E < {params.energy_tol}).")
+
+
 def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snapshots) -> None:
     """``report.md``: parameters, the primary table, paper comparison, sensitivity, figures."""
     rc0 = params.rcs[0]
@@ -63,12 +78,8 @@ def write_report(path, tables, params: StudyParams, seed: int, meta: dict, snaps
              "that the whole study runs in minutes on 2 cores; the paper does not state its N), "
              f"{params.n_configs} packings x {params.n_replacements} replacement draws = "
              f"{params.n_configs * params.n_replacements} samples per alpha (the paper: 3 "
-             "configurations x 5 replacements). Packings: the paper's "
-             "protocol (" + (f"diameters of the mixture {params.mixture!r}, see below"
-                             if params.mixture != "equal" else
-                             f"Gaussian diameters, polydispersity {params.polydispersity}")
-             + f", overpacked "
-             f"at phi = {params.phi0}, shrunk until E < {params.energy_tol}). Contacts: "
+             "configurations x 5 replacements). " + _packings_sentence(params, meta)
+             + " Contacts: "
              f"r < r_c (d_i + d_j)/2, primary r_c = {rc0}; rigid grain: >= {params.threshold} "
              "coated contacts. Error bars and ± are sample standard deviations (ddof = 1). "
              "Every alpha of one draw comes from one Newman-Ziff pass (nested coated sets).\n")

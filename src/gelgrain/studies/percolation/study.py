@@ -124,6 +124,18 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
             if f.suffix.lower() != ".gsd":
                 raise ValueError(f"packing file {str(f)!r}: expected a GSD file (.gsd)")
         given = [read_packing(f) for f in packing_files]
+        for f, g in zip(packing_files, given, strict=True):
+            extra = [t for t in g.types if t not in ("uncoated", "coated")]
+            if extra:
+                raise ValueError(
+                    f"packing file {str(f)!r}: types {list(g.types)}; the study coats grains "
+                    "itself and reads a packing of 'uncoated' (and 'coated') grains only: map "
+                    f"the types {extra} to those first (e.g. Packing.replace(typeid=..., "
+                    "types=('uncoated', 'coated')))")
+            if g.n != given[0].n:
+                raise ValueError(f"packing file {str(f)!r}: {g.n} grains, but "
+                                 f"{str(packing_files[0])!r} has {given[0].n}; the study needs "
+                                 "one N")
         params = StudyParams.from_dict({**params.to_dict(), "n_configs": len(given),
                                         "n": given[0].n})
     if given and params.drawn:
@@ -194,6 +206,8 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
             [str(packing_path(packdir, params, seed, c)) for c in range(params.n_configs)]),
         "packing_seeds": None if packing_files else [packing_seed(seed, c)
                                                      for c in range(params.n_configs)],
+        "packings_given": bool(packing_files),
+        "packing_protocols": [str(p.metadata.get("protocol", "unknown")) for p in packings],
         "packing_phi": [p.phi for p in packings],
         "packing_z": [float(p.metadata.get("z_mean", float("nan"))) for p in packings],
         "packing_time_s": t_pack, "snapshots": snaps,
