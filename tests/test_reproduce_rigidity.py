@@ -304,3 +304,19 @@ def test_two_dask_workers_give_the_in_process_rigidity_table(tmp_path):
     assert all(int(r["n_samples"]) == 2 for r in t)
     assert (plain / "rigidity.csv").read_text() == (dask / "rigidity.csv").read_text()
     assert (plain / "percolation.csv").read_text() == (dask / "percolation.csv").read_text()
+
+
+def test_rigidity_samples_report_progress(cache):
+    """analyze_packing tells its progress callback of every rigidity sample before it runs
+    (the in-process reproduce shows it on its bar), and the rows do not depend on it."""
+    from gelgrain.studies.percolation import analyze_packing
+
+    p, _ = get_packing(0, STUDY, SEED, cache)
+    params = {**STUDY, "rigidity_alphas": [0.6, 0.9], "rigidity_max_steps": 2}
+    said = []
+    rows = analyze_packing(p, 0, params, SEED, progress=said.append)
+    assert said == ["rigidity: draw 0, alpha 0.60 (1/2)", "rigidity: draw 0, alpha 0.90 (2/2)"]
+    def timeless(rs):  # repr: the capped FIRE leaves NaN moduli; wall times differ
+        return repr([{k: v for k, v in r.items() if not k.endswith("time_s")} for r in rs])
+
+    assert timeless(rows) == timeless(analyze_packing(p, 0, params, SEED))

@@ -67,9 +67,10 @@ def _sample_rows(packing: Packing, order, config_index: int, replacement: int,
     return rows
 
 
-def analyze_packing(packing: Packing, config_index: int, params, seed: int) -> list[dict]:
+def analyze_packing(packing: Packing, config_index: int, params, seed: int,
+                    progress=None) -> list[dict]:
     """Rows (one per r_c, draw and alpha) of the Newman-Ziff observables of one packing
-    (replacement after packing)."""
+    (replacement after packing); ``progress(text)`` hears of each rigidity sample."""
     params = StudyParams.from_dict(params)
     mix = study_mixture(params)
     pr = pairs(packing, factor=max(params.rcs))
@@ -81,7 +82,8 @@ def analyze_packing(packing: Packing, config_index: int, params, seed: int) -> l
                                  pr))
         if rig_alphas and r < params.rigidity_draws and \
                 config_index < params.rigidity_config_count():
-            rows.extend(rigidity_rows(packing, order, config_index, r, rig_alphas, params, mix))
+            rows.extend(rigidity_rows(packing, order, config_index, r, rig_alphas, params, mix,
+                                      progress))
     return rows
 
 

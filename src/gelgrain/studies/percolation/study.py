@@ -182,7 +182,8 @@ def reproduce(params=None, seed: int = 1, out="results", progress: bool = True,
             reused += int(was_reused)
             t_pack += time.perf_counter() - t0
             packings.append(p)
-            rows.extend(analyze_packing(p, c, params, seed))
+            bar.set_postfix_str("clusters")
+            rows.extend(analyze_packing(p, c, params, seed, progress=bar.set_postfix_str))
     rows, rig_rows = rs.split_rows(rows)
     tables = {rc: aggregate_study(rows, rc, params) for rc in params.rcs}
     cols = table_columns(params)

@@ -157,11 +157,14 @@ def rigidity_sample(packing, order, x_number: float, params) -> dict:
 
 
 def rigidity_rows(packing, order, config_index: int, replacement: int, alphas, params,
-                  mix) -> list[dict]:
+                  mix, progress=None) -> list[dict]:
     """Rigidity rows of one draw at ``alphas`` (basis ``params.fraction``), tagged
-    ``"table": "rigidity"``."""
+    ``"table": "rigidity"``. ``progress(text)``, if given, is called before each sample (each
+    takes seconds to a minute: FIRE with the attraction on, pebble games, moduli)."""
     out = []
-    for a in alphas:
+    for k, a in enumerate(alphas):
+        if progress is not None:
+            progress(f"rigidity: draw {replacement}, alpha {float(a):.2f} ({k + 1}/{len(alphas)})")
         x = float(mix.convert(float(a), params.fraction, "number"))
         row = {"table": TAG, "rc": params.rcs[0], "config": int(config_index),
                "replacement": int(replacement), "alpha": float(a)}
