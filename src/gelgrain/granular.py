@@ -29,7 +29,7 @@ import numpy as np
 from ._config import force_chunks, get_num_threads
 from ._kernels import box as _kbox
 from ._kernels import granular as _kg
-from ._kernels.cells import build_list, shift_table
+from ._kernels.cells import build_list, pair_rows, shift_table
 from ._validate import check_int, check_real, convert_array
 from .box import Box
 from .errors import GelgrainError, raise_for_status
@@ -589,16 +589,16 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
                    shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
                    np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0,
-                   *_buffers(state.n))
+                   *_buffers(state.n), pair_rows(start), np.empty(nbr.shape[0], np.int64))
     return f, tq
 
 
 def _buffers(n):
-    """The pair loop's per-chunk force and torque buffers (C, N, 3) (C = 1: none)."""
+    """The pair loop's per-chunk force and torque buffers (C, N, 3), zero (C = 1: none)."""
     c = force_chunks(n)
     if c <= 1:
         return np.empty((1, 0, 3)), np.empty((1, 0, 3))
-    return np.empty((c, n, 3)), np.empty((c, n, 3))
+    return np.zeros((c, n, 3)), np.zeros((c, n, 3))
 
 
 def _wrapped(pos, img, h):

@@ -46,7 +46,7 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_NP, NJIT_PAR
 from .box import wrap_positions_serial
-from .cells import build_list, shift_table, top_two
+from .cells import build_list, pair_rows, shift_table, top_two
 from .mechanics import pair_uniform
 from .pair import pair_terms
 
@@ -75,183 +75,337 @@ INERTIA = 0.4  # I = 2/5 m R^2 (solid sphere; LAMMPS fix nve/sphere)
 STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic in z there)
 
 
+LAW_BLOCK = 256  # contacts per pass of the contact law (its scratch stays in the L1 cache)
+NLAW = 15  # scratch columns of a block
+
+
 @njit(**NJIT)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
-                hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step, r0, r1):
+                hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step, r0, r1,
+                jhi, fb, tb, rows, plist):
     """Add the contact forces and torques of the pairs listed in rows ``r0`` .. ``r1`` to
-    ``f``, ``tq`` (N, 3).
+    ``f``, ``tq`` (N, 3), those on grains j >= ``jhi`` (the second grain of a pair) to ``fb``,
+    ``tb`` instead (a force chunk's buffers, see :func:`chunked_pair_forces`; ``fb`` = ``f``,
+    ``tb`` = ``tq`` and ``jhi`` = N for one chunk).
 
-    ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``). ``hist``
-    (M, 3) and ``touch`` (M,) are the list entries' history, updated in place (``update``
-    False: the forces of the current history, LAMMPS's setup pass). ``rec`` (M, 3) or (0, 3):
-    where it has a row per entry, the force on i of each entry (0 where not touching).
-    ``use_bonds``: bond states on the well pairs (bit BONDED of ``touch``, see the module
-    doc), broken at probability ``p_break`` per step while stretched, by the hash of (``seed``,
-    ``step``, i, j). Returns the number of contacts."""
+    ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``), ``rows``
+    (M,) the row of each entry (:func:`gelgrain._kernels.cells.pair_rows`), ``plist`` (M,)
+    scratch. ``hist`` (M, 3) and ``touch`` (M,) are the list entries' history, updated in
+    place (``update`` False: the forces of the current history, LAMMPS's setup pass). ``rec``
+    (M, 3) or (0, 3): where it has a row per entry, the force on i of each entry (0 where not
+    touching). ``use_bonds``: bond states on the well pairs (bit BONDED of ``touch``, see the
+    module doc), broken at probability ``p_break`` per step while stretched, by the hash of
+    (``seed``, ``step``, i, j). Returns (contacts, the largest j written to ``fb``, or ``jhi``
+    - 1).
+
+    Most entries of a list with a skin are not in contact, and a contact's law is a long
+    chain of dependent square roots and divisions: one flat pass over the entries (no branch
+    on the outcome) lists the touching ones in ``plist``, clears the history of those that
+    stopped touching and adds the wells; then blocks of ``LAW_BLOCK`` contacts are gathered
+    into contiguous columns, go through :func:`_law` (vectorised, several contacts at once)
+    grouped by pair of species, and are added to the forces in list order."""
     ncontact = 0
+    jmax = jhi - 1
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
-    for i in range(r0, r1):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        radi = radius[i]
-        si = species[i]
-        for p in range(start[i], start[i + 1]):
-            j = nbr[p]
-            k = code[p]
-            delx = xi - (pos[j, 0] + t[k, 0])
-            dely = yi - (pos[j, 1] + t[k, 1])
-            delz = zi - (pos[j, 2] + t[k, 2])
-            rsq = delx * delx + dely * dely + delz * delz
-            radj = radius[j]
-            radsum = radi + radj
-            if rsq >= radsum * radsum:
-                bonded = touch[p] & BONDED
-                touch[p] = 0
-                for c in range(NHIST):
-                    hist[p, c] = 0.0
-                fw = 0.0
-                q = si * nspecies + species[j]
-                ka = params[q, KA]
-                if ka > 0.0:
-                    rc = params[q, RC]
-                    lim = rc * radsum
-                    inwell = rsq < lim * lim
-                    if use_bonds:
-                        if not inwell:
+    nq = params.shape[0]
+    anywell = False
+    uniform = True
+    for q in range(nq):
+        if params[q, KA] > 0.0:
+            anywell = True
+        for c in range(KN, MU + 1):
+            if params[q, c] != params[0, c]:
+                uniform = False
+    p0 = start[r0]
+    p1 = start[r1]
+    k = p0
+    for p in range(p0, p1):
+        i = rows[p]
+        j = nbr[p]
+        kk = code[p]
+        delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
+        dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
+        delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
+        rsq = delx * delx + dely * dely + delz * delz
+        radsum = radius[i] + radius[j]
+        apart = rsq >= radsum * radsum
+        plist[k] = p
+        k += 1 - apart
+        if record:
+            rec[p, 0] = 0.0
+            rec[p, 1] = 0.0
+            rec[p, 2] = 0.0
+        if apart & ((touch[p] != 0) | anywell):
+            bonded = touch[p] & BONDED
+            touch[p] = 0
+            for c in range(NHIST):
+                hist[p, c] = 0.0
+            q = species[i] * nspecies + species[j]
+            ka = params[q, KA]
+            if ka > 0.0:
+                rc = params[q, RC]
+                lim = rc * radsum
+                inwell = rsq < lim * lim
+                if use_bonds:
+                    if not inwell:
+                        bonded = 0
+                    elif bonded != 0 and update and p_break > 0.0:
+                        if pair_uniform(seed, step, i, j) < p_break:
                             bonded = 0
-                        elif bonded != 0 and update and p_break > 0.0:
-                            if pair_uniform(seed, step, i, j) < p_break:
-                                bonded = 0
-                        touch[p] = bonded
-                        inwell = inwell and bonded != 0
-                    if inwell:
-                        # the coated pairs' well, the engine's pair formula
-                        r = np.sqrt(rsq)
-                        _, du, _ = pair_terms(r, radsum, params[q, KN], ka, rc, False)
-                        fw = -du / r
-                        f[i, 0] += fw * delx
-                        f[i, 1] += fw * dely
-                        f[i, 2] += fw * delz
+                    touch[p] = bonded
+                    inwell = inwell and bonded != 0
+                if inwell:
+                    # the coated pairs' well, the engine's pair formula
+                    r = np.sqrt(rsq)
+                    _, du, _ = pair_terms(r, radsum, params[q, KN], ka, rc, False)
+                    fw = -du / r
+                    f[i, 0] += fw * delx
+                    f[i, 1] += fw * dely
+                    f[i, 2] += fw * delz
+                    if j < jhi:
                         f[j, 0] -= fw * delx
                         f[j, 1] -= fw * dely
                         f[j, 2] -= fw * delz
-                if record:
-                    rec[p, 0] = fw * delx
-                    rec[p, 1] = fw * dely
-                    rec[p, 2] = fw * delz
-                continue
+                    else:
+                        fb[j, 0] -= fw * delx
+                        fb[j, 1] -= fw * dely
+                        fb[j, 2] -= fw * delz
+                        jmax = max(jmax, j)
+                    if record:
+                        rec[p, 0] = fw * delx
+                        rec[p, 1] = fw * dely
+                        rec[p, 2] = fw * delz
+    buf = np.empty((NLAW, LAW_BLOCK))
+    slot = np.empty(LAW_BLOCK, np.int64)
+    qof = np.empty(LAW_BLOCK, np.int64)
+    qstart = np.zeros(nq + 1, np.int64)
+    for b0 in range(p0, k, LAW_BLOCK):
+        nb = min(LAW_BLOCK, k - b0)
+        # the block's slots, grouped by pair of species (stable: list order within a group)
+        if uniform:
+            for u in range(nb):
+                slot[u] = u
+            qstart[0] = 0
+            for q in range(1, nq + 1):
+                qstart[q] = nb
+        else:
+            for q in range(nq + 1):
+                qstart[q] = 0
+            for u in range(nb):
+                p = plist[b0 + u]
+                q = species[rows[p]] * nspecies + species[nbr[p]]
+                qof[u] = q
+                qstart[q + 1] += 1
+            for q in range(nq):
+                qstart[q + 1] += qstart[q]
+            for u in range(nb):
+                q = qof[u]
+                slot[u] = qstart[q]
+                qstart[q] += 1
+            for q in range(nq, 0, -1):
+                qstart[q] = qstart[q - 1]
+            qstart[0] = 0
+        for u in range(nb):
+            p = plist[b0 + u]
+            s = slot[u]
+            i = rows[p]
+            j = nbr[p]
+            kk = code[p]
+            radi = radius[i]
+            radj = radius[j]
+            buf[0, s] = pos[i, 0] - (pos[j, 0] + t[kk, 0])
+            buf[1, s] = pos[i, 1] - (pos[j, 1] + t[kk, 1])
+            buf[2, s] = pos[i, 2] - (pos[j, 2] + t[kk, 2])
+            buf[3, s] = vel[i, 0] - vel[j, 0]
+            buf[4, s] = vel[i, 1] - vel[j, 1]
+            buf[5, s] = vel[i, 2] - vel[j, 2]
+            buf[6, s] = radi * omega[i, 0] + radj * omega[j, 0]
+            buf[7, s] = radi * omega[i, 1] + radj * omega[j, 1]
+            buf[8, s] = radi * omega[i, 2] + radj * omega[j, 2]
+            buf[9, s] = radi + radj
+            buf[10, s] = mass[i]
+            buf[11, s] = mass[j]
+            buf[12, s] = hist[p, 0]
+            buf[13, s] = hist[p, 1]
+            buf[14, s] = hist[p, 2]
+        for q in range(nq):
+            a = qstart[q]
+            b = qstart[q + 1] if not uniform else nb
+            if b > a:
+                _law(b - a, buf[0, a:b], buf[1, a:b], buf[2, a:b], buf[3, a:b], buf[4, a:b],
+                     buf[5, a:b], buf[6, a:b], buf[7, a:b], buf[8, a:b], buf[9, a:b],
+                     buf[10, a:b], buf[11, a:b], buf[12, a:b], buf[13, a:b], buf[14, a:b],
+                     params[q, KN], params[q, KT], params[q, GN], params[q, GT],
+                     params[q, MU], dt, update)
+            if uniform:
+                break
+        for u in range(nb):
+            p = plist[b0 + u]
+            s = slot[u]
+            i = rows[p]
+            j = nbr[p]
+            q = species[i] * nspecies + species[j]
             ncontact += 1
-            q = si * nspecies + species[j]
-            kn = params[q, KN]
-            kt = params[q, KT]
-            gamman = params[q, GN]
-            gammat = params[q, GT]
-            xmu = params[q, MU]
-            r = np.sqrt(rsq)
-            rinv = 1.0 / r
-            rsqinv = 1.0 / rsq
-            vr1 = vel[i, 0] - vel[j, 0]
-            vr2 = vel[i, 1] - vel[j, 1]
-            vr3 = vel[i, 2] - vel[j, 2]
-            vnnr = vr1 * delx + vr2 * dely + vr3 * delz
-            vt1 = vr1 - delx * vnnr * rsqinv
-            vt2 = vr2 - dely * vnnr * rsqinv
-            vt3 = vr3 - delz * vnnr * rsqinv
-            wr1 = (radi * omega[i, 0] + radj * omega[j, 0]) * rinv
-            wr2 = (radi * omega[i, 1] + radj * omega[j, 1]) * rinv
-            wr3 = (radi * omega[i, 2] + radj * omega[j, 2]) * rinv
-            mi = mass[i]
-            mj = mass[j]
-            meff = mi * mj / (mi + mj)
-            damp = meff * gamman * vnnr * rsqinv
-            ccel = kn * (radsum - r) * rinv - damp
-            vtr1 = vt1 - (delz * wr2 - dely * wr3)
-            vtr2 = vt2 - (delx * wr3 - delz * wr1)
-            vtr3 = vt3 - (dely * wr1 - delx * wr2)
             touch[p] = TOUCHING
             if use_bonds and params[q, KA] > 0.0:
                 touch[p] = TOUCHING | BONDED
-            s1 = hist[p, 0]
-            s2 = hist[p, 1]
-            s3 = hist[p, 2]
-            if update:
-                s1 += vtr1 * dt
-                s2 += vtr2 * dt
-                s3 += vtr3 * dt
-            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-            if update:
-                rsht = (s1 * delx + s2 * dely + s3 * delz) * rsqinv
-                s1 -= rsht * delx
-                s2 -= rsht * dely
-                s3 -= rsht * delz
-            dt1 = meff * gammat * vtr1
-            dt2 = meff * gammat * vtr2
-            dt3 = meff * gammat * vtr3
-            fs1 = -(kt * s1 + dt1)
-            fs2 = -(kt * s2 + dt2)
-            fs3 = -(kt * s3 + dt3)
-            fs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
-            fn = xmu * abs(ccel * r)
-            if fs > fn:
-                if shrmag != 0.0 and kt > 0.0:
-                    c = fn / fs
-                    s1 = c * (s1 + dt1 / kt) - dt1 / kt
-                    s2 = c * (s2 + dt2 / kt) - dt2 / kt
-                    s3 = c * (s3 + dt3 / kt) - dt3 / kt
-                    fs1 *= c
-                    fs2 *= c
-                    fs3 *= c
-                else:
-                    fs1 = 0.0
-                    fs2 = 0.0
-                    fs3 = 0.0
-            hist[p, 0] = s1
-            hist[p, 1] = s2
-            hist[p, 2] = s3
-            fx = delx * ccel + fs1
-            fy = dely * ccel + fs2
-            fz = delz * ccel + fs3
+            hist[p, 0] = buf[12, s]
+            hist[p, 1] = buf[13, s]
+            hist[p, 2] = buf[14, s]
+            fx = buf[0, s]
+            fy = buf[1, s]
+            fz = buf[2, s]
             f[i, 0] += fx
             f[i, 1] += fy
             f[i, 2] += fz
-            f[j, 0] -= fx
-            f[j, 1] -= fy
-            f[j, 2] -= fz
+            if j < jhi:
+                f[j, 0] -= fx
+                f[j, 1] -= fy
+                f[j, 2] -= fz
+            else:
+                fb[j, 0] -= fx
+                fb[j, 1] -= fy
+                fb[j, 2] -= fz
+                jmax = max(jmax, j)
             if record:
                 rec[p, 0] = fx
                 rec[p, 1] = fy
                 rec[p, 2] = fz
-            tor1 = rinv * (dely * fs3 - delz * fs2)
-            tor2 = rinv * (delz * fs1 - delx * fs3)
-            tor3 = rinv * (delx * fs2 - dely * fs1)
+            tor1 = buf[3, s]
+            tor2 = buf[4, s]
+            tor3 = buf[5, s]
+            r = buf[6, s]
+            radi = radius[i]
+            radj = radius[j]
             armi = radi
             armj = radj
             if params[q, ARM] != 0.0:
-                half = 0.5 * (radsum - r)
+                half = 0.5 * (radi + radj - r)
                 armi = radi - half
                 armj = radj - half
             tq[i, 0] -= armi * tor1
             tq[i, 1] -= armi * tor2
             tq[i, 2] -= armi * tor3
-            tq[j, 0] -= armj * tor1
-            tq[j, 1] -= armj * tor2
-            tq[j, 2] -= armj * tor3
+            if j < jhi:
+                tq[j, 0] -= armj * tor1
+                tq[j, 1] -= armj * tor2
+                tq[j, 2] -= armj * tor3
+            else:
+                tb[j, 0] -= armj * tor1
+                tb[j, 1] -= armj * tor2
+                tb[j, 2] -= armj * tor3
             kr = params[q, KR]
             gr = params[q, GR]
             if kr > 0.0 or gr > 0.0:
-                reff = radi * radj / radsum
+                kk = code[p]
+                rinv = 1.0 / r
+                delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
+                dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
+                delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
+                reff = radi * radj / (radi + radj)
                 t1, t2, t3 = _rolling(hist, p, delx * rinv, dely * rinv, delz * rinv, reff,
                                       omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1],
                                       omega[i, 2] - omega[j, 2], kr, gr,
-                                      params[q, MUR] * abs(ccel * r), dt, update)
+                                      params[q, MUR] * abs(buf[7, s]), dt, update)
                 tq[i, 0] += t1
                 tq[i, 1] += t2
                 tq[i, 2] += t3
-                tq[j, 0] -= t1
-                tq[j, 1] -= t2
-                tq[j, 2] -= t3
-    return ncontact
+                if j < jhi:
+                    tq[j, 0] -= t1
+                    tq[j, 1] -= t2
+                    tq[j, 2] -= t3
+                else:
+                    tb[j, 0] -= t1
+                    tb[j, 1] -= t2
+                    tb[j, 2] -= t3
+                    jmax = max(jmax, j)
+    return ncontact, jmax
+
+
+@njit(**NJIT_NP)
+def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, gamman, gammat,
+         xmu, dt, update):
+    """The contact law (module doc, LAMMPS's order of operations) of ``nb`` contacts of one
+    pair of species, in place: in, del = r_i - r_j (X, Y, Z), v_i - v_j (V), R_i w_i + R_j
+    w_j (W), R_i + R_j (RS), the masses (MI, MJ) and the tangential history (S); out, the
+    force on i (X, Y, Z), the torque's n x F_t / r part (V; the callers multiply by the
+    lever arms), r (W1), the normal force along del's unit length times r (W2: the Coulomb
+    bound over mu) and the new history (S). No branch (the slip is a select), so that LLVM
+    vectorises the loop."""
+    for u in range(nb):
+        delx = X[u]
+        dely = Y[u]
+        delz = Z[u]
+        rsq = delx * delx + dely * dely + delz * delz
+        r = np.sqrt(rsq)
+        rinv = 1.0 / r
+        rsqinv = 1.0 / rsq
+        vr1 = V1[u]
+        vr2 = V2[u]
+        vr3 = V3[u]
+        vnnr = vr1 * delx + vr2 * dely + vr3 * delz
+        vt1 = vr1 - delx * vnnr * rsqinv
+        vt2 = vr2 - dely * vnnr * rsqinv
+        vt3 = vr3 - delz * vnnr * rsqinv
+        wr1 = W1[u] * rinv
+        wr2 = W2[u] * rinv
+        wr3 = W3[u] * rinv
+        mi = MI[u]
+        mj = MJ[u]
+        meff = mi * mj / (mi + mj)
+        damp = meff * gamman * vnnr * rsqinv
+        ccel = kn * (RS[u] - r) * rinv - damp
+        vtr1 = vt1 - (delz * wr2 - dely * wr3)
+        vtr2 = vt2 - (delx * wr3 - delz * wr1)
+        vtr3 = vt3 - (dely * wr1 - delx * wr2)
+        s1 = S1[u]
+        s2 = S2[u]
+        s3 = S3[u]
+        if update:
+            s1 += vtr1 * dt
+            s2 += vtr2 * dt
+            s3 += vtr3 * dt
+        shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+        if update:
+            rsht = (s1 * delx + s2 * dely + s3 * delz) * rsqinv
+            s1 -= rsht * delx
+            s2 -= rsht * dely
+            s3 -= rsht * delz
+        dt1 = meff * gammat * vtr1
+        dt2 = meff * gammat * vtr2
+        dt3 = meff * gammat * vtr3
+        fs1 = -(kt * s1 + dt1)
+        fs2 = -(kt * s2 + dt2)
+        fs3 = -(kt * s3 + dt3)
+        fs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+        fnr = ccel * r
+        fn = xmu * abs(fnr)
+        # on slip the history is rescaled so that the force is the capped one; without a
+        # history or a spring the tangential force is 0 (LAMMPS)
+        slip = fs > fn
+        rescale = slip & (shrmag != 0.0) & (kt > 0.0)
+        c = fn / fs
+        sc = c if rescale else (0.0 if slip else 1.0)
+        q1 = c * (s1 + dt1 / kt) - dt1 / kt
+        q2 = c * (s2 + dt2 / kt) - dt2 / kt
+        q3 = c * (s3 + dt3 / kt) - dt3 / kt
+        s1 = q1 if rescale else s1
+        s2 = q2 if rescale else s2
+        s3 = q3 if rescale else s3
+        fs1 *= sc
+        fs2 *= sc
+        fs3 *= sc
+        S1[u] = s1
+        S2[u] = s2
+        S3[u] = s3
+        X[u] = delx * ccel + fs1
+        Y[u] = dely * ccel + fs2
+        Z[u] = delz * ccel + fs3
+        V1[u] = rinv * (dely * fs3 - delz * fs2)
+        V2[u] = rinv * (delz * fs1 - delx * fs3)
+        V3[u] = rinv * (delx * fs2 - dely * fs1)
+        W1[u] = r
+        W2[u] = fnr
 
 
 @njit(**NJIT_NP)
@@ -333,9 +487,10 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
                  + (pos[i, 2] - walls[w, 2]) * walls[w, 5])
             rsq = d * d
             if not rsq < radi * radi:
-                wtouch[p] = 0
-                for c in range(NHIST):
-                    whist[p, c] = 0.0
+                if wtouch[p] != 0:
+                    wtouch[p] = 0
+                    for c in range(NHIST):
+                        whist[p, c] = 0.0
                 continue
             ncontact += 1
             si = species[i]
@@ -459,11 +614,12 @@ def transfer_history(start, nbr, hist, touch, start2, nbr2):
 @njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf):
+               tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf, rows, plist):
     """``f`` = m g - m drag v, ``tq`` = 0, then the walls and the pair contacts added (one
     pass over the grains before the pairs; LAMMPS adds pair, gravity, wall: the same terms,
     summed in another order). The pairs go through :func:`chunked_pair_forces` with the
-    buffers ``fbuf``, ``tbuf`` (C, N, 3) where C > 1. Returns (pair, wall) contact counts."""
+    buffers ``fbuf``, ``tbuf`` (C, N, 3), all zero, where C > 1; ``rows``, ``plist``: see
+    :func:`pair_forces`. Returns (pair, wall) contact counts."""
     n = pos.shape[0]
     for i in range(n):
         for a in range(3):
@@ -479,23 +635,27 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
     if fbuf.shape[0] > 1:
         npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
                                     start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
-                                    use_bonds, p_break, seed, step, fbuf, tbuf)
+                                    use_bonds, p_break, seed, step, fbuf, tbuf, rows, plist)
     else:
-        npair = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
-                            nbr, code, t, hist, touch, dt, update, f, tq, rec, use_bonds,
-                            p_break, seed, step, 0, n)
+        npair, _ = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
+                               nbr, code, t, hist, touch, dt, update, f, tq, rec, use_bonds,
+                               p_break, seed, step, 0, n, n, f, tq, rows, plist)
     return npair, nwall
 
 
 @njit(**NJIT_PAR)
 def chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
                         code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed,
-                        step, fbuf, tbuf):
+                        step, fbuf, tbuf, rows, plist):
     """:func:`pair_forces` over C = ``fbuf.shape[0]`` chunks of rows with about equal numbers
-    of entries, each into its own buffers ``fbuf[c]``, ``tbuf[c]`` (N, 3), run in parallel,
-    then added to ``f``, ``tq`` in chunk order: C is fixed by the machine and N
-    (``_config.force_chunks``), never by the thread count, so the result is bitwise the same
-    for any number of threads. Each entry's history belongs to its row's chunk."""
+    of entries, run in parallel: chunk c adds into the rows of ``f``, ``tq`` it owns (its own
+    rows; the list is half with i < j, so no chunk writes a row below its own) and into its
+    buffers ``fbuf[c]``, ``tbuf[c]`` (N, 3, zero on entry) where the second grain of a pair
+    is a later chunk's. The buffers' rows written (from the chunk's end to the largest j it
+    reached, a layer of grains) are then added to ``f``, ``tq`` in chunk order and zeroed.
+    C is fixed by the machine and N (``_config.force_chunks``), never by the thread count,
+    so the result is bitwise the same for any number of threads. Each entry's history
+    belongs to its row's chunk."""
     n = pos.shape[0]
     nc = fbuf.shape[0]
     m = nbr.shape[0]
@@ -509,24 +669,22 @@ def chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params
             row += 1
         bounds[c] = row
     counts = np.zeros(nc, np.int64)
+    reach = np.zeros(nc, np.int64)
     for c in prange(nc):
-        fb = fbuf[c]
-        tb = tbuf[c]
-        for i in range(n):
-            for a in range(3):
-                fb[i, a] = 0.0
-                tb[i, a] = 0.0
-        counts[c] = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
-                                start, nbr, code, t, hist, touch, dt, update, fb, tb, rec,
-                                use_bonds, p_break, seed, step, bounds[c], bounds[c + 1])
-    for i in prange(n):
-        for c in range(nc):
-            for a in range(3):
-                f[i, a] += fbuf[c, i, a]
-                tq[i, a] += tbuf[c, i, a]
+        counts[c], reach[c] = pair_forces(pos, vel, omega, radius, mass, species, nspecies,
+                                          params, start, nbr, code, t, hist, touch, dt, update,
+                                          f, tq, rec, use_bonds, p_break, seed, step,
+                                          bounds[c], bounds[c + 1], bounds[c + 1], fbuf[c],
+                                          tbuf[c], rows, plist)
     total = 0
     for c in range(nc):
         total += counts[c]
+        for i in range(bounds[c + 1], reach[c] + 1):
+            for a in range(3):
+                f[i, a] += fbuf[c, i, a]
+                tq[i, a] += tbuf[c, i, a]
+                fbuf[c, i, a] = 0.0
+                tbuf[c, i, a] = 0.0
     return total
 
 
@@ -577,8 +735,16 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     n = pos.shape[0]
     dtf = 0.5 * dt
     nb = nchunks if nchunks > 1 else 0
-    fbuf = np.empty((max(nb, 1), n if nb else 0, 3))
-    tbuf = np.empty((max(nb, 1), n if nb else 0, 3))
+    fbuf = np.zeros((max(nb, 1), n if nb else 0, 3))
+    tbuf = np.zeros((max(nb, 1), n if nb else 0, 3))
+    rows = pair_rows(start)
+    plist = np.empty(nbr.shape[0], np.int64)
+    # the kicks' factors, once per run (the same expressions, so the same bits, as per step)
+    dtfm = np.empty(n)
+    dtirot = np.empty(n)
+    for i in range(n):
+        dtfm[i] = dtf / mass[i]
+        dtirot[i] = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
     diam = 2.0 * radius
     t = shift_table(h)
     builds = 0
@@ -587,7 +753,8 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                    gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf, rows,
+                   plist)
     skin2 = skin * skin
     for it in range(n_steps):
         # one pass: the half kick, the drift and the two largest displacements since the
@@ -596,12 +763,10 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
         best = 0.0
         second = 0.0
         for i in range(n):
-            dtfm = dtf / mass[i]
-            dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
             for a in range(3):
-                vel[i, a] += dtfm * f[i, a]
+                vel[i, a] += dtfm[i] * f[i, a]
                 pos[i, a] += dt * vel[i, a]
-                omega[i, a] += dtirot * tq[i, a]
+                omega[i, a] += dtirot[i] * tq[i, a]
             dx = pos[i, 0] - ref[i, 0]
             dy = pos[i, 1] - ref[i, 1]
             dz = pos[i, 2] - ref[i, 2]
@@ -614,6 +779,8 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
             if status != 0:
                 return start, nbr, code, hist, touch, status, builds, rec, wrec
             builds += 1
+            rows = pair_rows(start)
+            plist = np.empty(nbr.shape[0], np.int64)
             if record:
                 rec = np.empty((nbr.shape[0], 3))
         # the walls move with their velocities (positions at each force evaluation)
@@ -623,11 +790,9 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                    gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
                    f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag, fbuf,
-                   tbuf)
+                   tbuf, rows, plist)
         for i in range(n):
-            dtfm = dtf / mass[i]
-            dtirot = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
             for a in range(3):
-                vel[i, a] += dtfm * f[i, a]
-                omega[i, a] += dtirot * tq[i, a]
+                vel[i, a] += dtfm[i] * f[i, a]
+                omega[i, a] += dtirot[i] * tq[i, a]
     return start, nbr, code, hist, touch, 0, builds, rec, wrec
