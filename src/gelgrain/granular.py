@@ -655,8 +655,11 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         en = state._engine
         erow = np.repeat(np.arange(state.n), np.diff(en["start"]))
         qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
+        # a pair's history holds while it touches (the rows of others are stale)
+        on = (en["touch"] & _kg.TOUCHING) != 0
         for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR)):
-            e += 0.5 * float(np.sum(pair[qe, kcol] * np.sum(en["hist"][:, col] ** 2, axis=1)))
+            e += 0.5 * float(np.sum(pair[qe[on], kcol]
+                                    * np.sum(en["hist"][on][:, col] ** 2, axis=1)))
             nw = en["whist"].shape[0] // max(state.n, 1)
             e += 0.5 * float(np.sum(wall[np.repeat(state.typeid, nw), kcol]
                                     * np.sum(en["whist"][:, col] ** 2, axis=1)))

@@ -28,9 +28,10 @@ while stretched, with probability dt / tau per step (the counter-based hash
 order), and attracts only while bonded.
 
 History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
-touching forgets it. :func:`transfer_history` carries it from one list to the next by matching
-(i, j) (the half list from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with
-i < j, so the key is unique). Parameters per pair of species are rows of a flat table
+touching forgets it (its TOUCHING flag goes; the row is read only under the flag).
+:func:`transfer_history` carries it from one list to the next by matching (i, j) (the half list
+from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with i < j, so the key is
+unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
 point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the walls' table the
 column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
@@ -79,7 +80,7 @@ LAW_BLOCK = 256  # contacts per pass of the contact law (its scratch stays in th
 NLAW = 15  # scratch columns of a block
 
 
-@njit(**NJIT)
+@njit(**NJIT_NP)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
                 hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step, r0, r1,
                 jhi, fb, tb, rows, plist):
@@ -119,7 +120,30 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     p0 = start[r0]
     p1 = start[r1]
     k = p0
-    for p in range(p0, p1):
+    if not anywell:
+        # a pair that stops touching forgets its history: its flag goes (by a product: a
+        # select here compiles to a branch on the outcome, which mispredicts); its row is
+        # stale until it touches again, and read only under the flag
+        for p in range(p0, p1):
+            i = rows[p]
+            j = nbr[p]
+            kk = code[p]
+            delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
+            dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
+            delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
+            rsq = delx * delx + dely * dely + delz * delz
+            radsum = radius[i] + radius[j]
+            apart = rsq >= radsum * radsum
+            plist[k] = p
+            k += 1 - apart
+            touch[p] = touch[p] * (1 - apart)
+        if record:
+            for p in range(p0, p1):
+                rec[p, 0] = 0.0
+                rec[p, 1] = 0.0
+                rec[p, 2] = 0.0
+    # with wells: every entry, the well's force and the bond of those apart
+    for p in range(p0, p1 if anywell else p0):
         i = rows[p]
         j = nbr[p]
         kk = code[p]
@@ -135,7 +159,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             rec[p, 0] = 0.0
             rec[p, 1] = 0.0
             rec[p, 2] = 0.0
-        if apart & ((touch[p] != 0) | anywell):
+        if apart:
             bonded = touch[p] & BONDED
             touch[p] = 0
             for c in range(NHIST):
@@ -225,9 +249,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             buf[9, s] = radi + radj
             buf[10, s] = mass[i]
             buf[11, s] = mass[j]
-            buf[12, s] = hist[p, 0]
-            buf[13, s] = hist[p, 1]
-            buf[14, s] = hist[p, 2]
+            keep = (touch[p] & TOUCHING) != 0
+            buf[12, s] = hist[p, 0] if keep else 0.0
+            buf[13, s] = hist[p, 1] if keep else 0.0
+            buf[14, s] = hist[p, 2] if keep else 0.0
         for q in range(nq):
             a = qstart[q]
             b = qstart[q + 1] if not uniform else nb
@@ -246,6 +271,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             j = nbr[p]
             q = species[i] * nspecies + species[j]
             ncontact += 1
+            fresh = (touch[p] & TOUCHING) == 0
             touch[p] = TOUCHING
             if use_bonds and params[q, KA] > 0.0:
                 touch[p] = TOUCHING | BONDED
@@ -297,6 +323,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             kr = params[q, KR]
             gr = params[q, GR]
             if kr > 0.0 or gr > 0.0:
+                if fresh:
+                    for c in range(3, NHIST):
+                        hist[p, c] = 0.0
                 kk = code[p]
                 rinv = 1.0 / r
                 delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
