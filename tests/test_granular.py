@@ -627,3 +627,55 @@ def test_moving_plate_squeezes_a_grain():
     rest = run(part, model, dt=0.02, n_steps=800, floor=0.0, walls=part.walls)
     np.testing.assert_array_equal(rest.positions, out.positions)
     assert rest.walls == out.walls
+
+
+def test_per_pair_table_matches_naive_contact_law():
+    """Three pairs of types with their own k_n, k_t, gamma_n, gamma_t and mu (the pair loop
+    groups each block of contacts by pair of types): the setup pass's forces and torques
+    (history zero, so a contact past the Coulomb bound has no tangential force, as LAMMPS)
+    agree with an all-pairs NumPy evaluation of the law to rounding."""
+    st = _lattice_state(600, 6.0, 0.97, seed=5, z0=0.45)
+    over = {("uncoated", "coated"): {"kn": 1.5, "mu": 0.1, "gamma_n": 0.2},
+            ("coated", "coated"): {"kn": 0.8, "kt": 0.3, "gamma_t": 0.4, "mu": 0.6}}
+    model = HookeHistory(kn=1.0, gamma_n=0.5, mu=0.3, pair_params=over)
+    f, tq = contact_forces(st, model, dt=0.01)
+
+    def law(a, b):
+        p = {"kn": 1.0, "gamma_n": 0.5, "mu": 0.3, "kt": None, "gamma_t": None}
+        p.update(over.get((st.types[a], st.types[b]), over.get((st.types[b], st.types[a]), {})))
+        kt = 2.0 / 7.0 * p["kn"] if p["kt"] is None else p["kt"]
+        gt = 0.5 * p["gamma_n"] if p["gamma_t"] is None else p["gamma_t"]
+        return p["kn"], kt, p["gamma_n"], gt, p["mu"]
+
+    x, v, w, rad, m = st.positions, st.velocities, st.omegas, 0.5 * st.diameters, st.masses
+    lengths = np.diag(st.box.to_matrix())
+    fr = np.zeros_like(f)
+    tr = np.zeros_like(tq)
+    slipped = held = 0
+    for i in range(st.n):
+        d = x[i] - x[i + 1:]
+        d -= lengths * np.round(d / lengths)
+        r = np.linalg.norm(d, axis=1)
+        for k in np.nonzero(r < rad[i] + rad[i + 1:])[0]:
+            j = i + 1 + k
+            kn, _, gn, gt, mu = law(st.typeid[i], st.typeid[j])
+            de, rr = d[k], r[k]
+            vr = v[i] - v[j]
+            vt = vr - de * (vr @ de) / rr**2
+            vtr = vt + np.cross(de, (rad[i] * w[i] + rad[j] * w[j]) / rr)
+            meff = m[i] * m[j] / (m[i] + m[j])
+            ccel = kn * (rad[i] + rad[j] - rr) / rr - meff * gn * (vr @ de) / rr**2
+            ft = -meff * gt * vtr
+            if np.linalg.norm(ft) > mu * abs(ccel * rr):
+                ft[:] = 0.0
+                slipped += 1
+            else:
+                held += 1
+            fr[i] += ccel * de + ft
+            fr[j] -= ccel * de + ft
+            tor = np.cross(de, ft) / rr
+            tr[i] -= rad[i] * tor
+            tr[j] -= rad[j] * tor
+    assert slipped > 20 and held > 20
+    assert _rel(f, fr) < 1e-12
+    assert _rel(tq, tr) < 1e-12

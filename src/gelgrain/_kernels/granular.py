@@ -111,9 +111,14 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     nq = params.shape[0]
     anywell = False
     uniform = True
+    special = False  # lever arms at the contact point, rolling resistance or bonds
     for q in range(nq):
         if params[q, KA] > 0.0:
             anywell = True
+            if use_bonds:
+                special = True
+        if params[q, ARM] != 0.0 or params[q, KR] > 0.0 or params[q, GR] > 0.0:
+            special = True
         for c in range(KN, MU + 1):
             if params[q, c] != params[0, c]:
                 uniform = False
@@ -269,12 +274,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             s = slot[u]
             i = rows[p]
             j = nbr[p]
-            q = species[i] * nspecies + species[j]
             ncontact += 1
             fresh = (touch[p] & TOUCHING) == 0
             touch[p] = TOUCHING
-            if use_bonds and params[q, KA] > 0.0:
-                touch[p] = TOUCHING | BONDED
             hist[p, 0] = buf[12, s]
             hist[p, 1] = buf[13, s]
             hist[p, 2] = buf[14, s]
@@ -300,15 +302,19 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             tor1 = buf[3, s]
             tor2 = buf[4, s]
             tor3 = buf[5, s]
-            r = buf[6, s]
             radi = radius[i]
             radj = radius[j]
             armi = radi
             armj = radj
-            if params[q, ARM] != 0.0:
-                half = 0.5 * (radi + radj - r)
-                armi = radi - half
-                armj = radj - half
+            q = 0
+            if special:
+                q = species[i] * nspecies + species[j]
+                if use_bonds and params[q, KA] > 0.0:
+                    touch[p] = TOUCHING | BONDED
+                if params[q, ARM] != 0.0:
+                    half = 0.5 * (radi + radj - buf[6, s])
+                    armi = radi - half
+                    armj = radj - half
             tq[i, 0] -= armi * tor1
             tq[i, 1] -= armi * tor2
             tq[i, 2] -= armi * tor3
@@ -322,7 +328,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 tb[j, 2] -= armj * tor3
             kr = params[q, KR]
             gr = params[q, GR]
-            if kr > 0.0 or gr > 0.0:
+            if special and (kr > 0.0 or gr > 0.0):
+                r = buf[6, s]
                 if fresh:
                     for c in range(3, NHIST):
                         hist[p, c] = 0.0
