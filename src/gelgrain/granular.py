@@ -38,6 +38,11 @@ PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "
                "k_att", "r_c")
 
 
+# the grains' arrays of a checkpoint (see GranularState.checkpoint_data)
+_STATE_ARRAYS = ("positions", "images", "diameters", "typeid", "density", "velocities",
+                 "omegas")
+
+
 class TimeStepError(GelgrainError, ValueError):
     """The time step is too long for the contact time of the model."""
 
@@ -382,6 +387,64 @@ class GranularState:
         rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
         sel = (e["touch"] & _kg.TOUCHING) != 0
         return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel, :3].copy()
+
+    def checkpoint_data(self) -> tuple[dict, dict]:
+        """Everything a run needs to continue this state bit for bit, as (plain, arrays):
+        JSON data and numpy arrays (the grains, forces, walls, and the engine's list with
+        its contact, rolling, wall and bond history). :meth:`from_checkpoint_data` inverts
+        it; :mod:`gelgrain.io.granular_gsd` stores it in a GSD frame."""
+        arrays = {k: getattr(self, k) for k in _STATE_ARRAYS}
+        for k in ("forces", "torques"):
+            if getattr(self, k) is not None:
+                arrays[k] = getattr(self, k)
+        plain = {"box": self.box.to_list(), "types": list(self.types), "step": int(self.step),
+                 "list_builds": int(self.list_builds),
+                 "walls": [w.row() for w in self.walls], "engine": None}
+        if self._engine is not None:
+            eng = {}
+            for k, v in self._engine.items():
+                if isinstance(v, np.ndarray):
+                    arrays[f"engine.{k}"] = v
+                    eng[k] = "array"
+                elif isinstance(v, tuple) and all(isinstance(b, bytes) for b in v):
+                    for m, b in enumerate(v):
+                        arrays[f"engine.{k}.{m}"] = np.frombuffer(b, np.uint8)
+                    eng[k] = {"bytes": len(v)}
+                elif isinstance(v, bool | int | float):
+                    eng[k] = v
+                else:
+                    raise TypeError(f"checkpoint_data: engine entry {k!r} of type "
+                                    f"{type(v).__name__} has no checkpoint form")
+            plain["engine"] = eng
+        return plain, {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+
+    @classmethod
+    def from_checkpoint_data(cls, plain: Mapping, arrays: Mapping) -> GranularState:
+        """The state of :meth:`checkpoint_data`'s (plain, arrays)."""
+        missing = [k for k in _STATE_ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"checkpoint: arrays {missing} missing; expected {_STATE_ARRAYS}")
+        a = arrays
+        st = cls(Box(*plain["box"]), a["positions"], a["diameters"], a["typeid"],
+                 tuple(plain["types"]), a["density"], a["velocities"], a["omegas"], a["images"])
+        for k in ("forces", "torques"):
+            if k in a:
+                setattr(st, k, np.array(a[k], float).reshape(st.n, 3))
+        st.step = int(plain["step"])
+        st.list_builds = int(plain["list_builds"])
+        st.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:])) for r in plain["walls"])
+        if plain.get("engine") is not None:
+            eng = {}
+            for k, v in plain["engine"].items():
+                if v == "array":
+                    eng[k] = np.array(a[f"engine.{k}"])
+                elif isinstance(v, dict):
+                    eng[k] = tuple(np.asarray(a[f"engine.{k}.{m}"], np.uint8).tobytes()
+                                   for m in range(int(v["bytes"])))
+                else:
+                    eng[k] = v
+            st._engine = eng
+        return st
 
 
 def _zlimits(state, floor):
