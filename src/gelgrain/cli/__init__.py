@@ -17,7 +17,7 @@ from .._version import __version__
 # commands that only read and write files: no numba kernel runs
 FILE_COMMANDS = ("labdata", "export-lammps")
 COMMANDS = ["pack", "rigidity", "export-lammps", "reproduce", "labdata", "sweep", "elasticity",
-            "slump", "compress", "shear", "rate"]
+            "slump", "compress", "shear", "rate", "repose"]
 
 
 def build_parser() -> argparse.ArgumentParser:
