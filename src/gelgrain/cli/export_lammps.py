@@ -5,7 +5,13 @@ Runs one system larger than a machine in LAMMPS with MPI domain decomposition::
     gelgrain export-lammps packing.gsd lmp/ --k-att 0.1 --rc 1.05
     cd lmp && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib mpirun -np 8 lmp -in in.minimize.lmp
 
-(see :mod:`gelgrain.io.lammps`).
+(see :mod:`gelgrain.io.lammps`). With ``--granular`` it writes the frictional model instead
+(``pair gran/hooke/history``, ``fix nve/sphere``, ``fix wall/gran`` floor; see
+:mod:`gelgrain.io.lammps_granular`) of a granular state (the GSD of ``gelgrain repose``) or a
+packing at rest::
+
+    gelgrain export-lammps heap_mu0.5_roll0_seed1.gsd lmp/ --granular --steps 10000
+    cd lmp && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib lmp -in in.granular.lmp
 """
 
 from __future__ import annotations
@@ -33,10 +39,84 @@ def add_parser(sub):
     p.add_argument("--maxiter", type=int, default=1_000_000,
                    help="most FIRE iterations (default 1000000)")
     p.add_argument("--skin", type=float, default=0.3, help="neighbour skin (default 0.3)")
+    g = p.add_argument_group("frictional model (--granular)")
+    g.add_argument("--granular", action="store_true",
+                   help="write DIR/grains.data (atom_style sphere, velocities and spins) and "
+                        "DIR/in.granular.lmp (gran/hooke/history, nve/sphere, gravity, "
+                        "wall/gran floor) instead: the run gelgrain.granular.run makes with "
+                        "HookeHistory(kn=--k, kt=2/7 kn, gamma_n, gamma_t=gamma_n/2, mu=--mu, "
+                        "floor_tangential='lammps_contact_radius'); without rolling "
+                        "resistance or wells (the classic style has neither)")
+    g.add_argument("--mu", type=float, default=0.5, help="Coulomb friction (default 0.5)")
+    g.add_argument("--restitution", type=float, default=0.5,
+                   help="normal restitution of two grains of the mean size, converted to one "
+                        "gamma_n for every pair and the floor (default 0.5)")
+    g.add_argument("--gamma-n", type=float, default=None,
+                   help="normal damping rate [1/time] instead of --restitution")
+    g.add_argument("--density", type=float, default=1.0,
+                   help="grain density of a packing input (default 1)")
+    g.add_argument("--dt", type=float, default=0.02,
+                   help="time step (default 0.02; at most t_c / 10)")
+    g.add_argument("--steps", type=int, default=1000, help="steps to run (default 1000)")
+    g.add_argument("--gravity", type=float, default=0.0,
+                   help="g along -z (default 0; a repose heap's file: its own)")
+    g.add_argument("--floor", type=float, default=None,
+                   help="z of the frictional floor (default: the file's, from gelgrain "
+                        "repose; else none)")
     p.set_defaults(func=run)
 
 
+def _granular(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from ..granular import GranularState, HookeHistory, contact_time, gamma_from_restitution
+    from ..io.granular_gsd import read_granular_state
+    from ..io.gsd import read_packing
+    from ..io.lammps_granular import export_granular
+
+    if args.steps < 0:
+        raise ValueError(f"--steps: got {args.steps}; expected >= 0")
+    path = Path(args.packing)
+    meta = {}
+    try:
+        state, meta = read_granular_state(path, frame=args.frame, with_metadata=True)
+    except ValueError as exc:
+        if "holds no granular state" not in str(exc):
+            raise
+        state = GranularState.from_packing(read_packing(path, frame=args.frame),
+                                           density=args.density)
+    if args.gamma_n is not None:
+        gn = args.gamma_n
+    else:
+        m = float(np.mean(state.masses)) if state.n else 1.0
+        gn = gamma_from_restitution(args.restitution, args.k, 0.5 * m)
+    model = HookeHistory(kn=args.k, gamma_n=gn, mu=args.mu,
+                         floor_tangential="lammps_contact_radius")
+    floor = args.floor if args.floor is not None else meta.get("floor")
+    gravity = args.gravity if args.gravity or "gravity" not in meta else float(meta["gravity"])
+    # a gelgrain run's checks, before writing: the time step against the shortest contact
+    # (two of the lightest grains), the grains above the floor
+    m_min = float(state.masses.min()) if state.n else 1.0
+    tc = contact_time(args.k, gn, 0.5 * m_min)
+    if not 0 < args.dt <= tc / 10:
+        raise ValueError(f"--dt: got {args.dt:g}; expected 0 < dt <= t_c / 10 = {tc / 10:.4g}")
+    if floor is not None and state.n and state.positions[:, 2].min() < floor:
+        raise ValueError(f"--floor: got {floor:g}, above the lowest grain (z = "
+                         f"{state.positions[:, 2].min():.4g}); expected the grains above it")
+    paths = export_granular(state, args.directory, model, dt=args.dt, n_steps=args.steps,
+                            gravity=gravity, floor=floor, skin=args.skin)
+    print(f"wrote {paths['data']}, {paths['input']}: N = {state.n}, mu = {args.mu:g}, "
+          f"gamma_n = {gn:.6g}, g = {gravity:g}, floor = {floor}, {args.steps} steps of "
+          f"{args.dt:g}")
+    print(f"run: cd {args.directory} && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib lmp -in in.granular.lmp")
+    return 0
+
+
 def run(args) -> int:
+    if args.granular:
+        return _granular(args)
     from ..io.gsd import read_packing
     from ..io.lammps import export_lammps
     from ..potentials import Harmonic

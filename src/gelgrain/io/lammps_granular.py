@@ -93,3 +93,31 @@ def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity:
         cmds.append(f"fix 3 all wall/gran hooke/history {coeffs} zplane {lo} {hi}")
     cmds.append(f"run {int(n_steps)}")
     return cmds
+
+
+DATA_NAME = "grains.data"
+INPUT_NAME = "in.granular.lmp"
+
+
+def export_granular(state, directory, model, *, dt: float, n_steps: int, gravity: float = 0.0,
+                    floor: float | None = None, ceiling: float | None = None,
+                    skin: float = 0.3) -> dict:
+    """Write ``directory``/grains.data (:func:`data_file_text`) and in.granular.lmp
+    (:func:`input_commands`, one command a line, reading the data file by its name) of the
+    same run; the model is checked before anything is written. Returns {"data": path,
+    "input": path}."""
+    from pathlib import Path
+
+    from .atomic import atomic_write
+
+    classic_coefficients(model, state)  # refuses a model LAMMPS's classic style cannot say
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    cmds = input_commands(model, state, DATA_NAME, dt=dt, n_steps=n_steps, gravity=gravity,
+                          floor=floor, ceiling=ceiling, skin=skin)
+    paths = {"data": directory / DATA_NAME, "input": directory / INPUT_NAME}
+    texts = {"data": data_file_text(state), "input": "\n".join(cmds) + "\n"}
+    for key, path in paths.items():
+        with atomic_write(path) as tmp:
+            tmp.write_text(texts[key])
+    return paths

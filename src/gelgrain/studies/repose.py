@@ -119,6 +119,7 @@ def collapse(mu: float = DEFAULT_MU, mu_roll: float = DEFAULT_MU_ROLL, seed: int
     params = {"mu": float(mu), "mu_roll": float(mu_roll), "seed": int(seed), **p,
               "floor_mu": model.floor_params["mu"], "floor_mu_roll": model.floor_params["mu_roll"],
               "k_roll": model.k_roll, "gamma_roll": model.gamma_roll, "n": state.n,
+              "floor": float(floor),
               "gelgrain_version": __version__}
     return {"state": state, "floor": floor, "fit": fit, "time": t, "ke_per_grain": ke,
             "settled": settled, "params": params}
