@@ -27,16 +27,43 @@ from ..analysis.heap import fit_ridge
 from ..box import Box
 from ..granular import GranularState, HookeHistory, Wall, kinetic_energy, run
 
-#: Default friction of uncoated sand in the repose study: (mu, mu_roll), chosen so that the
-#: ridge of uncoated grains stands at 20-25 degrees (the paper's angle for its sand).
-#: Measured with ``python -m gelgrain.studies.repose_calibration`` (see CALIBRATION).
+#: the paper's angle of repose of its uncoated sand [degrees]
+CALIBRATED_RANGE = (20.0, 25.0)
+#: Default sliding friction and rolling resistance of uncoated grains in the repose study:
+#: the ridge of uncoated grains stands at 21.5 degrees (seeds 1, 2: 21.25, 21.74), inside
+#: CALIBRATED_RANGE. See CALIBRATION for what was measured.
 DEFAULT_MU = 0.5
-DEFAULT_MU_ROLL = 0.1
-#: the floor's sliding friction and rolling resistance (above the grains': a rough floor)
+DEFAULT_MU_ROLL = 0.3
+#: the floor's sliding friction and rolling resistance (at least the grains': a rough floor)
 FLOOR_MU = 1.0
 FLOOR_MU_ROLL = 0.5
 
-CALIBRATION = ""
+CALIBRATION = """Angle of repose [degrees] of the study's ridge at the DEFAULTS (900 grains, a
+column 16 x 32 x 4 diameters, k_n = 1, restitution 0.5, k_roll = 2/7, gamma_roll = 0.05, the
+floor mu = 1, mu_roll = 0.5), one line per run (seed), each the mean of the two flanks (fit
+error 0.4-0.9 degrees). Each point is what ``gelgrain repose --mu M --mu-roll R --seeds 2``
+computes (:func:`collapse` at the DEFAULTS, seeds 1 and 2; some points with seed 1 only)::
+
+    mu    mu_roll   seed 1   seed 2
+    0.3   0         15.67    15.58
+    0.5   0         16.72    17.23
+    0.7   0         16.61    16.42
+    0.3   0.1       17.78    17.44
+    0.5   0.1       19.29
+    0.7   0.1       19.11
+    0.3   0.2       19.11
+    0.5   0.2       20.64    21.38
+    0.7   0.2       22.05
+    0.5   0.3       21.25    21.74
+    0.5   0.4       23.53
+    0.5   0.5       24.04
+
+The angle saturates in mu above about 0.3 (mu 0.5 and 0.7 alike) and rises with mu_roll
+(without rolling resistance grains roll off the flank: 16-17 degrees); mu = 0.5, mu_roll =
+0.3 stands in the paper's 20-25 degrees. At 486 grains (12 x 24 x 4, tests/test_repose.py):
+mu = 0.5 with mu_roll 0, 0.2, 0.6: 15.98, 21.23, 23.86; mu_roll = 0.2 with mu 0, 0.1, 0.5:
+9.86, 14.98, 21.23 (seed 1).
+"""
 
 #: the study's parameters (CLI defaults)
 DEFAULTS = {"width": 16.0, "height": 32.0, "depth": 4.0, "box_x": 140.0, "polydispersity": 0.1,
@@ -85,10 +112,13 @@ def column(width: float, height: float, depth: float, box_x: float, polydispersi
 
 def collapse(mu: float = DEFAULT_MU, mu_roll: float = DEFAULT_MU_ROLL, seed: int = 1,
              progress=None, **kw) -> dict:
-    """Settle a column between plates, remove them, run until the kinetic energy per grain is
-    below ``ke_tol`` m g <d> (checked every ``check_every`` steps) or ``max_time``, fit the
-    ridge. ``kw``: the keys of :data:`DEFAULTS`. ``progress(time, max_time, ke)``: called at
-    each check. Returns a dict: ``state``, ``floor``, ``fit`` (a RidgeFit), ``time``,
+    """Settle a column between plates, remove them, run until the translational kinetic
+    energy per grain is below ``ke_tol`` m g <d> (checked every ``check_every`` steps) or
+    ``max_time``, fit the ridge. (Spins are left out: a grain spinning about its contact
+    normal meets no resistance, the model having no twisting term, and keeps its spin.)
+
+    ``kw``: the keys of :data:`DEFAULTS`. ``progress(time, max_time, ke)``: called at each
+    check. Returns a dict: ``state``, ``floor``, ``fit`` (a RidgeFit), ``time``,
     ``ke_per_grain`` (in m g <d>), ``settled`` (bool) and ``params``."""
     bad = sorted(set(kw) - set(DEFAULTS))
     if bad:
@@ -115,6 +145,9 @@ def collapse(mu: float = DEFAULT_MU, mu_roll: float = DEFAULT_MU_ROLL, seed: int
             settled = True
             break
     pos = state.unwrapped_positions()
+    if np.ptp(pos[:, 0]) > p["box_x"] - 2.0:
+        raise ValueError(f"box_x: the heap spread over {np.ptp(pos[:, 0]):.4g} of the periodic "
+                         f"x length {p['box_x']:g} and met itself; expected a larger box_x")
     fit = fit_ridge(pos, state.diameters, floor=floor, lo=p["lo"], hi=p["hi"])
     params = {"mu": float(mu), "mu_roll": float(mu_roll), "seed": int(seed), **p,
               "floor_mu": model.floor_params["mu"], "floor_mu_roll": model.floor_params["mu_roll"],
@@ -206,6 +239,6 @@ def side_view(result: dict):
     return ax
 
 
-__all__ = ["CALIBRATION", "DEFAULTS", "DEFAULT_MU", "DEFAULT_MU_ROLL", "FLOOR_MU",
-           "FLOOR_MU_ROLL", "collapse", "column", "model_for", "run_grid", "side_view", "tables",
-           "tag"]
+__all__ = ["CALIBRATED_RANGE", "CALIBRATION", "DEFAULTS", "DEFAULT_MU", "DEFAULT_MU_ROLL",
+           "FLOOR_MU", "FLOOR_MU_ROLL", "collapse", "column", "model_for", "run_grid",
+           "side_view", "tables", "tag"]
