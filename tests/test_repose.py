@@ -25,8 +25,9 @@ SMALL = {"width": 12.0, "height": 24.0, "depth": 4.0, "box_x": 100.0}
 MU_STEPS, MU_STEPS_ROLL = (0.0, 0.1, 0.5), 0.2
 ROLL_STEPS, ROLL_STEPS_MU = (0.0, 0.2, 0.6), 0.5
 # the calibrated range holds for the study's heaps (900 grains); at 486 grains one seed's
-# angle scatters by about 1 degree and sits up to about 1 degree off the larger heaps'
-# (measured, see repose.CALIBRATION): a 2-seed mean within 2.5 degrees of the range
+# angle scatters by about 1 degree and sits up to about 1 degree off the larger heaps' (at
+# the defaults 22.32, 21.41 against 21.25, 21.74; see repose.CALIBRATION): a 2-seed mean
+# within 2.5 degrees of the range
 TOLERANCE = 2.5
 
 
@@ -81,8 +82,9 @@ def _rows(out):
 
 
 def test_angle_rises_with_friction_and_rolling_resistance():
-    """Three sliding frictions, three rolling resistances, one seed each: ordered. Each step
-    is at least 3 degrees at this N, several times the scatter of one seed (about 1 degree)."""
+    """Three sliding frictions, three rolling resistances, one seed each (the same column):
+    ordered. Measured 9.9 < 15.0 < 21.2 (mu) and 16.0 < 21.2 < 23.9 (mu_roll) degrees: steps
+    of 2.7 degrees and more, against a scatter of about 1 degree between seeds."""
     by_mu = [_angle(mu, MU_STEPS_ROLL) for mu in MU_STEPS]
     by_roll = [_angle(ROLL_STEPS_MU, mr) for mr in ROLL_STEPS]
     assert by_mu[0] < by_mu[1] < by_mu[2], by_mu

@@ -62,7 +62,7 @@ The angle saturates in mu above about 0.3 (mu 0.5 and 0.7 alike) and rises with 
 (without rolling resistance grains roll off the flank: 16-17 degrees); mu = 0.5, mu_roll =
 0.3 stands in the paper's 20-25 degrees. At 486 grains (12 x 24 x 4, tests/test_repose.py):
 mu = 0.5 with mu_roll 0, 0.2, 0.6: 15.98, 21.23, 23.86; mu_roll = 0.2 with mu 0, 0.1, 0.5:
-9.86, 14.98, 21.23 (seed 1).
+9.86, 14.98, 21.23 (seed 1); the defaults: 22.32, 21.41 (seeds 1, 2).
 """
 
 #: the study's parameters (CLI defaults)
