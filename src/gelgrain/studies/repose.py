@@ -30,8 +30,9 @@ from ..granular import GranularState, HookeHistory, Wall, kinetic_energy, run
 #: the paper's angle of repose of its uncoated sand [degrees]
 CALIBRATED_RANGE = (20.0, 25.0)
 #: Default sliding friction and rolling resistance of uncoated grains in the repose study:
-#: the ridge of uncoated grains stands at 21.5 degrees (seeds 1, 2: 21.25, 21.74), inside
-#: CALIBRATED_RANGE. See CALIBRATION for what was measured.
+#: the ridge of uncoated grains stands at 21.21 degrees, std 0.55 over seeds 1-3 (21.25,
+#: 21.74, 20.65; ``gelgrain repose`` at its defaults), inside CALIBRATED_RANGE. See
+#: CALIBRATION for what was measured.
 DEFAULT_MU = 0.5
 DEFAULT_MU_ROLL = 0.3
 #: the floor's sliding friction and rolling resistance (at least the grains': a rough floor)
@@ -54,7 +55,7 @@ computes (:func:`collapse` at the DEFAULTS, seeds 1 and 2; some points with seed
     0.3   0.2       19.11
     0.5   0.2       20.64    21.38
     0.7   0.2       22.05
-    0.5   0.3       21.25    21.74
+    0.5   0.3       21.25    21.74    (seed 3: 20.65)
     0.5   0.4       23.53
     0.5   0.5       24.04
 
