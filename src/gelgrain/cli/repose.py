@@ -55,8 +55,6 @@ def add_parser(sub):
                         f"{d['lo']:g})")
     p.add_argument("--hi", type=float, default=d["hi"],
                    help=f"upper end of the fitted band (default {d['hi']:g})")
-    p.add_argument("--threads", type=int, default=None,
-                   help="numba threads (default: numba's)")
     p.add_argument("--out", default=".", help="output folder (default .)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -91,10 +89,8 @@ def _check(args):
 
 
 def run(args) -> int:
-    import contextlib
     from pathlib import Path
 
-    from .._config import num_threads
     from ..io.granular_gsd import write_granular_state
     from ..io.tables import write_csv
     from ..plot import save
@@ -105,9 +101,7 @@ def run(args) -> int:
     kw = {k: getattr(args, k) for k in rp.DEFAULTS if hasattr(args, k)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    threads = num_threads(args.threads) if args.threads else contextlib.nullcontext()
-    with threads:
-        results = rp.run_grid(mus, rolls, seeds, progress=not args.quiet, **kw)
+    results = rp.run_grid(mus, rolls, seeds, progress=not args.quiet, **kw)
     runs, summary = rp.tables(results)
     hdr = {"command": "repose", "parameters": {**rp.DEFAULTS, **kw}, "seeds": seeds,
            "mu": mus, "mu_roll": rolls, "model": {k: v for k, v in results[0]["params"].items()
