@@ -1,9 +1,5 @@
 """Frictional granular dynamics: LAMMPS gran/hooke/history agreement and analytic checks."""
 
-import ctypes
-import os
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,24 +20,7 @@ from gelgrain.granular import (
 )
 from gelgrain.io.lammps_granular import data_file_text, input_commands
 
-VENV_LIB = Path(sys.prefix) / "lib"
-
-
-def _lammps_module():
-    """The ``lammps`` module with the mpich wheel's libmpi preloaded (as test_lammps_export)."""
-    for name in ("libmpi.so.12", "libmpi.so"):
-        lib = VENV_LIB / name
-        if lib.exists():
-            ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
-            break
-    try:
-        import lammps
-    except ImportError as exc:
-        if os.environ.get("CI"):
-            raise AssertionError(f"lammps is in the test extra but cannot be imported: {exc}") \
-                from exc
-        pytest.skip(f"lammps not installed ({exc}); pip install 'lammps[mpi]'")
-    return lammps
+from .test_lammps_export import _lammps_module
 
 
 def _lattice_state(n, L, spacing, seed, z0=0.6, vel=0.1, omega=0.1, types=2):

@@ -11,6 +11,7 @@ import contextlib
 import sys
 
 from numba.core import event
+from tqdm import tqdm
 
 from .._config import CACHE
 
@@ -27,14 +28,15 @@ class _FirstCompile(event.Listener):
         if not module.startswith("gelgrain."):
             return
         self.said = True
+        # tqdm.write: a line of its own above a progress bar already drawn
         if CACHE:
-            print("Compiling gelgrain's numba kernels: first run on this machine only, about "
-                  "1-2 minutes on 2 cores; later runs load them from the cache.",
-                  file=sys.stderr, flush=True)
+            tqdm.write("Compiling gelgrain's numba kernels: first run on this machine only, "
+                       "about 1-2 minutes on 2 cores; later runs load them from the cache.",
+                       file=sys.stderr)
         else:
-            print("Compiling gelgrain's numba kernels (numba's cache is off: "
-                  "GELGRAIN_NUMBA_CACHE=0), about 1-2 minutes on 2 cores.",
-                  file=sys.stderr, flush=True)
+            tqdm.write("Compiling gelgrain's numba kernels (numba's cache is off: "
+                       "GELGRAIN_NUMBA_CACHE=0), about 1-2 minutes on 2 cores.",
+                       file=sys.stderr)
 
     def on_end(self, ev):
         pass
