@@ -56,3 +56,15 @@ def test_rigidity_command_on_fully_coated_fcc(tmp_path, capsys):
     write_packing(none, pk.replace(typeid=np.zeros(len(pos), int)))
     assert main(["rigidity", str(none)]) == 1
     assert "no coated grains" in capsys.readouterr().err
+
+
+def test_every_command_parses_and_has_help(capsys):
+    """Each command's parser builds beside the options every command gets (--threads): a
+    command that declared one of those itself would break the whole CLI."""
+    from gelgrain.cli import COMMANDS
+
+    for name in COMMANDS:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0, name
+        assert "--threads" in capsys.readouterr().out, name
