@@ -100,6 +100,19 @@ def contact_time(kn: float, gamma_n: float, meff: float) -> float:
     return math.pi / math.sqrt(w2)
 
 
+HERTZ_TIME = 2.9432  # 2 int_0^1 (1 - x^(5/2))^(-1/2) dx = (4/5) B(2/5, 1/2)
+
+
+def hertz_contact_time(kn: float, meff: float, reff: float, v: float) -> float:
+    """Duration of an undamped binary Hertz contact, F = k_n sqrt(R_eff delta) delta (LAMMPS
+    ``gran/hertz/history``), at impact speed ``v`` > 0: t_c = 2.9432 delta_max / v with
+    delta_max = (5 m_eff v^2 / (4 k_n sqrt(R_eff)))^(2/5) (energy balance; Johnson, Contact
+    Mechanics, 1985, sec. 11.4, t_c = 2.87 (m^2 / (R E*^2 v))^(1/5) with k_n = 4/3 E*)
+    [time]. Shorter at higher speed (t_c ~ v^(-1/5)); damping lengthens it."""
+    dmax = (1.25 * meff * v * v / (kn * math.sqrt(reff))) ** 0.4
+    return HERTZ_TIME * dmax / v
+
+
 def gamma_from_restitution(e: float, kn: float, meff: float) -> float:
     """gamma_n [1 / time] for which a binary Hooke contact of reduced mass ``meff`` returns
     the normal restitution ``e``: e = exp(-gamma_n t_c / 2), so gamma_n = 2 L w0 /
@@ -113,7 +126,8 @@ def gamma_from_restitution(e: float, kn: float, meff: float) -> float:
 @dataclass(frozen=True)
 class HookeHistory:
     """Hooke normal spring and dashpot, Cundall-Strack tangential spring with history and
-    Coulomb cap (LAMMPS ``gran/hooke/history`` semantics).
+    Coulomb cap (LAMMPS ``gran/hooke/history`` semantics), or with ``normal="hertz"`` the
+    Hertz normal force (LAMMPS ``gran/hertz/history``).
 
     Args:
         kn (float): normal stiffness [energy / length^2], > 0.
@@ -146,6 +160,11 @@ class HookeHistory:
             ``gamma_n``, ``restitution``, ``gamma_t``, ``mu`` for one pair of types.
         floor_params (mapping): {name: value} overrides for grain-floor contacts (m_eff = m_i;
             restitution then refers to a grain of the type's mean size on the floor).
+        normal (str): "hooke" (F_n = k_n delta - m_eff gamma_n v_n) or "hertz": F_n and
+            F_t (springs and dashpots) times the contact radius sqrt(delta R_eff), R_eff = R_i
+            R_j / (R_i + R_j) (R_i on a wall), so k_n is then [energy / length^3]; for every
+            pair of types and the walls. Hertz takes gamma_n, not restitution (its e
+            depends on the impact speed).
         floor_tangential (str): "hooke" (the floor's tangential spring is k_t, as a pair's)
             or "lammps_contact_radius" (k_t sqrt(delta R), the history rescaled on slip with
             k_t: what ``fix wall/gran hooke/history`` of LAMMPS 22 Jul 2025, the PyPI wheel,
@@ -168,8 +187,11 @@ class HookeHistory:
     pair_params: Mapping = field(default_factory=dict)
     floor_params: Mapping = field(default_factory=dict)
     floor_tangential: str = "hooke"
+    normal: str = "hooke"
 
     def __post_init__(self):
+        if self.normal not in ("hooke", "hertz"):
+            raise ValueError(f"normal: got {self.normal!r}; expected 'hooke' or 'hertz'")
         if self.bond_lifetime is not None and not (
                 isinstance(self.bond_lifetime, int | float) and self.bond_lifetime > 0):
             raise ValueError(f"bond_lifetime: got {self.bond_lifetime!r}; expected None or a "
@@ -236,12 +258,17 @@ class HookeHistory:
 
     def _row(self, p, meff):
         gn = p["gamma_n"]
+        if gn is None and self.normal == "hertz":
+            raise ValueError("restitution: got a coefficient of restitution with normal="
+                             "'hertz'; expected gamma_n (a Hertz contact's e depends on the "
+                             "impact speed)")
         if gn is None:
             gn = gamma_from_restitution(p["restitution"], p["kn"], meff)
         gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
         return [p["kn"], p["kt"], gn, gt, p["mu"], 1.0 if self.contact_torque else 0.0,
                 1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0,
-                p["k_roll"], p["gamma_roll"], p["mu_roll"], p["k_att"], p["r_c"]]
+                p["k_roll"], p["gamma_roll"], p["mu_roll"], p["k_att"], p["r_c"],
+                1.0 if self.normal == "hertz" else 0.0]
 
     def tables(self, types, ref_mass):
         """(S * S, NPARAM) pair table and (S, NPARAM) wall table for the type names
@@ -477,6 +504,10 @@ def _prepare(state, model, dt, skin, floor, gravity, walls=()):
     # the shortest contact of any two grains present, and of a grain on the floor
     tcs = []
     s = len(state.types)
+    hertz = model.normal == "hertz"
+    if hertz:
+        v_ref = _hertz_speed(state, g, walls)
+        rad = 0.5 * state.diameters
     for a in range(s):
         ma = masses[state.typeid == a]
         if ma.size == 0:
@@ -487,8 +518,16 @@ def _prepare(state, model, dt, skin, floor, gravity, walls=()):
                 continue
             m1, m2 = ma.min(), mb.min()
             row = pair[a * s + b]
-            tcs.append(contact_time(row[_kg.KN], row[_kg.GN], m1 * m2 / (m1 + m2)))
-        if floor is not None or walls:
+            if hertz:
+                r1, r2 = rad[state.typeid == a].min(), rad[state.typeid == b].min()
+                tcs.append(hertz_contact_time(row[_kg.KN], m1 * m2 / (m1 + m2),
+                                              r1 * r2 / (r1 + r2), v_ref))
+            else:
+                tcs.append(contact_time(row[_kg.KN], row[_kg.GN], m1 * m2 / (m1 + m2)))
+        if (floor is not None or walls) and hertz:
+            tcs.append(hertz_contact_time(wall[a, _kg.KN], ma.min(),
+                                          rad[state.typeid == a].min(), v_ref))
+        elif floor is not None or walls:
             tcs.append(contact_time(wall[a, _kg.KN], wall[a, _kg.GN], ma.min()))
     tc = min(tcs) if tcs else math.inf
     if dt > tc / 10.0:
@@ -497,6 +536,21 @@ def _prepare(state, model, dt, skin, floor, gravity, walls=()):
     if floor is not None:
         floor = check_real(floor, "floor", low=-0.5 * h[2, 2], high=0.5 * h[2, 2])
     return dt, skin, g, h, masses, pair, wall, floor, tc, _wall_array(floor, tuple(walls or ()))
+
+
+def _hertz_speed(state, gravity, walls):
+    """The impact speed of the Hertz time-step check: the largest of twice the fastest
+    grain's |v| + R |w|, the speed of a fall through the box's height sqrt(2 |g| L_z) and
+    the walls' speeds; 1 (the reduced unit) when all are 0."""
+    v = 0.0
+    if state.n:
+        spin = 0.5 * state.diameters * np.linalg.norm(state.omegas, axis=1)
+        v = 2.0 * float(np.max(np.linalg.norm(state.velocities, axis=1) + spin))
+    lz = state.box.to_matrix()[2, 2]
+    v = max(v, math.sqrt(2.0 * float(np.linalg.norm(gravity)) * lz))
+    for w in walls or ():
+        v = max(v, float(np.linalg.norm(w.velocity)))
+    return v if v > 0.0 else 1.0
 
 
 def _engine_for(state, factor, skin, h, zlo, zhi):
@@ -547,7 +601,8 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         model (HookeHistory): contact model.
         dt (float): time step [time], at most a tenth of the shortest binary contact time
             (:func:`contact_time` over the pairs of types present and the floor), else
-            :class:`TimeStepError`.
+            :class:`TimeStepError` (Hertz: :func:`hertz_contact_time` at the impact speed of
+            ``_hertz_speed``: twice the fastest grain, a fall through the box, the walls).
         n_steps (int): steps, >= 0.
         gravity (3,): acceleration [length / time^2].
         floor (float | None): z of a fixed frictional plane below the grains [length] (the
@@ -740,5 +795,5 @@ def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray
 
 
 __all__ = ["GranularState", "HookeHistory", "TimeStepError", "Wall", "angular_momentum",
-           "contact_forces", "contact_time", "gamma_from_restitution",
+           "contact_forces", "contact_time", "gamma_from_restitution", "hertz_contact_time",
            "kinetic_energy", "potential_energy", "run"]

@@ -12,6 +12,11 @@ overlap delta = r_i + r_j - r > 0, m_eff = m_i m_j / (m_i + m_j):
                                                                  that -k_t xi - m_eff gamma_t
                                                                  v_t is the capped force)
 
+With the Hertz normal (LAMMPS ``pair gran/hertz/history``; column HERTZ = 1) F_n and F_t
+above (springs and dashpots alike) are multiplied by sqrt(delta R_i R_j / (R_i + R_j)), the
+contact radius; the slip rule is unchanged (so xi gives the capped force with the scaled
+spring). On walls the factor is sqrt(delta R_i).
+
 Torques: tau_i = -l_i n x F_t, tau_j = -l_j n x F_t with lever arms l = R (LAMMPS's classic
 styles; angular momentum then changes by (delta / r) del x F_t per contact) or l = R - delta/2
 (the contact point, as LAMMPS ``pair granular``: angular momentum is conserved).
@@ -33,7 +38,8 @@ touching forgets it (its TOUCHING flag goes; the row is read only under the flag
 from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with i < j, so the key is
 unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
-point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the walls' table the
+point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), HERTZ (0: Hooke normal, 1:
+Hertz), and for the walls' table the
 column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
 hooke/history``, through its GranularModel classic path, scales the tangential spring by the
 contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
@@ -63,7 +69,8 @@ GR = 8
 MUR = 9
 KA = 10
 RC = 11
-NPARAM = 12
+HERTZ = 12
+NPARAM = 13
 NHIST = 6  # tangential displacement (3), rolling displacement (3)
 
 EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
@@ -77,7 +84,7 @@ STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic
 
 
 LAW_BLOCK = 256  # contacts per pass of the contact law (its scratch stays in the L1 cache)
-NLAW = 15  # scratch columns of a block
+NLAW = 17  # scratch columns of a block (the last two, R_i and R_j, for Hertz contacts only)
 
 
 @njit(**NJIT_NP)
@@ -110,6 +117,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
     nq = params.shape[0]
     anywell = False
+    anyhertz = False
     uniform = True
     special = False  # lever arms at the contact point, rolling resistance or bonds
     for q in range(nq):
@@ -122,6 +130,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
         for c in range(KN, MU + 1):
             if params[q, c] != params[0, c]:
                 uniform = False
+        if params[q, HERTZ] != params[0, HERTZ]:
+            uniform = False
+        if params[q, HERTZ] != 0.0:
+            anyhertz = True
     p0 = start[r0]
     p1 = start[r1]
     k = p0
@@ -258,6 +270,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             buf[12, s] = hist[p, 0] if keep else 0.0
             buf[13, s] = hist[p, 1] if keep else 0.0
             buf[14, s] = hist[p, 2] if keep else 0.0
+            if anyhertz:
+                buf[15, s] = radi
+                buf[16, s] = radj
         for q in range(nq):
             a = qstart[q]
             b = qstart[q + 1] if not uniform else nb
@@ -265,8 +280,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 _law(b - a, buf[0, a:b], buf[1, a:b], buf[2, a:b], buf[3, a:b], buf[4, a:b],
                      buf[5, a:b], buf[6, a:b], buf[7, a:b], buf[8, a:b], buf[9, a:b],
                      buf[10, a:b], buf[11, a:b], buf[12, a:b], buf[13, a:b], buf[14, a:b],
-                     params[q, KN], params[q, KT], params[q, GN], params[q, GT],
-                     params[q, MU], dt, update)
+                     buf[15, a:b], buf[16, a:b], params[q, KN], params[q, KT], params[q, GN],
+                     params[q, GT], params[q, MU], params[q, HERTZ] != 0.0, dt, update)
             if uniform:
                 break
         for u in range(nb):
@@ -359,15 +374,19 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
 
 
 @njit(**NJIT_NP)
-def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, gamman, gammat,
-         xmu, dt, update):
+def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, RI, RJ, kn, kt, gamman,
+         gammat, xmu, hertz, dt, update):
     """The contact law (module doc, LAMMPS's order of operations) of ``nb`` contacts of one
     pair of species, in place: in, del = r_i - r_j (X, Y, Z), v_i - v_j (V), R_i w_i + R_j
     w_j (W), R_i + R_j (RS), the masses (MI, MJ) and the tangential history (S); out, the
     force on i (X, Y, Z), the torque's n x F_t / r part (V; the callers multiply by the
     lever arms), r (W1), the normal force along del's unit length times r (W2: the Coulomb
-    bound over mu) and the new history (S). No branch (the slip is a select), so that LLVM
-    vectorises the loop."""
+    bound over mu) and the new history (S). ``hertz``: the normal force and the tangential
+    spring and dashpot scaled by sqrt(delta R_i R_j / (R_i + R_j)) (LAMMPS ``gran/hertz/
+    history``; R_i, R_j in RI, RJ, read only then); the slip's rescaled history is the same
+    expression, so it reproduces the capped force with the scaled spring. No branch (the
+    slip is a select; ``hertz`` is the same for the whole loop), so that LLVM vectorises
+    the loop."""
     for u in range(nb):
         delx = X[u]
         dely = Y[u]
@@ -391,6 +410,10 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, ga
         meff = mi * mj / (mi + mj)
         damp = meff * gamman * vnnr * rsqinv
         ccel = kn * (RS[u] - r) * rinv - damp
+        # Hooke: the scale is 1 and never multiplies (its bits stay those of the plain law)
+        polyhertz = np.sqrt((RS[u] - r) * RI[u] * RJ[u] / RS[u]) if hertz else 1.0
+        if hertz:
+            ccel *= polyhertz
         vtr1 = vt1 - (delz * wr2 - dely * wr3)
         vtr2 = vt2 - (delx * wr3 - delz * wr1)
         vtr3 = vt3 - (dely * wr1 - delx * wr2)
@@ -413,6 +436,10 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, ga
         fs1 = -(kt * s1 + dt1)
         fs2 = -(kt * s2 + dt2)
         fs3 = -(kt * s3 + dt3)
+        if hertz:
+            fs1 *= polyhertz
+            fs2 *= polyhertz
+            fs3 *= polyhertz
         fs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
         fnr = ccel * r
         fn = xmu * abs(fnr)
@@ -557,8 +584,16 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             vtr3 = vt3 - (wr1 * n2 - wr2 * n1)
             meff = mass[i]
             fntot = kn * delta - meff * gamman * vnnr
-            fscrit = abs(fntot) * xmu
             damp = meff * gammat
+            hertz = wparams[si, HERTZ] != 0.0
+            wallkt = wparams[si, WALL_KT] != 0.0
+            # the contact radius a = sqrt(delta R): Hertz scales the normal force, the
+            # tangential spring and both dashpots by it (LAMMPS fix wall/gran hertz/history)
+            a = np.sqrt(delta * radi) if (hertz or wallkt) else 1.0
+            if hertz:
+                fntot *= a
+                damp *= a
+            fscrit = abs(fntot) * xmu
             wtouch[p] = TOUCHING
             s1 = whist[p, 0]
             s2 = whist[p, 1]
@@ -574,8 +609,11 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
                 s2 -= rsht * n2
                 s3 -= rsht * n3
             ks = kt
-            if wparams[si, WALL_KT] != 0.0:
-                ks = kt * np.sqrt(delta * radi)
+            if hertz or wallkt:
+                ks = kt * a
+            # the history of the capped force: over the spring's k_t a (as a pair's), or
+            # over k_t unscaled (LAMMPS's walls)
+            kslip = kt if wallkt else ks
             fs1 = -ks * s1 - damp * vtr1
             fs2 = -ks * s2 - damp * vtr2
             fs3 = -ks * s3 - damp * vtr3
@@ -586,10 +624,9 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
                     fs1 *= c
                     fs2 *= c
                     fs3 *= c
-                    # the elastic part of the capped force, over k_t unscaled (as LAMMPS)
-                    s1 = -(fs1 + damp * vtr1) / kt
-                    s2 = -(fs2 + damp * vtr2) / kt
-                    s3 = -(fs3 + damp * vtr3) / kt
+                    s1 = -(fs1 + damp * vtr1) / kslip
+                    s2 = -(fs2 + damp * vtr2) / kslip
+                    s3 = -(fs3 + damp * vtr3) / kslip
                 else:
                     fs1 = 0.0
                     fs2 = 0.0

@@ -1,4 +1,5 @@
-"""The LAMMPS deck of a frictional granular run (``pair gran/hooke/history``).
+"""The LAMMPS deck of a frictional granular run (``pair gran/hooke/history``, or
+``gran/hertz/history`` for a model with ``normal="hertz"``).
 
 :func:`data_file_text` writes a :class:`gelgrain.granular.GranularState` as an ``atom_style
 sphere`` data file (``id type diameter density x y z ix iy iz``, then ``Velocities``: ``id vx vy
@@ -11,8 +12,9 @@ classic style can say are accepted: one set of parameters for every pair of type
 walls, no rolling
 resistance, no well, torque arm R.
 
-LAMMPS 22 Jul 2025 (the PyPI wheel) scales the floor's tangential spring by sqrt(delta R):
-compare with ``HookeHistory(floor_tangential="lammps_contact_radius")``.
+LAMMPS 22 Jul 2025 (the PyPI wheel) scales the floor's tangential spring by sqrt(delta R)
+(Hooke too) and rescales its history on slip with the unscaled k_t: compare with
+``HookeHistory(floor_tangential="lammps_contact_radius")``.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ def classic_coefficients(model, state) -> tuple[float, float, float, float, floa
     if model.contact_torque:
         raise ValueError("model.contact_torque: got True; gran/hooke/history uses the arm R")
     pair, wall = model.tables(state.types, state.type_masses())
-    cols = [_kg.KN, _kg.KT, _kg.GN, _kg.GT, _kg.MU]
+    cols = [_kg.KN, _kg.KT, _kg.GN, _kg.GT, _kg.MU, _kg.HERTZ]
     rows = np.vstack([pair[:, cols], wall[:, cols]])
     if np.any(rows != rows[0]):
         raise ValueError("model: got parameters that differ between pairs of types or the "
@@ -68,7 +70,7 @@ def classic_coefficients(model, state) -> tuple[float, float, float, float, floa
         if np.any(pair[:, col] != 0) or np.any(wall[:, col] != 0):
             raise ValueError(f"model.{name}: got a nonzero value; gran/hooke/history has no "
                              "rolling resistance or well")
-    return tuple(float(v) for v in rows[0])
+    return tuple(float(v) for v in rows[0, :5])
 
 
 def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity: float = 0.0,
@@ -80,9 +82,10 @@ def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity:
     grain touch the nearer of the two only: keep them more than a diameter apart)."""
     kn, kt, gn, gt, mu = classic_coefficients(model, state)
     coeffs = f"{_g(kn)} {_g(kt)} {_g(gn)} {_g(gt)} {_g(mu)} 1"
+    style = "hertz/history" if model.normal == "hertz" else "hooke/history"
     cmds = ["units lj", "atom_style sphere", "atom_modify map array", "boundary p p f",
             "comm_modify vel yes", "newton off", f"read_data {data_path}",
-            f"pair_style gran/hooke/history {coeffs}", "pair_coeff * *",
+            f"pair_style gran/{style} {coeffs}", "pair_coeff * *",
             f"neighbor {_g(skin)} bin", "neigh_modify delay 0 every 1 check yes",
             f"timestep {_g(dt)}", "fix 1 all nve/sphere"]
     if gravity:
@@ -90,7 +93,7 @@ def input_commands(model, state, data_path, *, dt: float, n_steps: int, gravity:
     if floor is not None or ceiling is not None:
         lo = "NULL" if floor is None else _g(floor)
         hi = "NULL" if ceiling is None else _g(ceiling)
-        cmds.append(f"fix 3 all wall/gran hooke/history {coeffs} zplane {lo} {hi}")
+        cmds.append(f"fix 3 all wall/gran {style} {coeffs} zplane {lo} {hi}")
     cmds.append(f"run {int(n_steps)}")
     return cmds
 
