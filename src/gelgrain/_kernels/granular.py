@@ -13,9 +13,10 @@ overlap delta = r_i + r_j - r > 0, m_eff = m_i m_j / (m_i + m_j):
                                                                  v_t is the capped force)
 
 With the Hertz normal (LAMMPS ``pair gran/hertz/history``; column HERTZ = 1) F_n and F_t
-above (springs and dashpots alike) are multiplied by sqrt(delta R_i R_j / (R_i + R_j)), the
-contact radius; the slip rule is unchanged (so xi gives the capped force with the scaled
-spring). On walls the factor is sqrt(delta R_i).
+above (springs and dashpots alike) are multiplied by the contact radius a = sqrt(delta R_i
+R_j / (R_i + R_j)). The slip test and the rescaled history are then those of the law
+without a (both sides of |F_t| <= mu |F_n| scale by a), so a is applied to the law's output,
+contact by contact (:func:`pair_forces`). On walls a = sqrt(delta R_i).
 
 Torques: tau_i = -l_i n x F_t, tau_j = -l_j n x F_t with lever arms l = R (LAMMPS's classic
 styles; angular momentum then changes by (delta / r) del x F_t per contact) or l = R - delta/2
@@ -84,7 +85,7 @@ STATUS_LEFT_BOX = 4  # a grain left the allowed z range (the box is not periodic
 
 
 LAW_BLOCK = 256  # contacts per pass of the contact law (its scratch stays in the L1 cache)
-NLAW = 17  # scratch columns of a block (the last two, R_i and R_j, for Hertz contacts only)
+NLAW = 15  # scratch columns of a block
 
 
 @njit(**NJIT_NP)
@@ -130,8 +131,6 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
         for c in range(KN, MU + 1):
             if params[q, c] != params[0, c]:
                 uniform = False
-        if params[q, HERTZ] != params[0, HERTZ]:
-            uniform = False
         if params[q, HERTZ] != 0.0:
             anyhertz = True
     p0 = start[r0]
@@ -270,9 +269,6 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             buf[12, s] = hist[p, 0] if keep else 0.0
             buf[13, s] = hist[p, 1] if keep else 0.0
             buf[14, s] = hist[p, 2] if keep else 0.0
-            if anyhertz:
-                buf[15, s] = radi
-                buf[16, s] = radj
         for q in range(nq):
             a = qstart[q]
             b = qstart[q + 1] if not uniform else nb
@@ -280,8 +276,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 _law(b - a, buf[0, a:b], buf[1, a:b], buf[2, a:b], buf[3, a:b], buf[4, a:b],
                      buf[5, a:b], buf[6, a:b], buf[7, a:b], buf[8, a:b], buf[9, a:b],
                      buf[10, a:b], buf[11, a:b], buf[12, a:b], buf[13, a:b], buf[14, a:b],
-                     buf[15, a:b], buf[16, a:b], params[q, KN], params[q, KT], params[q, GN],
-                     params[q, GT], params[q, MU], params[q, HERTZ] != 0.0, dt, update)
+                     params[q, KN], params[q, KT], params[q, GN], params[q, GT],
+                     params[q, MU], dt, update)
             if uniform:
                 break
         for u in range(nb):
@@ -295,6 +291,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             hist[p, 0] = buf[12, s]
             hist[p, 1] = buf[13, s]
             hist[p, 2] = buf[14, s]
+            if anyhertz and params[species[i] * nspecies + species[j], HERTZ] != 0.0:
+                # Hertz: the law's force, torque and Coulomb bound times the contact radius
+                # (the history does not change: the slip compares and rescales both sides)
+                radi = radius[i]
+                radj = radius[j]
+                radsum = radi + radj
+                polyhertz = np.sqrt((radsum - buf[6, s]) * radi * radj / radsum)
+                for c in (0, 1, 2, 3, 4, 5, 7):
+                    buf[c, s] *= polyhertz
             fx = buf[0, s]
             fy = buf[1, s]
             fz = buf[2, s]
@@ -374,19 +379,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
 
 
 @njit(**NJIT_NP)
-def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, RI, RJ, kn, kt, gamman,
-         gammat, xmu, hertz, dt, update):
+def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, gamman, gammat,
+         xmu, dt, update):
     """The contact law (module doc, LAMMPS's order of operations) of ``nb`` contacts of one
     pair of species, in place: in, del = r_i - r_j (X, Y, Z), v_i - v_j (V), R_i w_i + R_j
     w_j (W), R_i + R_j (RS), the masses (MI, MJ) and the tangential history (S); out, the
     force on i (X, Y, Z), the torque's n x F_t / r part (V; the callers multiply by the
     lever arms), r (W1), the normal force along del's unit length times r (W2: the Coulomb
-    bound over mu) and the new history (S). ``hertz``: the normal force and the tangential
-    spring and dashpot scaled by sqrt(delta R_i R_j / (R_i + R_j)) (LAMMPS ``gran/hertz/
-    history``; R_i, R_j in RI, RJ, read only then); the slip's rescaled history is the same
-    expression, so it reproduces the capped force with the scaled spring. No branch (the
-    slip is a select; ``hertz`` is the same for the whole loop), so that LLVM vectorises
-    the loop."""
+    bound over mu) and the new history (S). No branch (the slip is a select), so that LLVM
+    vectorises the loop."""
     for u in range(nb):
         delx = X[u]
         dely = Y[u]
@@ -410,10 +411,6 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, RI, RJ, kn
         meff = mi * mj / (mi + mj)
         damp = meff * gamman * vnnr * rsqinv
         ccel = kn * (RS[u] - r) * rinv - damp
-        # Hooke: the scale is 1 and never multiplies (its bits stay those of the plain law)
-        polyhertz = np.sqrt((RS[u] - r) * RI[u] * RJ[u] / RS[u]) if hertz else 1.0
-        if hertz:
-            ccel *= polyhertz
         vtr1 = vt1 - (delz * wr2 - dely * wr3)
         vtr2 = vt2 - (delx * wr3 - delz * wr1)
         vtr3 = vt3 - (dely * wr1 - delx * wr2)
@@ -436,10 +433,6 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, RI, RJ, kn
         fs1 = -(kt * s1 + dt1)
         fs2 = -(kt * s2 + dt2)
         fs3 = -(kt * s3 + dt3)
-        if hertz:
-            fs1 *= polyhertz
-            fs2 *= polyhertz
-            fs3 *= polyhertz
         fs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
         fnr = ccel * r
         fn = xmu * abs(fnr)
