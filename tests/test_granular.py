@@ -14,6 +14,7 @@ from gelgrain.granular import (
     contact_forces,
     contact_time,
     gamma_from_restitution,
+    hertz_contact_time,
     kinetic_energy,
     potential_energy,
     run,
@@ -658,3 +659,106 @@ def test_per_pair_table_matches_naive_contact_law():
     assert slipped > 20 and held > 20
     assert _rel(f, fr) < 1e-12
     assert _rel(tq, tr) < 1e-12
+
+
+def _hertz_model(floor_tangential="lammps_contact_radius"):
+    # k_n [energy / length^3]: 20 gives overlaps of a few percent under the pour's gravity
+    return HookeHistory(kn=20.0, kt=20.0 * 2.0 / 7.0, gamma_n=0.5, gamma_t=0.25, mu=0.3,
+                        floor_tangential=floor_tangential, normal="hertz")
+
+
+def test_hertz_forces_of_one_configuration_match_lammps(tmp_path):
+    """gran/hertz/history and fix wall/gran hertz/history: the setup pass and one step (the
+    history enters), forces and torques to rounding."""
+    st = _lattice_state(300, 6.0, 0.97, seed=1, z0=0.45)
+    m = _hertz_model()
+    cmds = input_commands(m, st, tmp_path / "x.data", dt=0.01, n_steps=0, gravity=0.01,
+                          floor=0.0)
+    assert "pair_style gran/hertz/history" in " ".join(cmds)
+    assert "wall/gran hertz/history" in " ".join(cmds)
+    f, tq = contact_forces(st, m, dt=0.01, gravity=(0, 0, -0.01), floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.01, n_steps=0, g=0.01, floor=0.0)
+    assert np.count_nonzero(np.any(tq != 0, axis=1)) > 100
+    # not the Hooke forces: the contact radius enters
+    fh, _ = contact_forces(st, _model(20.0, 20.0 * 2.0 / 7.0, 0.5, 0.25, 0.3), dt=0.01,
+                           gravity=(0, 0, -0.01), floor=0.0)
+    assert _rel(fh, ref["f"]) > 0.1
+    assert _rel(f, ref["f"]) < 1e-12
+    assert _rel(tq, ref["torque"]) < 1e-12
+    one = run(st, m, dt=0.01, n_steps=1, gravity=(0, 0, -0.01), floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.01, n_steps=1, g=0.01, floor=0.0)
+    assert _rel(one.forces, ref["f"]) < 1e-12
+    assert _rel(one.torques, ref["torque"]) < 1e-12
+    assert _rel(one.omegas, ref["omega"]) < 1e-12
+
+
+def test_hertz_pour_trajectory_matches_lammps(tmp_path):
+    """300 grains poured onto the floor with the Hertz normal, 500 steps (contacts slide and
+    end, the list is rebuilt): positions, velocities and spins as LAMMPS's."""
+    st = _lattice_state(300, 6.0, 1.02, seed=2, z0=0.6)
+    m = _hertz_model()
+    out = run(st, m, dt=0.01, n_steps=500, gravity=(0, 0, -0.02), floor=0.0)
+    ref = _lammps_run(tmp_path, st, m, dt=0.01, n_steps=500, g=0.02, floor=0.0)
+    assert out.list_builds >= 5
+    assert np.count_nonzero(out._engine["wtouch"]) > 20
+    assert len(out.contacts()[0]) > 300
+    assert _rel(out.unwrapped_positions(), ref["x"]) < 1e-8
+    assert _rel(out.velocities, ref["v"]) < 1e-8
+    assert _rel(out.omegas, ref["omega"]) < 1e-8
+
+
+def _hertz_collision(v0, dt):
+    """An undamped head-on Hertz collision of two unit grains at relative speed v0: (contact
+    time, the largest overlap, rebound speed / v0), the contact's ends interpolated between
+    steps."""
+    model = HookeHistory(kn=1.0, gamma_n=0.0, mu=0.5, normal="hertz")
+    gap = 0.01
+    st = GranularState(Box(12.0, 12.0, 12.0), [[-0.5 - gap, 0.0, 0.0], [0.5 + gap, 0.0, 0.0]],
+                       [1.0, 1.0], [0, 0], velocities=[[0.5 * v0, 0, 0], [-0.5 * v0, 0, 0]])
+    overlap = [1.0 - (st.positions[1, 0] - st.positions[0, 0])]
+    while True:
+        st = run(st, model, dt=dt, n_steps=1)
+        overlap.append(1.0 - (st.positions[1, 0] - st.positions[0, 0]))
+        if overlap[-2] > 0.0 >= overlap[-1]:
+            break
+    o = np.array(overlap)
+    inside = np.nonzero(o > 0)[0]
+    a, b = inside[0], inside[-1]
+    t_in = (a - 1) + o[a - 1] / (o[a - 1] - o[a])
+    t_out = b + o[b] / (o[b] - o[b + 1])
+    return (t_out - t_in) * dt, o.max(), (st.velocities[1, 0] - st.velocities[0, 0]) / v0
+
+
+def test_hertz_head_on_collision_time_and_overlap():
+    """Undamped Hertz: delta_max = (5 m_eff v^2 / (4 k_n sqrt(R_eff)))^(2/5) and t_c = 2.9432
+    delta_max / v (energy balance; Johnson, Contact Mechanics, sec. 11.4), so doubling the
+    impact speed shortens the contact by 2^(1/5); the rebound speed is the impact speed.
+    dt = t_c / 900: the integrator's error is far below the tolerances."""
+    meff = np.pi / 12.0
+    dt = 0.004
+    times = []
+    for v0 in (0.1, 0.2):
+        tc, dmax, e = _hertz_collision(v0, dt)
+        want = (1.25 * meff * v0 * v0 / (1.0 * np.sqrt(0.25))) ** 0.4
+        assert abs(dmax / want - 1.0) < 1e-3
+        assert abs(tc / hertz_contact_time(1.0, meff, 0.25, v0) - 1.0) < 1e-3
+        assert abs(e - 1.0) < 1e-6  # elastic: the relative velocity reversed, undiminished
+        times.append(tc)
+    assert abs(times[0] / times[1] / 2.0 ** 0.2 - 1.0) < 1e-3
+
+
+def test_hertz_time_step_checked_against_hertz_contact_time():
+    """The check uses hertz_contact_time at twice the fastest grain's speed (no gravity,
+    no walls here); restitution and an unknown normal are refused."""
+    st = _pair_state(0.1)
+    model = HookeHistory(kn=1.0, gamma_n=0.1, normal="hertz")
+    tc = hertz_contact_time(1.0, st.masses[0] / 2, 0.25, 0.1)
+    run(st, model, dt=0.099 * tc, n_steps=1)
+    with pytest.raises(TimeStepError, match="t_c / 10"):
+        run(st, model, dt=0.101 * tc, n_steps=1)
+    with pytest.raises(ValueError, match="restitution"):
+        HookeHistory(restitution=0.5, normal="hertz")
+    with pytest.raises(ValueError, match="floor_params"):
+        HookeHistory(gamma_n=0.1, floor_params={"restitution": 0.5}, normal="hertz")
+    with pytest.raises(ValueError, match="normal"):
+        HookeHistory(normal="jkr")

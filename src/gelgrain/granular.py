@@ -199,14 +199,21 @@ class HookeHistory:
         if self.floor_tangential not in ("hooke", "lammps_contact_radius"):
             raise ValueError(f"floor_tangential: got {self.floor_tangential!r}; expected "
                              "'hooke' or 'lammps_contact_radius'")
-        self._resolve(self._base(), "HookeHistory")
+        sets = [(self._resolve(self._base(), "HookeHistory"), "HookeHistory")]
         for key, over in dict(self.pair_params).items():
             if not (isinstance(key, tuple) and len(key) == 2):
                 raise ValueError(f"pair_params: got key {key!r}; expected a pair of type names")
-            self._resolve({**self._base(), **self._checked(over, f"pair_params[{key!r}]")},
-                          f"pair_params[{key!r}]")
-        self._resolve({**self._base(), **self._checked(self.floor_params, "floor_params")},
-                      "floor_params")
+            where = f"pair_params[{key!r}]"
+            sets.append((self._resolve({**self._base(), **self._checked(over, where)}, where),
+                         where))
+        sets.append((self._resolve({**self._base(),
+                                    **self._checked(self.floor_params, "floor_params")},
+                                   "floor_params"), "floor_params"))
+        for p, where in sets:
+            if self.normal == "hertz" and p["restitution"] is not None:
+                raise ValueError(f"{where}: restitution: got a coefficient of restitution "
+                                 "with normal='hertz'; expected gamma_n (a Hertz contact's e "
+                                 "depends on the impact speed)")
 
     def _base(self):
         return {"kn": self.kn, "kt": self.kt, "gamma_n": self.gamma_n,
@@ -258,10 +265,6 @@ class HookeHistory:
 
     def _row(self, p, meff):
         gn = p["gamma_n"]
-        if gn is None and self.normal == "hertz":
-            raise ValueError("restitution: got a coefficient of restitution with normal="
-                             "'hertz'; expected gamma_n (a Hertz contact's e depends on the "
-                             "impact speed)")
         if gn is None:
             gn = gamma_from_restitution(p["restitution"], p["kn"], meff)
         gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
