@@ -740,11 +740,11 @@ def test_hertz_head_on_collision_time_and_overlap():
     for v0 in (0.1, 0.2):
         tc, dmax, e = _hertz_collision(v0, dt)
         want = (1.25 * meff * v0 * v0 / (1.0 * np.sqrt(0.25))) ** 0.4
-        assert abs(dmax / want - 1.0) < 1e-3
-        assert abs(tc / hertz_contact_time(1.0, meff, 0.25, v0) - 1.0) < 1e-3
+        assert abs(dmax / want - 1.0) < 1e-5
+        assert abs(tc / hertz_contact_time(1.0, meff, 0.25, v0) - 1.0) < 1e-5
         assert abs(e - 1.0) < 1e-6  # elastic: the relative velocity reversed, undiminished
         times.append(tc)
-    assert abs(times[0] / times[1] / 2.0 ** 0.2 - 1.0) < 1e-3
+    assert abs(times[0] / times[1] / 2.0 ** 0.2 - 1.0) < 1e-5
 
 
 def test_hertz_time_step_checked_against_hertz_contact_time():

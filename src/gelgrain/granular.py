@@ -100,7 +100,8 @@ def contact_time(kn: float, gamma_n: float, meff: float) -> float:
     return math.pi / math.sqrt(w2)
 
 
-HERTZ_TIME = 2.9432  # 2 int_0^1 (1 - x^(5/2))^(-1/2) dx = (4/5) B(2/5, 1/2)
+# 2 int_0^1 (1 - x^(5/2))^(-1/2) dx = (4/5) B(2/5, 1/2) = 2.9432
+HERTZ_TIME = 0.8 * math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
 
 
 def hertz_contact_time(kn: float, meff: float, reff: float, v: float) -> float:
