@@ -762,3 +762,19 @@ def test_hertz_time_step_checked_against_hertz_contact_time():
         HookeHistory(gamma_n=0.1, floor_params={"restitution": 0.5}, normal="hertz")
     with pytest.raises(ValueError, match="normal"):
         HookeHistory(normal="jkr")
+
+
+@pytest.mark.parametrize("floor_tangential", ["hooke", "lammps_contact_radius"])
+def test_hertz_grain_rests_at_the_hertz_overlap(floor_tangential):
+    """A damped grain settles on the floor where k_n sqrt(R delta) delta = m g: delta =
+    (m g / (k_n sqrt(R)))^(2/3) (both floor semantics share the normal force)."""
+    g0 = 1e-3
+    model = HookeHistory(kn=1.0, gamma_n=5.0, mu=0.5, normal="hertz",
+                         floor_tangential=floor_tangential)
+    r = 0.5
+    m = np.pi / 6.0
+    st = GranularState(Box(10.0, 10.0, 10.0), [[0.0, 0.0, r]], [2 * r], [0])
+    out = run(st, model, dt=0.05, n_steps=4000, gravity=(0, 0, -g0), floor=0.0)
+    want = (m * g0 / np.sqrt(r)) ** (2.0 / 3.0)
+    assert abs((r - out.positions[0, 2]) / want - 1.0) < 1e-9
+    assert abs(out.velocities[0, 2]) < 1e-12

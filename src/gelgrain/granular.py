@@ -4,7 +4,9 @@ The contact model is LAMMPS's ``pair gran/hooke/history`` (see :mod:`gelgrain._k
 for the formulas) with parameters per pair of grain types, and the floor is ``fix wall/gran
 hooke/history ... zplane``; the integrator is velocity Verlet for positions and angular
 velocities (``fix nve/sphere``), masses m = rho pi d^3 / 6 and moments of inertia 2/5 m R^2
-from each type's density. The box is periodic in x and y; with a floor the grains stay
+from each type's density. ``HookeHistory(normal="hertz")`` is ``gran/hertz/history`` (and
+``fix wall/gran hertz/history``): the same law times the contact radius sqrt(delta R_eff).
+The box is periodic in x and y; with a floor the grains stay
 between it and the box's top in z (no pair crosses z, checked at each list build), without
 one the box is periodic in z too.
 
@@ -605,8 +607,9 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
         model (HookeHistory): contact model.
         dt (float): time step [time], at most a tenth of the shortest binary contact time
             (:func:`contact_time` over the pairs of types present and the floor), else
-            :class:`TimeStepError` (Hertz: :func:`hertz_contact_time` at the impact speed of
-            ``_hertz_speed``: twice the fastest grain, a fall through the box, the walls).
+            :class:`TimeStepError` (Hertz: :func:`hertz_contact_time` of the smallest grains
+            at the largest of twice the fastest grain's |v| + R |w|, sqrt(2 |g| L_z) and the
+            walls' speeds).
         n_steps (int): steps, >= 0.
         gravity (3,): acceleration [length / time^2].
         floor (float | None): z of a fixed frictional plane below the grains [length] (the
