@@ -12,6 +12,12 @@ overlap delta = r_i + r_j - r > 0, m_eff = m_i m_j / (m_i + m_j):
                                                                  that -k_t xi - m_eff gamma_t
                                                                  v_t is the capped force)
 
+With the Hertz normal (LAMMPS ``pair gran/hertz/history``; column HERTZ = 1) F_n and F_t
+above (springs and dashpots alike) are multiplied by the contact radius a = sqrt(delta R_i
+R_j / (R_i + R_j)). The slip test and the rescaled history are then those of the law
+without a (both sides of |F_t| <= mu |F_n| scale by a), so a is applied to the law's output,
+contact by contact (:func:`pair_forces`). On walls a = sqrt(delta R_i).
+
 Torques: tau_i = -l_i n x F_t, tau_j = -l_j n x F_t with lever arms l = R (LAMMPS's classic
 styles; angular momentum then changes by (delta / r) del x F_t per contact) or l = R - delta/2
 (the contact point, as LAMMPS ``pair granular``: angular momentum is conserved).
@@ -33,7 +39,8 @@ touching forgets it (its TOUCHING flag goes; the row is read only under the flag
 from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with i < j, so the key is
 unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
-point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), and for the walls' table the
+point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), HERTZ (0: Hooke normal, 1:
+Hertz), and for the walls' table the
 column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
 hooke/history``, through its GranularModel classic path, scales the tangential spring by the
 contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
@@ -63,7 +70,8 @@ GR = 8
 MUR = 9
 KA = 10
 RC = 11
-NPARAM = 12
+HERTZ = 12
+NPARAM = 13
 NHIST = 6  # tangential displacement (3), rolling displacement (3)
 
 EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
@@ -110,6 +118,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
     nq = params.shape[0]
     anywell = False
+    anyhertz = False
     uniform = True
     special = False  # lever arms at the contact point, rolling resistance or bonds
     for q in range(nq):
@@ -122,6 +131,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
         for c in range(KN, MU + 1):
             if params[q, c] != params[0, c]:
                 uniform = False
+        if params[q, HERTZ] != 0.0:
+            anyhertz = True
     p0 = start[r0]
     p1 = start[r1]
     k = p0
@@ -280,6 +291,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             hist[p, 0] = buf[12, s]
             hist[p, 1] = buf[13, s]
             hist[p, 2] = buf[14, s]
+            if anyhertz and params[species[i] * nspecies + species[j], HERTZ] != 0.0:
+                # Hertz: the law's force, torque and Coulomb bound times the contact radius
+                # (the history does not change: the slip compares and rescales both sides)
+                radi = radius[i]
+                radj = radius[j]
+                radsum = radi + radj
+                polyhertz = np.sqrt((radsum - buf[6, s]) * radi * radj / radsum)
+                for c in (0, 1, 2, 3, 4, 5, 7):
+                    buf[c, s] *= polyhertz
             fx = buf[0, s]
             fy = buf[1, s]
             fz = buf[2, s]
@@ -557,8 +577,16 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             vtr3 = vt3 - (wr1 * n2 - wr2 * n1)
             meff = mass[i]
             fntot = kn * delta - meff * gamman * vnnr
-            fscrit = abs(fntot) * xmu
             damp = meff * gammat
+            hertz = wparams[si, HERTZ] != 0.0
+            wallkt = wparams[si, WALL_KT] != 0.0
+            # the contact radius a = sqrt(delta R): Hertz scales the normal force, the
+            # tangential spring and both dashpots by it (LAMMPS fix wall/gran hertz/history)
+            a = np.sqrt(delta * radi) if (hertz or wallkt) else 1.0
+            if hertz:
+                fntot *= a
+                damp *= a
+            fscrit = abs(fntot) * xmu
             wtouch[p] = TOUCHING
             s1 = whist[p, 0]
             s2 = whist[p, 1]
@@ -574,8 +602,11 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
                 s2 -= rsht * n2
                 s3 -= rsht * n3
             ks = kt
-            if wparams[si, WALL_KT] != 0.0:
-                ks = kt * np.sqrt(delta * radi)
+            if hertz or wallkt:
+                ks = kt * a
+            # the history of the capped force: over the spring's k_t a (as a pair's), or
+            # over k_t unscaled (LAMMPS's walls)
+            kslip = kt if wallkt else ks
             fs1 = -ks * s1 - damp * vtr1
             fs2 = -ks * s2 - damp * vtr2
             fs3 = -ks * s3 - damp * vtr3
@@ -586,10 +617,9 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
                     fs1 *= c
                     fs2 *= c
                     fs3 *= c
-                    # the elastic part of the capped force, over k_t unscaled (as LAMMPS)
-                    s1 = -(fs1 + damp * vtr1) / kt
-                    s2 = -(fs2 + damp * vtr2) / kt
-                    s3 = -(fs3 + damp * vtr3) / kt
+                    s1 = -(fs1 + damp * vtr1) / kslip
+                    s2 = -(fs2 + damp * vtr2) / kslip
+                    s3 = -(fs3 + damp * vtr3) / kslip
                 else:
                     fs1 = 0.0
                     fs2 = 0.0
