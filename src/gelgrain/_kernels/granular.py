@@ -465,6 +465,32 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, ga
 
 
 @njit(**NJIT_NP)
+def _slider(h1, h2, h3, v1, v2, v3, k, kslip, kcheck, g, crit, hmag):
+    """Spring-dashpot-slider of a history h (LAMMPS's wall tangential and rolling terms):
+    F = -k h - g v; above ``crit`` F is scaled to it and h becomes the elastic part of the
+    capped force over ``kslip``, or F is zero where there is no history to rescale (``hmag``
+    0, or no spring: ``kcheck`` 0). Returns (F, h)."""
+    f1 = -k * h1 - g * v1
+    f2 = -k * h2 - g * v2
+    f3 = -k * h3 - g * v3
+    magf = np.sqrt(f1 * f1 + f2 * f2 + f3 * f3)
+    if magf > crit:
+        if hmag != 0.0 and kcheck > 0.0:
+            c = crit / magf
+            f1 *= c
+            f2 *= c
+            f3 *= c
+            h1 = -(f1 + g * v1) / kslip
+            h2 = -(f2 + g * v2) / kslip
+            h3 = -(f3 + g * v3) / kslip
+        else:
+            f1 = 0.0
+            f2 = 0.0
+            f3 = 0.0
+    return f1, f2, f3, h1, h2, h3
+
+
+@njit(**NJIT_NP)
 def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
     """Rolling resistance of one contact (LAMMPS ``pair granular ... rolling sds``): the
     rolling velocity v_r = R_eff (w_i - w_j) x n accumulates in the history columns 3..5
@@ -492,24 +518,8 @@ def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
         h1 += dt * vr1
         h2 += dt * vr2
         h3 += dt * vr3
-    fr1 = -kr * h1 - gr * vr1
-    fr2 = -kr * h2 - gr * vr2
-    fr3 = -kr * h3 - gr * vr3
-    magfr = np.sqrt(fr1 * fr1 + fr2 * fr2 + fr3 * fr3)
-    if magfr > frcrit:
-        rollmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
-        if rollmag != 0.0 and kr > 0.0:
-            c = frcrit / magfr
-            fr1 *= c
-            fr2 *= c
-            fr3 *= c
-            h1 = -(fr1 + gr * vr1) / kr
-            h2 = -(fr2 + gr * vr2) / kr
-            h3 = -(fr3 + gr * vr3) / kr
-        else:
-            fr1 = 0.0
-            fr2 = 0.0
-            fr3 = 0.0
+    fr1, fr2, fr3, h1, h2, h3 = _slider(h1, h2, h3, vr1, vr2, vr3, kr, kr, kr, gr, frcrit,
+                                        np.sqrt(h1 * h1 + h2 * h2 + h3 * h3))
     hist[p, 3] = h1
     hist[p, 4] = h2
     hist[p, 5] = h3
@@ -607,23 +617,8 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             # the history of the capped force: over the spring's k_t a (as a pair's), or
             # over k_t unscaled (LAMMPS's walls)
             kslip = kt if wallkt else ks
-            fs1 = -ks * s1 - damp * vtr1
-            fs2 = -ks * s2 - damp * vtr2
-            fs3 = -ks * s3 - damp * vtr3
-            magfs = np.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
-            if magfs > fscrit:
-                if shrmag != 0.0 and kt > 0.0:
-                    c = fscrit / magfs
-                    fs1 *= c
-                    fs2 *= c
-                    fs3 *= c
-                    s1 = -(fs1 + damp * vtr1) / kslip
-                    s2 = -(fs2 + damp * vtr2) / kslip
-                    s3 = -(fs3 + damp * vtr3) / kslip
-                else:
-                    fs1 = 0.0
-                    fs2 = 0.0
-                    fs3 = 0.0
+            fs1, fs2, fs3, s1, s2, s3 = _slider(s1, s2, s3, vtr1, vtr2, vtr3, ks, kslip, kt,
+                                                damp, fscrit, shrmag)
             whist[p, 0] = s1
             whist[p, 1] = s2
             whist[p, 2] = s3
