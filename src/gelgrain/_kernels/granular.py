@@ -56,7 +56,7 @@ from .._config import NJIT, NJIT_NP, NJIT_PAR
 from .box import wrap_positions_serial
 from .cells import build_list, pair_rows, shift_table, top_two
 from .mechanics import pair_uniform
-from .pair import pair_terms
+from .pair import chunk_bounds, pair_terms
 
 KN = 0
 KT = 1
@@ -717,18 +717,8 @@ def chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params
     C is fixed by the machine and N (``_config.force_chunks``), never by the thread count,
     so the result is bitwise the same for any number of threads. Each entry's history
     belongs to its row's chunk."""
-    n = pos.shape[0]
     nc = fbuf.shape[0]
-    m = nbr.shape[0]
-    bounds = np.empty(nc + 1, np.int64)
-    bounds[0] = 0
-    bounds[nc] = n
-    row = 0
-    for c in range(1, nc):
-        target = (m * c) // nc
-        while row < n and start[row] < target:
-            row += 1
-        bounds[c] = row
+    bounds = chunk_bounds(start, nc)
     counts = np.zeros(nc, np.int64)
     reach = np.zeros(nc, np.int64)
     for c in prange(nc):
