@@ -39,6 +39,18 @@ from .errors import GelgrainError, raise_for_status
 PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "mu_roll",
                "k_att", "r_c")
 
+#: The repose calibration (:mod:`gelgrain.studies.repose`, whose CALIBRATION lists the runs):
+#: with these the heap of uncoated grains stands at 20-25 degrees, the paper's angle for its
+#: sand. Sliding friction and rolling resistance of the grains, the rolling spring [k_n] and
+#: dashpot [force time / length] (k_n = 1, density 1, <d> = 1), and the floor's friction and
+#: rolling resistance (rougher than the grains').
+DEFAULT_MU = 0.5
+DEFAULT_MU_ROLL = 0.3
+DEFAULT_K_ROLL = 2.0 / 7.0
+DEFAULT_GAMMA_ROLL = 0.05
+FLOOR_MU = 1.0
+FLOOR_MU_ROLL = 0.5
+
 
 # the grains' arrays of a checkpoint (see GranularState.checkpoint_data)
 _STATE_ARRAYS = ("positions", "images", "diameters", "typeid", "density", "velocities",
@@ -792,6 +804,27 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     return e
 
 
+def bond_well_pairs(state: GranularState, model: HookeHistory) -> GranularState:
+    """A copy of ``state`` in which every listed pair with a well (k_att > 0) within its reach
+    r < r_c s is bonded: with ``model.bond_lifetime`` these are the bonds the lifetime then
+    breaks (a sample prepared under the paper's rule, attraction wherever s <= r < r_c s, keeps
+    its network when a lifetime is switched on). ``state`` must have run (it holds the list)."""
+    if state._engine is None:
+        raise ValueError("state: no list yet; expected a state that has run")
+    out = state.copy()
+    e = out._engine
+    pair, _ = model.tables(state.types, state.type_masses())
+    rows = np.repeat(np.arange(state.n), np.diff(e["start"]))
+    t = shift_table(state.box.to_matrix())
+    d = out.positions[e["nbr"]] + t[e["code"]] - out.positions[rows]
+    r = np.linalg.norm(d, axis=1)
+    s = 0.5 * (state.diameters[rows] + state.diameters[e["nbr"]])
+    q = state.typeid[rows] * len(state.types) + state.typeid[e["nbr"]]
+    sel = (pair[q, _kg.KA] > 0) & (r < pair[q, _kg.RC] * s)
+    e["touch"][sel] |= _kg.BONDED
+    return out
+
+
 def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
     """Total angular momentum sum m (r - origin) x v + I w [mass length^2 / time] (r
     unwrapped)."""
@@ -801,6 +834,8 @@ def angular_momentum(state: GranularState, origin=(0.0, 0.0, 0.0)) -> np.ndarray
             + np.sum(state.inertia[:, None] * state.omegas, axis=0))
 
 
-__all__ = ["GranularState", "HookeHistory", "TimeStepError", "Wall", "angular_momentum",
-           "contact_forces", "contact_time", "gamma_from_restitution", "hertz_contact_time",
-           "kinetic_energy", "potential_energy", "run"]
+__all__ = ["DEFAULT_GAMMA_ROLL", "DEFAULT_K_ROLL", "DEFAULT_MU", "DEFAULT_MU_ROLL", "FLOOR_MU",
+           "FLOOR_MU_ROLL", "GranularState", "HookeHistory", "TimeStepError", "Wall",
+           "angular_momentum", "bond_well_pairs", "contact_forces", "contact_time",
+           "gamma_from_restitution", "hertz_contact_time", "kinetic_energy", "potential_energy",
+           "run"]

@@ -55,7 +55,7 @@ from numba import njit, prange
 from .._config import NJIT, NJIT_NP, NJIT_PAR
 from .box import wrap_positions_serial
 from .cells import build_list, pair_rows, shift_table, top_two
-from .mechanics import pair_uniform
+from .hashing import pair_uniform
 from .pair import chunk_bounds, pair_terms
 
 KN = 0

@@ -32,17 +32,20 @@ def add_common(p, n_default: int, shape_default: str = "cylinder", alphas: str =
                    "generate one with the paper protocol, cached in OUT/bulk)")
     p.add_argument("--gravity", type=float, default=0.05,
                    help="G = grain weight / k_att (r_c - 1) <d> (default 0.05)")
-    p.add_argument("--tau", type=float, default=None, help="bond lifetime [gamma/k] (default: "
+    p.add_argument("--tau", type=float, default=None, help="bond lifetime [time] (default: "
                    "none)")
+    p.add_argument("--friction", type=float, default=1.0,
+                   help="factor on the repose-calibrated sliding friction and rolling "
+                        "resistance of the grains and walls (default 1; 0: frictionless)")
     p.add_argument("--k-att", type=float, default=0.1,
                    help="stiffness of the coated-coated well [k] (default 0.1)")
     p.add_argument("--rc", type=float, default=1.05,
                    help="range of the well, r < r_c (d_i + d_j)/2 [dimensionless] (default 1.05)")
     p.add_argument("--k-wall", type=float, default=1.0,
                    help="stiffness of the floor and plates [k] (default 1)")
-    p.add_argument("--dt", type=float, default=0.1,
-                   help="overdamped Euler time step [gamma/k] (default 0.1; stable below "
-                        "2/lambda_max, about 0.3 for these packings)")
+    p.add_argument("--dt", type=float, default=None,
+                   help="velocity Verlet time step [time] (default: a fifteenth of the "
+                        "shortest contact time; refused above a tenth)")
     p.add_argument("--out", default=".", help="output folder (default .)")
     p.add_argument("--workers", type=int, default=None,
                    help="run the tests as gelgrain.sweep tasks on a Dask LocalCluster of N "
@@ -75,7 +78,7 @@ def params_from_args(args, **override):
     from ..mechanics.simulation import MechanicsParams
 
     kw = {"k_att": args.k_att, "rc": args.rc, "k_wall": args.k_wall, "gravity": args.gravity,
-          "tau": args.tau, "dt": args.dt, "seed": args.seed}
+          "tau": args.tau, "dt": args.dt, "seed": args.seed, "friction": args.friction}
     kw.update(override)
     return MechanicsParams(**kw)
 
@@ -91,6 +94,7 @@ def test_options(args, test: str, command: str, **settings) -> dict:
         raise ValueError(f"--n: {args.n} grains; expected at least {MIN_GRAINS}")
     ck.nonnegative_int(args.seed, "--seed")
     ck.model_values(args)
+    ck.at_least(args.friction, "--friction", 0.0, what="a friction factor")
     ck.mixture(args.mixture)
     ck.positive_int(getattr(args, "checkpoint", None), "--checkpoint")
     ck.workers(args.workers)

@@ -11,8 +11,8 @@ def add_parser(sub):
                                    "sigma-epsilon, Young's modulus (the fit `gelgrain labdata` "
                                    "applies to recordings), E1, E2 and bulging.")
     add_common(p, 20000, alphas="0.4,0.5,0.6,0.8,1.0", checkpoint=True)
-    p.add_argument("--v", type=float, default=1e-4, help="plate speed [<d> k/gamma] "
-                   "(default 1e-4)")
+    p.add_argument("--v", type=float, default=1e-4, help="plate speed [<d>/time] "
+                   "(default 1e-4: quasi-static, inertial number below 1e-3)")
     p.add_argument("--age-before-loading", action="store_true",
                    help="with a bond lifetime, let bonds break during the preparation too "
                         "(default: the lifetime acts from the start of the loading)")

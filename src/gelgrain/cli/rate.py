@@ -13,9 +13,9 @@ def add_parser(sub):
                                    "tau = <d>/v_t against the tau put in.")
     add_common(p, 5000, alphas="0.4,0.5,0.6,0.8,1.0", checkpoint=True)
     p.add_argument("--speeds", default="1e-5,3e-5,1e-4,3e-4,1e-3",
-                   help="plate speeds [<d> k/gamma], comma separated (>= 4 for the v_t fit)")
+                   help="plate speeds [<d>/time], comma separated (>= 4 for the v_t fit)")
     p.add_argument("--bond-tau", type=float, default=1000.0,
-                   help="the finite bond lifetime compared with none (default 1000)")
+                   help="the finite bond lifetime [time] compared with none (default 1000)")
     p.add_argument("--age-before-loading", action="store_true",
                    help="with a bond lifetime, let bonds break during the preparation too "
                         "(default: the lifetime acts from the start of the loading)")
@@ -105,9 +105,9 @@ def run(args) -> int:
                     tau_est_window="<eps_fit H0>/v_t: the plate displacement over the "
                                    "fitted window (mean over the compressions of this tau) "
                                    "divided by v_t",
-                    dlogE_dlogv="local slope of log E against log v: near 1 the modulus is "
-                                "the drag of the overdamped grains (E proportional to v), not "
-                                "elasticity; near 0 a rate-independent (quasi-static) modulus")
+                    dlogE_dlogv="local slope of log E against log v: near 0 a "
+                                "rate-independent (quasi-static) modulus; near 1 a viscous "
+                                "response (E proportional to v), not elasticity")
     write_csv(out / "rate.csv", table, header=hdr)
     write_csv(out / "rate_branches.csv", brows, header=hdr)
     save(rate_figure(brows, args.fraction), out / "rate.png", dpi=120)

@@ -11,7 +11,8 @@ def add_parser(sub):
                                    "largest coated cluster breaks up and the bonds lost.")
     add_common(p, 20000, shape_default="block", alphas="0.3,0.6,1.0")
     p.add_argument("--max-strain", type=float, default=0.15)
-    p.add_argument("--rate", type=float, default=1e-5, help="shear rate [k/gamma]")
+    p.add_argument("--rate", type=float, default=1e-5, help="shear rate [1/time] (default "
+                   "1e-5)")
     p.set_defaults(func=run)
 
 

@@ -11,7 +11,8 @@ def add_parser(sub):
                                    "verdict (keeps shape / partial / collapsed) per alpha.")
     add_common(p, 20000, alphas="0,0.2,0.3,0.4,0.5,0.7,1.0", checkpoint=True)
     p.add_argument("--duration", type=float, default=15.0,
-                   help="run length in gravity times gamma <d> / w (default 15)")
+                   help="run length in free-fall times over one diameter, sqrt(2 <d> / g) "
+                        "(default 15)")
     p.set_defaults(func=run)
 
 

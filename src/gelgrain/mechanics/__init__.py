@@ -2,8 +2,10 @@
 the physics.
 
 * :mod:`.samples`: cylinders / blocks carved from a bulk packing, coated by alpha;
-* :mod:`.walls`: flat harmonic walls and the dimensionless gravity G;
-* :mod:`.simulation`: overdamped dynamics with walls, gravity and bond lifetimes (numba);
+* :mod:`.walls`: the frictional floor and plates, and the dimensionless gravity G;
+* :mod:`.simulation`: the driver on the frictional granular engine (:mod:`gelgrain.granular`:
+  rotations, Coulomb friction, rolling resistance, the coated well, bond lifetimes), the
+  parameters and the unit map;
 * :mod:`.slump`, :mod:`.compress`, :mod:`.shear`, :mod:`.rate`: the tests (compress and slump
   checkpoint to GSD and resume bit for bit).
 

@@ -1,8 +1,10 @@
 """Unconfined compression test, the paper's figure 2: a horizontal plate at constant speed.
 
-The sample (relaxed with attraction on, then settled under gravity when G > 0) is compressed by
-a top plate starting at the top of its highest grain and moving down at speed v. Recorded:
-plate force F (sum of the plate's wall contact forces) and floor force; nominal stress
+The sample (relaxed with attraction on, then settled under gravity when G > 0, both with the
+preparation drag) is compressed by a frictional top plate (a moving
+:class:`gelgrain.granular.Wall`) starting at the top of its highest grain and moving down at
+speed v. Recorded: plate force F (the sum of the plate's contact forces on the grains, at the
+last step of each record) and floor force; nominal stress
 sigma = F / A0 and strain epsilon = dh / H0 with H0 the initial plate height. The curve goes
 through the laboratory pipeline (:func:`gelgrain.analysis.stress_strain.stress_strain_curve`:
 contact point and baseline, then :func:`~gelgrain.analysis.stress_strain.fit_modulus`: the
@@ -11,6 +13,10 @@ longest linear window), so simulated and measured moduli are fitted the same way
 Bulging: at every chunk the outer radius of the grains in a band at mid-height (|z - z_p/2| <
 ``band``) and at the base (z < 2 ``band``), from sqrt(2 <x^2 + y^2>) (uniform disc; for a block
 the half-widths sqrt(3 <x^2>), sqrt(3 <y^2>), averaged); ``bulge = R_mid / R_base``.
+
+Quasi-static check: the inertial number of the loading I = (v / H0) <d> sqrt(rho / P) with P
+the weight per area at mid-height, W / (2 A0) (without gravity: the largest stress reached),
+is reported in ``params["inertial_number"]``; the loading is quasi-static for I < 1e-3.
 
 E1 and E2 (means over alpha in [0.4, 0.5] and [0.6, 1.0]) use
 :func:`gelgrain.analysis.loading_rate.branch_moduli`.
@@ -32,8 +38,10 @@ from .simulation import (
     Simulation,
     frames_from_state,
     frames_to_state,
+    inertial_number,
     open_checkpoint,
 )
+from .walls import plate
 
 __all__ = ["CompressResult", "branch_moduli", "compress", "radius_profile"]
 
@@ -60,7 +68,7 @@ class CompressResult:
         curve: the :class:`~gelgrain.analysis.stress_strain.StressStrainCurve` after contact
             detection.
         fit (ModulusFit or None): Young's modulus fit (None: no linear window / collapsed).
-        E (float): Young's modulus [stress = k / length] (NaN without a fit).
+        E (float): Young's modulus [stress = k_n / <d>] (NaN without a fit).
         H0, A0 (float): initial plate height [length] and nominal area [length^2].
         settle_ratio (float): sample height after settling / before (1 without gravity).
         creep_speed (float): sinking speed of the central height over the last settling chunk
@@ -68,7 +76,9 @@ class CompressResult:
         bulge_strain, bulge ((B,) float): strain and R_mid / R_base at the chunk ends.
         weight (float): total weight of the sample [force].
         frames (list of Packing): snapshots.
-        params (dict): parameters.
+        params (dict): parameters, ``dt``, ``steps``, ``inertial_number`` and the
+            ``pressure`` it is taken at.
+        inertial_number (float): I of the loading (see the module doc).
     """
 
     strain: np.ndarray
@@ -88,13 +98,14 @@ class CompressResult:
     params: dict = field(default_factory=dict)
     message: str = ""
     creep_speed: float = 0.0
+    inertial_number: float = math.nan
 
 
-def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float = 1e-3,
+def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float = 2e-4,
              max_strain: float = 0.2, settle_steps: int = 50000, settle_chunk: int = 2500,
              creep_tol: float = 0.05, relax_steps: int = 5000, relax_ftol: float = 1e-5,
              n_records: int = 400, n_chunks: int = 20, n_frames: int = 10, band: float = 1.0,
-             rtol: float = 1e-2, start_max: float = 0.4, mobile=None, progress=None,
+             rtol: float = 1e-2, start_max: float = 0.4, progress=None,
              checkpoint=None, checkpoint_every: int = 10000,
              age_before_loading: bool = False) -> CompressResult:
     """Compress ``sample`` with a horizontal plate at speed ``v`` up to ``max_strain``.
@@ -102,7 +113,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
     Args:
         sample (Sample): free-standing sample, >= 100 grains.
         params (MechanicsParams): model (gravity, tau, dt...).
-        v (float): plate speed [length/time = <d> k / gamma], > 0.
+        v (float): plate speed [<d> / time], > 0.
         max_strain (float): final strain dh/H0 [dimensionless], in (0, 1).
         settle_steps (int): most steps under gravity before the plate starts (when G > 0).
         settle_chunk (int): settling runs in chunks of this many steps and stops once the
@@ -110,15 +121,14 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             creeping under its weight faster than the plate moves would never be loaded).
         creep_tol (float): see ``settle_chunk`` [dimensionless], >= 0 (0: run all
             ``settle_steps``).
-        relax_steps, relax_ftol: relaxation with attraction on and no gravity first
-            [-, force].
+        relax_steps, relax_ftol: relaxation with attraction on and no gravity first, with
+            the drag ``params.relax_drag`` (as the settling) [-, force].
         n_records (int): force records along the loading (>= 20).
         n_chunks (int): Python-level chunks (progress, bulging, snapshots).
         n_frames (int): snapshots kept.
         band (float): half-thickness of the bulging bands [length].
         rtol, start_max: passed to :func:`fit_modulus` (a simulated curve has little noise,
             so the relative tolerance floor sets the linearity test) [dimensionless].
-        mobile ((N,) bool): grains free to move (default all).
         progress: optional callable(done_chunks, n_chunks).
         checkpoint: path of a GSD checkpoint (:class:`gelgrain.io.checkpoint.Checkpoint`):
             the loading is saved at the first chunk end after every ``checkpoint_every``
@@ -151,7 +161,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
     tau = params.tau
     prep_tau = tau if age_before_loading else None
     sim = Simulation(sample.packing, MechanicsParams(**{**params.__dict__, "gravity": 0.0,
-                                                        "tau": prep_tau}), mobile=mobile)
+                                                        "tau": prep_tau}))
     ckpt, restart = open_checkpoint(checkpoint, checkpoint_every, "compress")
 
     def top():
@@ -172,10 +182,10 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             creep = math.inf
             while settled < settle_steps:
                 m = min(settle_chunk, settle_steps - settled)
-                sim.run(m)
+                sim.run(m, drag=params.relax_drag)
                 settled += m
                 h = central()
-                creep = (hc - h) / (m * params.dt)
+                creep = (hc - h) / (m * sim.dt)
                 hc = h
                 if creep < creep_tol * v:
                     break
@@ -190,7 +200,6 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         frames = [sim.packing(test="compress", strain=0.0)]
     else:
         st = restart.state
-        sim.params.tau = tau
         sim.restore_exact(st)
         H0, zp0, step_start = float(st["H0"]), float(st["zp0"]), int(st["step_start"])
         settle_ratio, creep, settled = (float(st["settle_ratio"]), float(st["creep"]),
@@ -200,7 +209,7 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         bs, bl = list(map(float, st["bs"])), list(map(float, st["bl"]))
         frames = frames_from_state(sim, st)
     A0 = sample.area
-    n_total = max(math.ceil(max_strain * H0 / (v * params.dt)), n_records)
+    n_total = max(math.ceil(max_strain * H0 / (v * sim.dt)), n_records)
     rec_every = max(n_total // n_records, 1)
     n_chunks = min(n_chunks, n_total // rec_every)
     recs_per_chunk = (n_total // rec_every) // n_chunks
@@ -215,14 +224,20 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         st.update(frames_to_state(frames))
         ckpt.save(sim.step, sim.packing(test="compress", checkpoint=True), st)
 
+    if restart is None:
+        sim.walls = (plate(zp0, v),)
     if ckpt is not None and restart is None:
         save(0)
     last_save = sim.step
     for c in range(c0, n_chunks):
-        steps = recs_per_chunk * rec_every
-        zp = zp0 - v * params.dt * (sim.step - step_start)
-        rows.append(sim.run(steps, plate_z=zp, plate_v=v, rec_every=rec_every))
-        zp_now = zp - v * params.dt * steps
+        recs = np.empty((recs_per_chunk, 6))
+        for k in range(recs_per_chunk):
+            wf = sim.run(rec_every, record=True)
+            p = sim.walls[0]
+            recs[k] = (sim.step, p.point[2], -sim.wall_force(wf, p), sim.wall_force(wf, None),
+                       (zp0 - p.point[2]) / H0, sim.fmax)
+        rows.append(recs)
+        zp_now = sim.walls[0].point[2]
         x = sim.positions()
         rb = radius_profile(x, sample, -1.0, 2 * band)
         rm = radius_profile(x, sample, 0.5 * zp_now - band, 0.5 * zp_now + band)
@@ -245,6 +260,13 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
         msg = (f"still creeping under gravity at {creep / v:.3g} v after {settled} settling "
                "steps (raise settle_steps or lower the speed): the curve mixes creep and "
                "loading; ")
+    weight = float(np.sum(sim.weight))
+    rate = v / H0
+    pressure = weight / (2.0 * A0) if weight > 0 else float(np.max(stress, initial=0.0))
+    inertial = inertial_number(rate, pressure, float(np.mean(sim.state.density)))
+    if inertial > 1e-3:
+        msg += (f"not quasi-static: inertial number I = {inertial:.3g} > 1e-3 (lower the "
+                "speed); ")
     if curve.collapsed:
         msg += "collapsed: the plate force never rose above the noise"
     else:
@@ -257,13 +279,15 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             "age_before_loading": age_before_loading,
             "settle_steps": settle_steps, "settled_steps": settled, "creep_speed": creep,
             "creep_tol": creep_tol, "relax_steps": relax_steps, "rtol": rtol,
-            "n": sample.n, "sample": sample.info, "steps": n_total}
+            "n": sample.n, "sample": sample.info, "steps": n_total, "dt": sim.dt,
+            "t_contact": sim.t_contact, "g": sim.g, "strain_rate": rate,
+            "pressure": pressure, "inertial_number": inertial}
     result = CompressResult(strain=strain, stress=stress, plate_force=rec[:, 2],
                             floor_force=rec[:, 3], curve=curve, fit=fit,
                             E=fit.E if fit is not None else math.nan, H0=H0, A0=A0,
                             settle_ratio=settle_ratio, bulge_strain=np.asarray(bs),
-                            bulge=np.asarray(bl), weight=float(np.sum(sim.weight)),
-                              frames=frames, params=info, message=msg, creep_speed=creep)
+                            bulge=np.asarray(bl), weight=weight, frames=frames, params=info,
+                            message=msg, creep_speed=creep, inertial_number=inertial)
     if ckpt is not None:
         ckpt.clear()
     return result

@@ -1,9 +1,12 @@
 """Shear test, the paper's figure 3b: a block between two side plates that tilt.
 
 The side plates are the planes x = x_l + g z and x = x_r + g z (hinged on the floor, tilting to
-shear strain g = tan(theta)); the grains within ``grip`` of a plate at the start are gripped
-(they follow the affine simple shear, no slip), the others move by the forces. The strain grows
-at a constant rate to ``max_strain`` (default 0.15, the paper's largest).
+shear strain g = tan(theta)), frictional walls of the granular engine as the floor
+(:func:`gelgrain.mechanics.walls.side_plates`): they start at the sample's outer faces, hold it
+while it relaxes (gravity on when G > 0) and then tilt. The engine's walls translate but do not
+turn, so the plates are set to the strain of the moment between short chunks of steps (the top
+of a plate moves at most ``max_jump`` diameters per chunk). The strain grows at a constant rate
+to ``max_strain`` (default 0.15, the paper's largest).
 
 Failure: the coated network is labelled by its active bonds (connected components, scipy) before
 and after; the sample fails when its largest cluster of coated grains drops below ``fail`` (0.5)
@@ -12,6 +15,7 @@ of its initial size. The fraction of the initial coated bonds that are lost is r
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +24,8 @@ from scipy.sparse.csgraph import connected_components
 
 from .._validate import check_real
 from .samples import MIN_GRAINS, Sample
-from .simulation import MechanicsParams, Simulation
+from .simulation import MechanicsParams, Simulation, inertial_number
+from .walls import side_plates
 
 __all__ = ["ShearResult", "largest_cluster", "shear"]
 
@@ -45,7 +50,7 @@ class ShearResult:
         largest ((T,) int): largest coated cluster [grains]; bonds ((T,) int) active bonds.
         bonds_lost (float): fraction of the initial coated bonds not active at the end.
         failed (bool): the largest cluster fell below ``fail`` of its initial size.
-        frames (list of Packing), params (dict).
+        frames (list of Packing), params (dict: ``dt``, ``steps``, ``inertial_number``).
     """
 
     strain: np.ndarray
@@ -58,8 +63,9 @@ class ShearResult:
 
 
 def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: float = 0.15,
-          rate: float = 1e-4, grip: float = 1.0, fail: float = 0.5, relax_steps: int = 5000,
-          relax_ftol: float = 1e-5, n_records: int = 15, progress=None) -> ShearResult:
+          rate: float = 2e-5, fail: float = 0.5, relax_steps: int = 5000,
+          relax_ftol: float = 1e-5, n_records: int = 15, max_jump: float = 0.005,
+          progress=None) -> ShearResult:
     """Shear ``sample`` between two tilting side plates.
 
     Args:
@@ -67,10 +73,12 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
         params (MechanicsParams): model.
         max_strain (float): final shear strain tan(theta) [dimensionless], in (0, 1).
         rate (float): shear rate dg/dt [1/time], > 0.
-        grip (float): grains with centres within this distance of a plate are gripped [length].
         fail (float): failure threshold on largest cluster / initial [dimensionless].
-        relax_steps, relax_ftol: relaxation before the test (gravity on when G > 0).
+        relax_steps, relax_ftol: relaxation before the test between the upright plates
+            (gravity on when G > 0, the drag ``params.relax_drag``).
         n_records (int): cluster/bond records.
+        max_jump (float): the most a plate's top moves between two settings of its tilt
+            [length], > 0.
         progress: optional callable(done, n_records).
     """
     params = params or MechanicsParams()
@@ -79,25 +87,36 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     max_strain = check_real(max_strain, "max_strain", low=0.0, high=1.0, low_open=True,
                             high_open=True)
     rate = check_real(rate, "rate", low=0.0, low_open=True)
-    grip = check_real(grip, "grip", low=0.0)
+    max_jump = check_real(max_jump, "max_jump", low=0.0, low_open=True)
     pk = sample.packing
     x = pk.unwrapped_positions
     xl = float(np.min(x[:, 0] - 0.5 * pk.diameters))
     xr = float(np.max(x[:, 0] + 0.5 * pk.diameters))
-    mobile = (x[:, 0] - xl > grip + 0.5) & (xr - x[:, 0] > grip + 0.5)
-    sim = Simulation(pk, params, mobile=mobile)
+    height = float(np.max(x[:, 2] + 0.5 * pk.diameters))
+    sim = Simulation(pk, MechanicsParams(**{**params.__dict__, "tau": None}))
+    sim.walls = side_plates(xl, xr, 0.0)
     sim.relax(relax_ftol, relax_steps)
+    if params.tau is not None:  # prepared with the lifetime on, as before the loading
+        sim.start_bond_lifetime(params.tau)
     coated = pk.coated
     b0 = sim.active_bonds()
     l0 = largest_cluster(sim.n, b0, coated)
-    n_total = max(round(max_strain / (rate * params.dt)), n_records)
+    n_total = max(round(max_strain / (rate * sim.dt)), n_records)
     per = max(n_total // n_records, 1)
+    total = per * n_records  # the strain grows by max_strain / total per step
+    # steps between two settings of the tilt: the top of a plate moves by at most max_jump
+    sub = max(1, min(per, math.floor(max_jump / (rate * sim.dt * height))))
     strain, largest, bonds = [0.0], [l0], [len(b0)]
     frames = [sim.packing(test="shear", strain=0.0)]
-    g = 0.0
+    done = 0
     for k in range(n_records):
-        sim.run(per, shear=(xl, xr, g, rate))
-        g += rate * params.dt * per
+        for s0 in range(0, per, sub):
+            m = min(sub, per - s0)
+            # the tilt at the middle of the chunk (the plates' mean position over it)
+            sim.walls = side_plates(xl, xr, max_strain * (done + 0.5 * m) / total)
+            sim.run(m)
+            done += m
+        g = max_strain * done / total
         b = sim.active_bonds()
         strain.append(g)
         largest.append(largest_cluster(sim.n, b, coated))
@@ -110,9 +129,15 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     key1 = set(map(tuple, b1.tolist()))
     lost = 1.0 - len(key0 & key1) / len(key0) if key0 else float("nan")
     failed = bool(l0 > 0 and largest[-1] < fail * l0)
-    info = {"params": params.as_dict(), "max_strain": max_strain, "rate": rate, "grip": grip,
-            "fail": fail, "n": sample.n, "n_gripped": int((~mobile).sum()),
-            "sample": sample.info}
+    weight = float(np.sum(sim.weight))
+    area = (xr - xl) * float(np.ptp(x[:, 1]) + 1.0)
+    pressure = weight / (2.0 * area)
+    info = {"params": params.as_dict(), "max_strain": max_strain, "rate": rate,
+            "fail": fail, "n": sample.n, "max_jump": max_jump, "steps_per_tilt": sub,
+            "sample": sample.info, "dt": sim.dt, "t_contact": sim.t_contact, "g": sim.g,
+            "steps": per * n_records, "pressure": pressure,
+            "inertial_number": inertial_number(rate, pressure,
+                                               float(np.mean(sim.state.density)))}
     return ShearResult(strain=np.asarray(strain), largest=np.asarray(largest),
                        bonds=np.asarray(bonds), bonds_lost=float(lost), failed=failed,
                        frames=frames, params=info)

@@ -1,8 +1,22 @@
-"""Driver of the overdamped free-standing-sample dynamics (walls, gravity, bond lifetime).
+"""Driver of the simulated laboratory tests on the frictional granular engine.
 
-:class:`Simulation` keeps the state between chunks of steps (positions, Verlet list, per-entry
-bond states, step counter) and calls :func:`gelgrain._kernels.mechanics.run_chunk`, so a whole
-chunk runs inside numba; Python only loops over chunks (progress bars, recording, checkpoints).
+:class:`Simulation` holds a :class:`gelgrain.granular.GranularState` (grains with rotations,
+their contact, rolling, wall and bond history) and advances it with
+:func:`gelgrain.granular.run` (velocity Verlet, Hooke contacts with Coulomb friction and
+rolling resistance, the coated pairs' well, walls): the floor z = 0 and the plates are
+frictional :class:`~gelgrain.granular.Wall` planes. Python loops over chunks only (records,
+moving the tilting plates, checkpoints).
+
+Units (reduced): length <d> (mean diameter 1), stiffness k_n = ``k`` = 1 [force / length],
+mass rho_u <d>^3 (the uncoated sand's density is 1; another species' density is its ratio to
+it), time sqrt(rho_u <d>^3 / k_n). Gravity is set by the dimensionless
+G = m g / (k_att (r_c - 1) <d>) of a grain of mean mass (:func:`gravity_acceleration`), so the
+cohesion-to-weight ratio of the overdamped model is kept.
+
+Defaults: the repose-calibrated friction (:data:`gelgrain.granular.DEFAULT_MU`,
+``DEFAULT_MU_ROLL`` and the rough floor's ``FLOOR_MU``, ``FLOOR_MU_ROLL``), scaled by
+``friction`` (0: frictionless grains and walls), restitution 0.5, the time step a fifteenth of
+the shortest binary contact time.
 """
 
 from __future__ import annotations
@@ -12,39 +26,69 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._config import FORCE_CHUNKS, get_num_threads, num_threads
-from .._kernels import mechanics as _km
-from .._kernels.cells import build_list, shift_table
+from .._config import get_num_threads, num_threads
 from .._validate import check_int, check_real
-from ..errors import raise_for_status
+from ..granular import (
+    DEFAULT_GAMMA_ROLL,
+    DEFAULT_K_ROLL,
+    DEFAULT_MU,
+    DEFAULT_MU_ROLL,
+    FLOOR_MU,
+    FLOOR_MU_ROLL,
+    PARAM_NAMES,
+    GranularState,
+    HookeHistory,
+    Wall,
+    bond_well_pairs,
+    kinetic_energy,
+)
+from ..granular import run as granular_run
 from ..packing import Packing
-from ..potentials import Harmonic
-from .walls import grain_weights
+from .walls import max_attractive_force
 
-__all__ = ["MechanicsParams", "Simulation"]
+__all__ = ["MechanicsParams", "Simulation", "gravity_acceleration", "inertial_number"]
 
-SERIAL_BELOW = 4000  # samples with fewer grains run on one thread
+SERIAL_BELOW = 4000  # samples with fewer grains run on one thread (start-up costs more)
+# the time step as a fraction of the shortest undamped binary contact time (the engine refuses
+# more than a tenth)
+DT_FRACTION = 1.0 / 15.0
+_KA = PARAM_NAMES.index("k_att")
+_RC = PARAM_NAMES.index("r_c")
+# the old overdamped names of the pair overrides, as HookeHistory spells them
+_PAIR_KEYS = {"k": "kn", "rc": "r_c"}
 
 
 @dataclass
 class MechanicsParams:
-    """Model and integration parameters of the simulated tests.
+    """Model and integration parameters of the simulated tests (units: module doc).
 
     Attributes:
-        k (float): repulsive stiffness [energy/length^2] (1: the unit).
-        k_att (float): coated well stiffness [energy/length^2] (paper: 0.1).
-        rc (float): well range as a multiple of s [dimensionless] (paper: 1.05).
-        k_wall (float): wall stiffness [energy/length^2].
-        gravity (float): G = weight of a mean grain / k_att (r_c - 1) <d> [dimensionless]
-            (see :mod:`gelgrain.mechanics.walls`).
-        tau (float or None): bond lifetime [time = gamma/k]; None: bonds never break while in
-            the well (the paper's model).
-        dt (float): Euler time step [time]; stable for dt < ~2 gamma / (z k) (0.1 is safe for
-            k = k_wall = 1).
-        gamma (float): drag [force time / length].
+        k (float): normal contact stiffness k_n [force / length] (1: the unit).
+        k_att (float): stiffness of the coated pairs' well [force / length] (paper: 0.1).
+        rc (float): reach of the well as a multiple of s = (d_i + d_j)/2 (paper: 1.05).
+        k_wall (float): normal stiffness of the floor and plates [force / length].
+        gravity (float): G = weight of a grain of mean mass / k_att (r_c - 1) <d>
+            [dimensionless].
+        tau (float or None): bond lifetime [time] (HookeHistory's ``bond_lifetime``); None:
+            a coated pair attracts whenever s <= r < r_c s (the paper's rule).
+        dt (float or None): velocity Verlet time step [time]; None: a fifteenth of the
+            shortest undamped binary contact time pi sqrt(m_eff / k) of the sample.
+        gamma (float): background drag rate [1 / time] during the tests (force -m gamma v;
+            0: none, the contacts' damping alone).
+        relax_drag (float): drag rate [1 / time] while a sample is prepared (relaxed and
+            settled), which brings it to rest sooner.
+        restitution (float): normal coefficient of restitution of the contacts, in (0, 1].
+        mu, mu_roll (float): sliding friction and rolling resistance of the grains (the
+            repose calibration), times ``friction``.
+        k_roll, gamma_roll (float): rolling spring [force / length] and dashpot
+            [force time / length] (LAMMPS ``rolling sds``).
+        floor_mu, floor_mu_roll (float): of the floor and plates, times ``friction``.
+        friction (float): factor on mu, mu_roll, floor_mu, floor_mu_roll (0: frictionless).
+        density (dict or None): {type name: density} [rho_u]; None: 1 for every type.
         skin (float): Verlet skin [length].
-        seed (int): seed of the bond-breaking random numbers.
-        pair_params (dict): per type-pair overrides passed to :class:`Harmonic`.
+        seed (int): seed of the bond-breaking draws.
+        pair_params (dict): {(type_a, type_b): {name: value}} overrides of the contact model
+            (HookeHistory's names, or the old ``k`` and ``rc``).
     """
 
     k: float = 1.0
@@ -53,8 +97,18 @@ class MechanicsParams:
     k_wall: float = 1.0
     gravity: float = 0.05
     tau: float | None = None
-    dt: float = 0.1
-    gamma: float = 1.0
+    dt: float | None = None
+    gamma: float = 0.0
+    relax_drag: float = 0.05
+    restitution: float = 0.5
+    mu: float = DEFAULT_MU
+    mu_roll: float = DEFAULT_MU_ROLL
+    k_roll: float = DEFAULT_K_ROLL
+    gamma_roll: float = DEFAULT_GAMMA_ROLL
+    floor_mu: float = FLOOR_MU
+    floor_mu_roll: float = FLOOR_MU_ROLL
+    friction: float = 1.0
+    density: dict | None = None
     skin: float = 0.3
     seed: int = 0
     pair_params: dict | None = None
@@ -67,238 +121,285 @@ class MechanicsParams:
         self.gravity = check_real(self.gravity, "gravity", low=0.0)
         if self.tau is not None:
             self.tau = check_real(self.tau, "tau", low=0.0, low_open=True)
-        self.dt = check_real(self.dt, "dt", low=0.0, low_open=True)
-        self.gamma = check_real(self.gamma, "gamma", low=0.0, low_open=True)
+        if self.dt is not None:
+            self.dt = check_real(self.dt, "dt", low=0.0, low_open=True)
+        self.gamma = check_real(self.gamma, "gamma", low=0.0)
+        self.relax_drag = check_real(self.relax_drag, "relax_drag", low=0.0)
+        self.restitution = check_real(self.restitution, "restitution", low=0.0, high=1.0,
+                                      low_open=True)
+        for name in ("mu", "mu_roll", "k_roll", "gamma_roll", "floor_mu", "floor_mu_roll",
+                     "friction"):
+            setattr(self, name, check_real(getattr(self, name), name, low=0.0))
+        if self.density is not None:
+            self.density = {str(t): check_real(v, f"density[{t!r}]", low=0.0, low_open=True)
+                            for t, v in dict(self.density).items()}
         self.skin = check_real(self.skin, "skin", low=0.0, low_open=True)
         self.seed = check_int(self.seed, "seed", low=0)
 
-    def potential(self) -> Harmonic:
-        """The pair interaction."""
-        return Harmonic(k=self.k, k_att=self.k_att, rc=self.rc,
-                        pair_params=dict(self.pair_params or {}))
+    def model(self, types, bond_lifetime=None) -> HookeHistory:
+        """The contact model for the grain types ``types``: the well on the coated pair."""
+        f = self.friction
+        over = {}
+        if "coated" in types:
+            over[("coated", "coated")] = {"k_att": self.k_att, "r_c": self.rc}
+        for (a, b), val in (self.pair_params or {}).items():
+            v = {_PAIR_KEYS.get(k, k): x for k, x in dict(val).items()}
+            for name in ("mu", "mu_roll"):
+                if name in v:
+                    v[name] = f * v[name]
+            key = (a, b) if (a, b) in over or (b, a) not in over else (b, a)
+            over[key] = {**over.get(key, {}), **v}
+        return HookeHistory(kn=self.k, restitution=self.restitution, mu=f * self.mu,
+                            mu_roll=f * self.mu_roll, k_roll=self.k_roll,
+                            gamma_roll=self.gamma_roll, pair_params=over,
+                            floor_params={"kn": self.k_wall, "mu": f * self.floor_mu,
+                                          "mu_roll": f * self.floor_mu_roll},
+                            bond_lifetime=bond_lifetime)
+
+    def densities(self, types) -> np.ndarray:
+        """Density per type [rho_u] (1 where not given)."""
+        d = self.density or {}
+        bad = sorted(set(d) - set(types))
+        if bad:
+            raise ValueError(f"density: type(s) {bad} are not among the sample's {list(types)}")
+        return np.array([float(d.get(t, 1.0)) for t in types])
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
         d["pair_params"] = {f"{a}-{b}": v for (a, b), v in (self.pair_params or {}).items()}
+        d["density"] = dict(self.density) if self.density is not None else None
         return d
 
 
+def gravity_acceleration(G: float, k_att: float, rc: float, mean_mass: float) -> float:
+    """g [length / time^2] for which a grain of mass ``mean_mass`` weighs G k_att (r_c - 1)
+    <d> (<d> = 1)."""
+    G = check_real(G, "gravity", low=0.0)
+    fa = max_attractive_force(k_att, rc)
+    if G > 0 and fa <= 0:
+        raise ValueError(f"gravity: G = {G} needs an attraction (k_att (rc - 1) = {fa}); "
+                         "expected k_att > 0 and rc > 1")
+    return G * fa / mean_mass
+
+
+def inertial_number(rate: float, pressure: float, density: float = 1.0,
+                    d: float = 1.0) -> float:
+    """I = gdot <d> sqrt(rho / P) of a loading at strain rate ``rate`` [1 / time] under the
+    pressure ``pressure`` [force / length^2] (GDR MiDi, Eur. Phys. J. E 14, 341 (2004));
+    quasi-static below about 1e-3. Infinite without pressure."""
+    if pressure <= 0:
+        return math.inf
+    return float(rate * d * math.sqrt(density / pressure))
+
+
+def _time_step(state: GranularState, prm: MechanicsParams) -> tuple[float, float]:
+    """(dt, t_c): the shortest undamped contact time pi sqrt(m_eff / k) of two of the lightest
+    grains (the stiffest pair term) and of one on a wall, and the step ``prm.dt`` or
+    DT_FRACTION of it."""
+    m = float(np.min(state.masses))
+    kmax = max([prm.k, prm.k_att]
+               + [float(v.get("k", v.get("kn", 0.0))) for v in (prm.pair_params or {}).values()])
+    tc = min(math.pi * math.sqrt(0.5 * m / kmax), math.pi * math.sqrt(m / prm.k_wall))
+    return (prm.dt if prm.dt is not None else DT_FRACTION * tc), tc
+
+
 class Simulation:
-    """Overdamped dynamics of a free-standing sample on the floor z = 0.
+    """A free-standing sample on the frictional floor z = 0, driven by the granular engine.
 
     Args:
-        packing (Packing): the sample in a box large enough that nothing interacts across it.
-        params (MechanicsParams): model and integration parameters.
-        mobile ((N,) bool): grains that move by the forces (default all); the others follow the
-            shear plates' affine motion.
+        packing (Packing): the sample in a box large enough that nothing interacts across it
+            in x and y (and tall enough above it: the box is not periodic in z).
+        params (MechanicsParams): model and integration parameters; gravity acts from the
+            start (``set_gravity`` switches it), the bond lifetime ``params.tau`` too
+            (``start_bond_lifetime`` switches it on later).
     """
 
-    def __init__(self, packing: Packing, params: MechanicsParams | None = None, mobile=None):
+    def __init__(self, packing: Packing, params: MechanicsParams | None = None):
         self.params = params or MechanicsParams()
         prm = self.params
         self.types = packing.types
         self.metadata = dict(packing.metadata)
         self.box = packing.box
-        self.h = packing.box.to_matrix()
-        self.pos = packing.unwrapped_positions.copy()
-        self.images = np.zeros((packing.n, 3), np.int64)
-        self.diam = packing.diameters.copy()
-        self.typeid = packing.typeid.copy()
-        self.kmat, self.kamat, self.rcmat = prm.potential().matrices(packing.types)
-        self.factor = float(max(1.0, np.max(np.where(self.kamat > 0, self.rcmat, 1.0))))
-        self.weight = grain_weights(self.diam, prm.gravity, prm.k_att, prm.rc) \
-            if prm.gravity > 0 else np.zeros(packing.n)
-        self.mobile = np.ones(packing.n, np.bool_) if mobile is None else \
-            np.asarray(mobile, np.bool_).copy()
-        self.step = 0
-        self.rebuilds = 0
-        self.fmax = math.inf
-        self._wrap_build()
-        self.bond = _km.init_bonds(self.pos, self.diam, self.typeid, self.kamat, self.rcmat,
-                                   self.start, self.nbr, self.code, shift_table(self.h))
+        self.state = GranularState.from_packing(packing, density=prm.densities(packing.types))
+        self.diam = self.state.diameters
+        self.typeid = self.state.typeid
+        self.dt, self.t_contact = _time_step(self.state, prm)
+        self.mean_mass = float(np.mean(self.state.masses))
+        self.tau = prm.tau
+        self.G = prm.gravity
+        self.g = gravity_acceleration(prm.gravity, prm.k_att, prm.rc, self.mean_mass)
+        self.drag = prm.gamma
+        self.walls: tuple = ()
+        self._models = {}
 
     # ------------------------------------------------------------------ state
     @property
     def n(self) -> int:
-        return int(self.pos.shape[0])
-
-    def _wrap_build(self):
-        from .._kernels.box import wrap_positions
-
-        wrap_positions(self.pos, self.images, self.h)
-        start, nbr, code, status = build_list(self.pos, self.diam, self.h, self.factor,
-                                              self.params.skin, True)
-        raise_for_status(status, "mechanics")
-        self.start, self.nbr, self.code = start, nbr, code
-        self.ref = self.pos.copy()
-
-    def set_gravity(self, gravity: float) -> None:
-        """Switch gravity to the dimensionless strength ``gravity`` (see MechanicsParams)."""
-        self.params.gravity = check_real(gravity, "gravity", low=0.0)
-        self.weight = grain_weights(self.diam, self.params.gravity, self.params.k_att,
-                                    self.params.rc) if gravity > 0 else np.zeros(self.n)
-
-    def start_bond_lifetime(self, tau: float) -> None:
-        """Switch the finite bond lifetime ``tau`` [time] on now: every coated pair in the
-        well becomes bonded (:func:`gelgrain._kernels.mechanics.init_bonds`) and breaks at
-        rate 1/tau from here on."""
-        self.params.tau = check_real(tau, "tau", low=0.0, low_open=True)
-        self.bond = _km.init_bonds(self.pos, self.diam, self.typeid, self.kamat, self.rcmat,
-                                   self.start, self.nbr, self.code, shift_table(self.h))
+        return self.state.n
 
     @property
-    def use_bonds(self) -> bool:
-        return self.params.tau is not None
+    def step(self) -> int:
+        return self.state.step
+
+    @property
+    def weight(self) -> np.ndarray:
+        """Weight of every grain [force] (0 without gravity)."""
+        return self.state.masses * self.g
+
+    def model(self) -> HookeHistory:
+        """The contact model now (with the bond lifetime once it acts)."""
+        key = self.tau
+        if key not in self._models:
+            self._models[key] = self.params.model(self.types, bond_lifetime=self.tau)
+        return self._models[key]
+
+    def set_gravity(self, G: float) -> None:
+        """Switch gravity to the dimensionless strength ``G`` (see MechanicsParams)."""
+        self.G = check_real(G, "gravity", low=0.0)
+        self.g = gravity_acceleration(self.G, self.params.k_att, self.params.rc,
+                                      self.mean_mass)
+
+    def start_bond_lifetime(self, tau: float) -> None:
+        """Switch the bond lifetime ``tau`` [time] on now: every coated pair within the well
+        becomes bonded and breaks at rate 1/tau from here on (while stretched)."""
+        self.tau = check_real(tau, "tau", low=0.0, low_open=True)
+        if self.state._engine is None:
+            self.run(0)
+        self.state = bond_well_pairs(self.state, self.model())
 
     def positions(self) -> np.ndarray:
         """Unwrapped positions (N, 3) [length]."""
-        return self.box.unwrap(self.pos, self.images)
+        return self.state.unwrapped_positions()
 
     def packing(self, **metadata) -> Packing:
         """The current configuration as a Packing (metadata updated with ``metadata``)."""
         md = dict(self.metadata)
         md.update(metadata)
-        md["step"] = self.step
-        return Packing(self.box, self.pos.copy(), self.diam.copy(), self.typeid.copy(),
-                       self.types, self.images.copy(), md)
+        md["step"] = int(self.step)
+        st = self.state
+        return Packing(self.box, st.positions.copy(), st.diameters.copy(), st.typeid.copy(),
+                       self.types, st.images.copy(), md)
 
-    def num_bonds(self) -> int:
-        """Active coated bonds (pairs in the well, and bonded when tau is set)."""
-        return int(_km.count_bonds(self.pos, self.diam, self.typeid, self.kamat, self.rcmat,
-                                   self.start, self.nbr, self.code, shift_table(self.h),
-                                   self.bond, self.use_bonds))
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy [energy]."""
+        return float(sum(kinetic_energy(self.state)))
 
     def active_bonds(self) -> np.ndarray:
-        """(M, 2) int64 coated pairs i < j that attract now (in the well and, with tau, bonded)."""
-        i = np.repeat(np.arange(self.n), np.diff(self.start))
-        j = self.nbr
-        t = shift_table(self.h)
-        vec = self.pos[j] + t[self.code.astype(np.int64)] - self.pos[i]
-        r = np.sqrt(np.sum(vec * vec, axis=1))
-        si, sj = self.typeid[i], self.typeid[j]
-        s = 0.5 * (self.diam[i] + self.diam[j])
-        sel = (i < j) & (self.kamat[si, sj] > 0) & (r < self.rcmat[si, sj] * s)
-        if self.use_bonds:
-            sel &= self.bond == 1
-        return np.stack([i[sel], j[sel]], axis=1).astype(np.int64)
+        """(M, 2) int64 pairs i < j of types with a well that attract now: within r_c s
+        and, with a bond lifetime, bonded."""
+        if self.tau is not None and self.state._engine is not None:
+            return self.state.bonds().astype(np.int64)
+        from scipy.spatial import cKDTree
 
-    def bonded_pairs(self) -> np.ndarray:
-        """(M, 2) int64 pairs i < j whose bond state is 1 (for checkpoints)."""
-        i = np.repeat(np.arange(self.n), np.diff(self.start))
-        sel = (self.bond == 1) & (i < self.nbr)
-        return np.stack([i[sel], self.nbr[sel]], axis=1).astype(np.int64)
+        pair, _ = self.model().tables(self.types, self.state.type_masses())
+        if not np.any(pair[:, _KA] > 0):
+            return np.empty((0, 2), np.int64)
+        x = self.positions()
+        reach = float(np.max(pair[:, _RC])) * float(np.max(self.diam))
+        ij = cKDTree(x).query_pairs(reach, output_type="ndarray").astype(np.int64)
+        i, j = ij[:, 0], ij[:, 1]
+        q = self.typeid[i] * len(self.types) + self.typeid[j]
+        r = np.linalg.norm(x[j] - x[i], axis=1)
+        sel = (pair[q, _KA] > 0) & (r < pair[q, _RC] * 0.5 * (self.diam[i] + self.diam[j]))
+        out = np.sort(ij[sel], axis=1)
+        return out[np.lexsort((out[:, 1], out[:, 0]))]
 
-    def set_bonded_pairs(self, pairs) -> None:
-        """Restore bond states from :meth:`bonded_pairs` output (other entries set to 0)."""
-        pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-        i = np.repeat(np.arange(self.n), np.diff(self.start))
-        key = np.minimum(i, self.nbr) * self.n + np.maximum(i, self.nbr)
-        want = pairs[:, 0] * self.n + pairs[:, 1]
-        self.bond = np.isin(key, want).astype(np.int8)
-
-    def state(self) -> dict:
-        """JSON/array state for :class:`gelgrain.io.checkpoint.Checkpoint`."""
-        return {"sim_step": self.step, "bonded": self.bonded_pairs(),
-                "mobile": self.mobile.astype(np.int64)}
-
-    def restore(self, packing: Packing, state: dict) -> None:
-        """Continue from a checkpointed packing and :meth:`state`."""
-        self.pos = packing.positions.copy()
-        self.images = packing.images.copy()
-        self.step = int(state["sim_step"])
-        self.mobile = np.asarray(state["mobile"]).astype(np.bool_)
-        self._wrap_build()
-        self.set_bonded_pairs(state["bonded"])
-
-    def exact_state(self) -> dict:
-        """Everything :meth:`run` depends on, bit for bit (for checkpoints that resume to the
-        identical trajectory): wrapped positions, images, the Verlet list and its reference
-        positions, bond states, mobility, step and counters."""
-        return {"sim_step": int(self.step), "sim_rebuilds": int(self.rebuilds),
-                "sim_fmax": float(self.fmax), "sim_gravity": float(self.params.gravity),
-                "pos": self.pos.copy(), "images": self.images.copy(), "ref": self.ref.copy(),
-                "start": self.start.copy(), "nbr": self.nbr.copy(),
-                "code": self.code.astype(np.int64), "bond": self.bond.astype(np.int64),
-                "mobile": self.mobile.astype(np.int64)}
-
-    def restore_exact(self, state: dict) -> None:
-        """Continue from :meth:`exact_state` output (the same sample and parameters)."""
-        pos = np.asarray(state["pos"], np.float64)
-        if pos.shape != self.pos.shape:
-            raise ValueError(f"state: positions of shape {pos.shape}; expected {self.pos.shape} "
-                             "(a checkpoint of another sample)")
-        self.pos = np.ascontiguousarray(pos)
-        self.images = np.ascontiguousarray(np.asarray(state["images"], np.int64))
-        self.ref = np.ascontiguousarray(np.asarray(state["ref"], np.float64))
-        self.start = np.ascontiguousarray(np.asarray(state["start"], self.start.dtype))
-        self.nbr = np.ascontiguousarray(np.asarray(state["nbr"], self.nbr.dtype))
-        self.code = np.ascontiguousarray(np.asarray(state["code"], self.code.dtype))
-        self.bond = np.ascontiguousarray(np.asarray(state["bond"], np.int8))
-        self.mobile = np.asarray(state["mobile"]).astype(np.bool_)
-        self.step = int(state["sim_step"])
-        self.rebuilds = int(state["sim_rebuilds"])
-        self.fmax = float(state["sim_fmax"])
-        self.set_gravity(float(state["sim_gravity"]))
+    def num_bonds(self) -> int:
+        return int(self.active_bonds().shape[0])
 
     # ------------------------------------------------------------------ dynamics
-    def run(self, n_steps: int, *, plate_z=None, plate_v: float = 0.0, shear=None,
-            rec_every: int = 0) -> np.ndarray:
-        """Advance ``n_steps`` steps.
-
-        Args:
-            n_steps (int): number of Euler steps.
-            plate_z (float or None): top plate height at the first step [length]; None: no plate.
-            plate_v (float): plate speed (downwards positive) [length/time].
-            shear (tuple or None): ``(x_left, x_right, g0, gdot)``: side plates at
-                x = x_l + g z, x_r + g z with strain g = g0 + gdot t [length, length,
-                dimensionless, 1/time].
-            rec_every (int): record a row every this many steps (0: none).
+    def run(self, n_steps: int, *, record: bool = False, drag: float | None = None):
+        """Advance ``n_steps`` steps with the current walls (moving plates move) and gravity.
 
         Returns:
-            (rows, 6) array: step, plate height, plate force, floor force, shear strain,
-            max |F| on mobile grains [-, length, force, force, -, force].
+            with ``record``: the wall force on every grain at the last step (N, 3) [force];
+            else None.
         """
         n_steps = check_int(n_steps, "n_steps", low=0)
-        prm = self.params
-        nrec = n_steps // rec_every if rec_every > 0 else 0
-        rec = np.zeros((max(nrec, 1), 6))
-        use_plate = plate_z is not None
-        use_side = shear is not None
-        xl, xr, g0, gdot = shear if use_side else (0.0, 0.0, 0.0, 0.0)
-        p_break = prm.dt / prm.tau if prm.tau is not None else 0.0
-        # small samples: thread start-up per step costs more than it saves
-        nthr = 1 if self.n < SERIAL_BELOW else get_num_threads()
-        with num_threads(nthr):
-            out = self._run(n_steps, use_plate, plate_z, plate_v, use_side, xl, xr, g0, gdot,
-                            p_break, rec_every, rec)
-        self.start, self.nbr, self.code, self.bond, reb, status, fmax = out
-        self.rebuilds += reb
-        self.step += n_steps
-        self.fmax = float(fmax)
-        raise_for_status(status, "mechanics")
-        return rec[:nrec]
+        # the result is the same on any number of threads (the force chunks are fixed)
+        with num_threads(1 if self.n < SERIAL_BELOW else get_num_threads()):
+            self.state = granular_run(self.state, self.model(), self.dt, n_steps,
+                                      gravity=(0.0, 0.0, -self.g), floor=0.0,
+                                      walls=self.walls, skin=self.params.skin,
+                                      drag=self.drag if drag is None else drag,
+                                      record=record, seed=self.params.seed)
+        self.walls = self.state.walls
+        if record:
+            return self.state.last_pair_forces[2]
+        return None
 
-    def _run(self, n_steps, use_plate, plate_z, plate_v, use_side, xl, xr, g0, gdot, p_break,
-             rec_every, rec):
-        prm = self.params
-        return _km.run_chunk(
-            self.pos, self.images, self.diam, self.typeid, self.kmat, self.kamat, self.rcmat,
-            self.h, self.factor, prm.skin, self.start, self.nbr, self.code, self.bond, self.ref,
-            self.weight, self.mobile, prm.k_wall, prm.dt, prm.gamma, n_steps, self.step,
-            use_plate, float(plate_z) if use_plate else 0.0, float(plate_v), use_side,
-            float(xl), float(xr), float(g0), float(gdot), self.use_bonds, min(p_break, 1.0),
-            prm.seed, rec_every, rec, FORCE_CHUNKS)
+    def wall_force(self, wall_forces, wall: Wall | None) -> float:
+        """The force along +z that the grains touching ``wall`` (None: the floor z = 0) get
+        from walls, out of the per-grain wall forces ``wall_forces`` (N, 3) of
+        :meth:`run`; a grain touching two walls is refused (the samples are taller)."""
+        z = self.state.positions[:, 2]
+        r = 0.5 * self.diam
+        on_floor = np.abs(z) < r
+        if wall is None:
+            sel = on_floor
+        else:
+            d = (self.state.positions - np.asarray(wall.point)) @ np.asarray(wall.normal)
+            sel = np.abs(d) < r
+            if np.any(sel & on_floor):
+                raise ValueError("a grain touches the floor and a plate at once: the sample is "
+                                 "too thin for the plate's force to be told apart")
+        return float(np.sum(wall_forces[sel, 2]))
 
     def relax(self, ftol: float = 1e-5, max_steps: int = 20000, chunk: int = 500) -> int:
-        """Run (no plate) until max |F| < ``ftol`` or ``max_steps``; return the steps taken."""
+        """Run with the preparation drag ``params.relax_drag`` until the largest force on a
+        grain (gravity, walls and contacts) is below ``ftol`` [force] or ``max_steps``;
+        return the steps taken."""
         done = 0
         while done < max_steps:
             m = min(chunk, max_steps - done)
-            self.run(m)
+            self.run(m, drag=self.params.relax_drag)
             done += m
             if self.fmax < ftol:
                 break
         return done
+
+    @property
+    def fmax(self) -> float:
+        """Largest |F| on a grain at the last step (drag included) [force]."""
+        f = self.state.forces
+        if f is None or f.shape[0] == 0:
+            return math.inf
+        return float(np.sqrt(np.max(np.sum(f * f, axis=1))))
+
+    # ------------------------------------------------------------------ checkpoints
+    def exact_state(self) -> dict:
+        """Everything :meth:`run` depends on, bit for bit (the granular state with its list
+        and histories, the walls, gravity and the lifetime), as JSON data and 1-D / 2-D
+        arrays for :class:`gelgrain.io.checkpoint.Checkpoint`."""
+        plain, arrays = self.state.checkpoint_data()
+        shapes = {k: [list(v.shape), v.dtype.str] for k, v in arrays.items()}
+        out = {"sim_plain": plain, "sim_shapes": shapes, "sim_G": float(self.G),
+               "sim_tau": self.tau, "sim_drag": float(self.drag),
+               "sim_walls": [w.row() for w in self.walls]}
+        for k, v in arrays.items():
+            if v.size:  # GSD holds no empty chunk: the shape is in sim_shapes
+                out[f"gs.{k}"] = v if v.ndim <= 2 else v.reshape(v.shape[0], -1)
+        return out
+
+    def restore_exact(self, state: dict) -> None:
+        """Continue from :meth:`exact_state` output (the same sample and parameters)."""
+        arrays = {}
+        for k, (shape, dtype) in state["sim_shapes"].items():
+            if f"gs.{k}" in state:
+                arrays[k] = np.ascontiguousarray(np.asarray(state[f"gs.{k}"], dtype)
+                                                 .reshape(shape))
+            else:
+                arrays[k] = np.empty(shape, dtype)
+        st = GranularState.from_checkpoint_data(state["sim_plain"], arrays)
+        if st.n != self.n:
+            raise ValueError(f"state: {st.n} grains; expected {self.n} (a checkpoint of "
+                             "another sample)")
+        self.state = st
+        self.set_gravity(float(state["sim_G"]))
+        self.tau = None if state["sim_tau"] is None else float(state["sim_tau"])
+        self.drag = float(state["sim_drag"])
+        self.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:]))
+                           for r in state["sim_walls"])
 
 
 def open_checkpoint(path, every: int, test: str):

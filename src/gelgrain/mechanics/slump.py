@@ -9,12 +9,17 @@ Height measures (the sample stands on z = 0):
 * ``com_height``: twice the mean grain height (the height of a uniform slab with the same centre
   of mass).
 
+The sample is relaxed with attraction on and no gravity (with the preparation drag), then
+released: gravity on, the bond lifetime on from then, the contacts' damping (and the drag
+``params.gamma``, 0 by default) alone dissipating.
+
 Verdict from the final ratio H/H0: ``"keeps shape"`` (>= ``keep``, default 0.9), ``"partial"``
 (>= ``collapse``, default 0.5) or ``"collapsed"``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,11 +31,11 @@ from .simulation import (
     Simulation,
     frames_from_state,
     frames_to_state,
+    gravity_acceleration,
     open_checkpoint,
 )
-from .walls import max_attractive_force
 
-__all__ = ["SlumpResult", "central_height", "gravity_time", "slump", "verdict"]
+__all__ = ["SlumpResult", "central_height", "foot_radius", "gravity_time", "slump", "verdict"]
 
 
 def verdict(ratio: float, keep: float = 0.9, collapse: float = 0.5) -> str:
@@ -40,12 +45,13 @@ def verdict(ratio: float, keep: float = 0.9, collapse: float = 0.5) -> str:
     return "partial" if ratio >= collapse else "collapsed"
 
 
-def gravity_time(params: MechanicsParams) -> float:
-    """Time for a free grain of mean size to sink one diameter, gamma <d> / w [time]."""
-    w = params.gravity * max_attractive_force(params.k_att, params.rc)
-    if w <= 0:
+def gravity_time(params: MechanicsParams, mean_mass: float = math.pi / 6.0) -> float:
+    """Time for a grain to fall one diameter from rest, sqrt(2 <d> / g) [time] (g of a grain
+    of mass ``mean_mass``: the sample's mean; default a grain of diameter 1 and density 1)."""
+    g = gravity_acceleration(params.gravity, params.k_att, params.rc, mean_mass)
+    if g <= 0:
         raise ValueError(f"gravity: G = {params.gravity}; expected G > 0 for a slump test")
-    return params.gamma / w
+    return math.sqrt(2.0 / g)
 
 
 @dataclass
@@ -53,14 +59,16 @@ class SlumpResult:
     """Result of :func:`slump`.
 
     Attributes:
-        time ((T,) float): times [gamma/k] of the records (0 = release).
+        time ((T,) float): times [time] of the records (0 = release).
         height, com_height ((T,) float): central and centre-of-mass heights [length].
         H0 (float): central height at release [length].
         ratio (float): final height / H0 [dimensionless].
         verdict (str): keeps shape / partial / collapsed.
         bonds ((T,) int): active coated bonds.
         frames (list of Packing): snapshots (release first, final last).
-        params (dict): the parameters.
+        params (dict): the parameters (``dt``, ``t_gravity``, the unit of time).
+        spread ((T,) float): outer radius of the grains in the lowest diameter (the foot of
+            the sample or heap) [length].
     """
 
     time: np.ndarray
@@ -72,6 +80,7 @@ class SlumpResult:
     bonds: np.ndarray
     frames: list = field(default_factory=list)
     params: dict = field(default_factory=dict)
+    spread: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def com_ratio(self) -> float:
@@ -88,11 +97,12 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
         sample (Sample): the free-standing sample (>= 100 grains).
         params (MechanicsParams): model; ``gravity`` must be > 0. A bond lifetime
             ``params.tau`` acts from the release (the relaxation keeps bonds permanent).
-        duration (float): length of the run in gravity times (:func:`gravity_time`)
-            [dimensionless], > 0.
+        duration (float): length of the run in free-fall times over one diameter
+            (:func:`gravity_time`) [dimensionless], > 0.
         n_records (int): height records.
         n_frames (int): snapshots kept in ``frames``.
-        relax_steps (int): most relaxation steps before the release.
+        relax_steps (int): most relaxation steps before the release (with the drag
+            ``params.relax_drag``).
         relax_ftol (float): relaxation stops when max |F| < relax_ftol [force].
         keep, collapse (float): verdict thresholds on H/H0.
         progress: optional callable(done_records, n_records).
@@ -110,12 +120,12 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     duration = check_real(duration, "duration", low=0.0, low_open=True)
     n_records = check_int(n_records, "n_records", low=1)
     n_frames = check_int(n_frames, "n_frames", low=1)
-    t_g = gravity_time(params)
     g = params.gravity
     tau = params.tau
     sim = Simulation(sample.packing, MechanicsParams(**{**params.__dict__, "gravity": 0.0,
                                                         "tau": None}))
-    n_total = max(round(duration * t_g / params.dt), n_records)
+    t_g = gravity_time(params, sim.mean_mass)
+    n_total = max(round(duration * t_g / sim.dt), n_records)
     per = max(n_total // n_records, 1)
     frame_every = max(n_records // n_frames, 1)
     ckpt, restart = open_checkpoint(checkpoint, checkpoint_every, "slump")
@@ -123,23 +133,22 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     def measure():
         x = sim.positions()
         return central_height(x, sim.diam, sample), 2.0 * float(np.mean(x[:, 2])), \
-            sim.num_bonds()
+            sim.num_bonds(), foot_radius(x, sim.diam)
 
     if restart is None:
         sim.relax(relax_ftol, relax_steps)
         sim.set_gravity(g)
         if tau is not None:  # prepared with permanent bonds; the lifetime acts from release
             sim.start_bond_lifetime(tau)
-        t, hc, hm, nb = [0.0], [], [], []
-        a, b, c = measure()
-        hc.append(a), hm.append(b), nb.append(c)
+        t, hc, hm, nb, sp = [0.0], [], [], [], []
+        a, b, c, e = measure()
+        hc.append(a), hm.append(b), nb.append(c), sp.append(e)
         frames = [sim.packing(test="slump", time=0.0)]
         k0 = 0
     else:
         st = restart.state
-        sim.params.tau = tau
         sim.restore_exact(st)
-        t, hc, hm = (list(map(float, st[key])) for key in ("t", "hc", "hm"))
+        t, hc, hm, sp = (list(map(float, st[key])) for key in ("t", "hc", "hm", "sp"))
         nb = [int(x) for x in st["nb"]]
         frames = frames_from_state(sim, st, test="slump", key="time")
         k0 = int(st["record"])
@@ -148,15 +157,16 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     def save(k):
         st = sim.exact_state()
         st.update({"test": "slump", "record": k, "t": np.asarray(t), "hc": np.asarray(hc),
-                   "hm": np.asarray(hm), "nb": np.asarray(nb, np.int64)})
+                   "hm": np.asarray(hm), "nb": np.asarray(nb, np.int64),
+                   "sp": np.asarray(sp)})
         st.update(frames_to_state(frames, key="time"))
         ckpt.save(sim.step, sim.packing(test="slump", checkpoint=True), st)
 
     for k in range(k0, n_records):
         sim.run(per)
-        t.append((k + 1) * per * params.dt)
-        a, b, c = measure()
-        hc.append(a), hm.append(b), nb.append(c)
+        t.append((k + 1) * per * sim.dt)
+        a, b, c, e = measure()
+        hc.append(a), hm.append(b), nb.append(c), sp.append(e)
         if (k + 1) % frame_every == 0 or k == n_records - 1:
             frames.append(sim.packing(test="slump", time=t[-1]))
         if ckpt is not None and k < n_records - 1 and sim.step - last_save >= ckpt.every:
@@ -169,8 +179,21 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     hc = np.asarray(hc)
     ratio = float(hc[-1] / hc[0])
     info = {"params": params.as_dict(), "duration_tg": duration, "t_gravity": t_g,
+            "dt": sim.dt, "t_contact": sim.t_contact, "g": sim.g, "steps": per * n_records,
             "relax_ftol": relax_ftol, "relax_steps": relax_steps, "n": sample.n,
             "sample": sample.info}
     return SlumpResult(time=np.asarray(t), height=hc, com_height=np.asarray(hm), H0=float(hc[0]),
                        ratio=ratio, verdict=verdict(ratio, keep, collapse),
-                       bonds=np.asarray(nb), frames=frames, params=info)
+                       bonds=np.asarray(nb), frames=frames, params=info,
+                       spread=np.asarray(sp))
+
+
+def foot_radius(pos, diam) -> float:
+    """Outer radius [length] of the grains whose bottom lies within one diameter of the floor
+    (sqrt(2 <r^2>) about their centre, a uniform disc's radius)."""
+    sel = pos[:, 2] - 0.5 * diam < float(np.max(diam))
+    if np.count_nonzero(sel) < 5:
+        return math.nan
+    x = pos[sel, 0] - pos[sel, 0].mean()
+    y = pos[sel, 1] - pos[sel, 1].mean()
+    return float(np.sqrt(2.0 * np.mean(x * x + y * y)))

@@ -25,19 +25,27 @@ import numpy as np
 from .._version import __version__
 from ..analysis.heap import fit_ridge
 from ..box import Box
-from ..granular import GranularState, HookeHistory, Wall, kinetic_energy, run
+from ..granular import (
+    DEFAULT_GAMMA_ROLL,
+    DEFAULT_K_ROLL,
+    DEFAULT_MU,
+    DEFAULT_MU_ROLL,
+    FLOOR_MU,
+    FLOOR_MU_ROLL,
+    GranularState,
+    HookeHistory,
+    Wall,
+    kinetic_energy,
+    run,
+)
 
 #: the paper's angle of repose of its uncoated sand [degrees]
 CALIBRATED_RANGE = (20.0, 25.0)
-#: Default sliding friction and rolling resistance of uncoated grains in the repose study:
-#: the ridge of uncoated grains stands at 21.21 degrees, std 0.55 over seeds 1-3 (21.25,
-#: 21.74, 20.65; ``gelgrain repose`` at its defaults), inside CALIBRATED_RANGE. See
-#: CALIBRATION for what was measured.
-DEFAULT_MU = 0.5
-DEFAULT_MU_ROLL = 0.3
-#: the floor's sliding friction and rolling resistance (at least the grains': a rough floor)
-FLOOR_MU = 1.0
-FLOOR_MU_ROLL = 0.5
+# DEFAULT_MU, DEFAULT_MU_ROLL (the grains') and FLOOR_MU, FLOOR_MU_ROLL (the rough floor's,
+# at least the grains'), defined in gelgrain.granular so that the physics layer uses them too:
+# the ridge of uncoated grains stands at 21.21 degrees, std 0.55 over seeds 1-3 (21.25,
+# 21.74, 20.65; ``gelgrain repose`` at its defaults), inside CALIBRATED_RANGE. See
+# CALIBRATION for what was measured.
 
 CALIBRATION = """Angle of repose [degrees] of the study's ridge at the DEFAULTS (900 grains, a
 column 16 x 32 x 4 diameters, k_n = 1, restitution 0.5, k_roll = 2/7, gamma_roll = 0.05, the
@@ -78,7 +86,7 @@ def model_for(mu: float = DEFAULT_MU, mu_roll: float = DEFAULT_MU_ROLL,
     """The contact model of the study: Hooke k_n = 1, restitution ``restitution``, k_t = 2/7
     k_n, rolling spring k_roll = k_t with dashpot gamma_roll = 0.05 (about a tenth of
     critical for a grain's rolling mode), the floor rougher than the grains."""
-    roll = {"k_roll": 2.0 / 7.0, "gamma_roll": 0.05}
+    roll = {"k_roll": DEFAULT_K_ROLL, "gamma_roll": DEFAULT_GAMMA_ROLL}
     return HookeHistory(kn=1.0, restitution=restitution, mu=mu, mu_roll=mu_roll, **roll,
                         floor_params={"mu": max(floor_mu, mu), "mu_roll": max(floor_mu_roll,
                                                                                mu_roll)})

@@ -178,11 +178,16 @@ def coated_sample(opts: dict, alpha: float):
 
 
 def _params(opts, tau="opts"):
+    """The task's MechanicsParams; the grains' densities, where not given, from the mixture
+    (relative to the uncoated sand's: the reduced mass unit)."""
     from ...mechanics.simulation import MechanicsParams
 
     p = dict(opts["params"])
     if tau != "opts":
         p["tau"] = tau
+    if p.get("density") is None:
+        mix = _mixture(opts)
+        p["density"] = {"uncoated": 1.0, "coated": mix.coated.density / mix.uncoated.density}
     return MechanicsParams(**p)
 
 
@@ -253,7 +258,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
         row.update({"E": r.E, "E_err": r.fit.E_err if r.fit else math.nan,
                     "fit_strain_end": r.fit.strain_end if r.fit else math.nan,
                     "H0": r.H0, "A0": r.A0, "settle_ratio": r.settle_ratio,
-                    "creep_speed": r.creep_speed,
+                    "creep_speed": r.creep_speed, "inertial_number": r.inertial_number,
                     "bulge_final": _f(r.bulge[-1]) if r.bulge.size else math.nan,
                     "message": r.message, "strain": r.strain.tolist(),
                     "stress": r.stress.tolist(), "plate_force": r.plate_force.tolist(),
@@ -266,6 +271,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
                   progress=progress)
         nc = max(int(cols["n_coated"]), 1)
         row.update({"failed": r.failed, "bonds_lost": r.bonds_lost,
+                    "inertial_number": r.params["inertial_number"],
                     "largest_initial": int(r.largest[0]), "largest_final": int(r.largest[-1]),
                     "beta_initial": int(r.largest[0]) / nc, "beta_final": int(r.largest[-1]) / nc,
                     "strain": r.strain.tolist(), "largest": [int(m) for m in r.largest],
