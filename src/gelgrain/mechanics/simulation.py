@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._config import get_num_threads, num_threads
+from .._kernels import granular as _kg
 from .._validate import check_int, check_real
 from ..granular import (
     DEFAULT_GAMMA_ROLL,
@@ -35,7 +36,6 @@ from ..granular import (
     DEFAULT_MU_ROLL,
     FLOOR_MU,
     FLOOR_MU_ROLL,
-    PARAM_NAMES,
     GranularState,
     HookeHistory,
     Wall,
@@ -52,8 +52,8 @@ SERIAL_BELOW = 4000  # samples with fewer grains run on one thread (start-up cos
 # the time step as a fraction of the shortest undamped binary contact time (the engine refuses
 # more than a tenth)
 DT_FRACTION = 1.0 / 15.0
-_KA = PARAM_NAMES.index("k_att")
-_RC = PARAM_NAMES.index("r_c")
+_KA = _kg.KA  # the well's columns of the model's pair table
+_RC = _kg.RC
 # the old overdamped names of the pair overrides, as HookeHistory spells them
 _PAIR_KEYS = {"k": "kn", "rc": "r_c"}
 
