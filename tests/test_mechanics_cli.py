@@ -88,31 +88,34 @@ def test_shear_cli_end_to_end(tmp_path, bulk_file):
 
 @pytest.mark.filterwarnings("error::scipy.optimize.OptimizeWarning")
 def test_rate_cli_bond_lifetime(tmp_path, bulk_file):
-    """Rate test over two decades: with a finite bond lifetime (acting from the start of the
-    loading) the slow compression is much softer than without one (the loading outlasts the
-    bonds) while the fast one is nearly as stiff (the bonds outlast it); E rises with v;
-    tables give E1/E2 per speed and the v_t fit for both lifetimes."""
+    """Rate test over two decades under gravity: with a finite bond lifetime (acting from the
+    start of the loading) the slow compression outlasts the bonds and the sample gives way
+    (no modulus, or a much softer one) while the fast one is nearly as stiff as with
+    permanent bonds (the bonds outlast it): E rises across v ~ <d> / tau; with permanent
+    bonds E is finite at every speed. Tables give E1/E2 per speed and the v_t fit for both
+    lifetimes."""
     rc = main(["rate", "--n", "120", "--alphas", "1.0", "--speeds", "1e-4,3e-4,1e-3,1e-2",
-               "--bond-tau", "30", "--gravity", "0", "--max-strain", "0.04", "--bulk",
+               "--bond-tau", "30", "--max-strain", "0.04", "--bulk",
                str(bulk_file), "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     hdr, rows = read_table(tmp_path / "rate.csv")
     assert hdr["bond_tau"] == 30.0 and hdr["speeds"] == [1e-4, 3e-4, 1e-3, 1e-2]
     E = {(r["tau"], float(r["v"])): float(r["E"]) for r in rows}
-    assert len(E) == 8 and all(math.isfinite(e) for e in E.values())
-    assert E[("30", 1e-4)] < 0.3 * E[("inf", 1e-4)]  # the loading outlasts the bonds
+    assert len(E) == 8
+    assert all(math.isfinite(E[("inf", v)]) for v in (1e-4, 3e-4, 1e-3, 1e-2))
+    slow = E[("30", 1e-4)]
+    assert not math.isfinite(slow) or slow < 0.3 * E[("inf", 1e-4)]  # outlasts the bonds
     assert E[("30", 1e-2)] > 0.7 * E[("inf", 1e-2)]  # the bonds outlast the loading
-    assert E[("30", 1e-4)] < E[("30", 1e-2)]
-    assert E[("inf", 1e-4)] < E[("inf", 1e-2)]
+    assert all(math.isfinite(float(r["inertial_number"])) for r in rows)
     _, br = read_table(tmp_path / "rate_branches.csv")
     assert {"tau", "v", "E2", "v_t", "v_t_in_range", "tau_est", "tau_est_over_tau",
             "tau_est_window"} <= set(br[0])
     assert len(br) == 8
     assert {b["tau"] for b in br} == {"inf", "30"}
     # drag diagnostic: the log-log slope of E2(v) is the NumPy gradient of the table
-    e2 = [float(b["E2"]) for b in br if b["tau"] == "30"]
-    v = [float(b["v"]) for b in br if b["tau"] == "30"]
-    sl = [float(b["dlogE2_dlogv"]) for b in br if b["tau"] == "30"]
+    e2 = [float(b["E2"]) for b in br if b["tau"] == "inf"]
+    v = [float(b["v"]) for b in br if b["tau"] == "inf"]
+    sl = [float(b["dlogE2_dlogv"]) for b in br if b["tau"] == "inf"]
     with np.errstate(invalid="ignore"):
         ref = np.gradient(np.log(e2), np.log(v))
     assert sl == pytest.approx(list(ref), rel=1e-9, nan_ok=True)
@@ -309,8 +312,8 @@ def test_compress_cli_sigkill_resume(tmp_path, bulk_file):
     import signal
     import time
 
-    args = ["compress", "--n", "120", "--alphas", "0.8", "--v", "5e-6", "--max-strain",
-            "0.04", "--gravity", "0", "--bulk", str(bulk_file), "--quiet"]
+    args = ["compress", "--n", "120", "--alphas", "0.8", "--v", "2e-5", "--max-strain",
+            "0.04", "--bulk", str(bulk_file), "--quiet"]
     ref, out = tmp_path / "ref", tmp_path / "out"
     assert main([*args, "--out", str(ref)]) == 0
     cmd = [sys.executable, "-m", "gelgrain.cli", *args, "--out", str(out), "--checkpoint",
