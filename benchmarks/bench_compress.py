@@ -1,19 +1,17 @@
-"""Benchmark: unconfined compression of a ~2x10^4-grain cylinder to strain 0.15.
+"""Benchmark: unconfined compression of a ~2x10^4-grain cylinder to strain 0.15 on the frictional
+granular engine (velocity Verlet with rotations, repose-calibrated friction, the coated well).
 
-Target: under 10 minutes on the 2-core development machine. Prints a Markdown table (setup =
-bulk packing + carving; relax + settle; compression), the steps, the time per step and per
-grain-step, the fitted modulus and the machine load (1-minute load average) before and after,
+Target (issue 28): under 5 minutes on the 2-core development machine at a quasi-static speed
+(inertial number of the loading I < 1e-3, printed). Prints a Markdown table (setup = bulk
+packing + carving; relax + settle; compression), the steps, the time per step and per
+grain-step, the fitted modulus, I and the machine load (1-minute load average) before and after,
 since the machine is shared.
 
     .venv/bin/python benchmarks/bench_compress.py [--n 20000] [--v 1e-4] [--alpha 0.8]
-        [--dt 0.2] [--max-strain 0.15] [--gravity 0.05] [--bulk BULK.gsd]
+        [--dt DT] [--max-strain 0.15] [--gravity 0.05] [--friction 1] [--bulk BULK.gsd]
 
-Time step: explicit overdamped Euler is stable for dt < 2 gamma / lambda_max with lambda_max
-the largest eigenvalue of the Hessian; for a settled 2000-grain cylinder at alpha = 0.8
-(k = 1, k_att = 0.1, r_c = 1.05) lambda_max = 6.2 k (scipy eigsh of
-``gelgrain.analysis.elasticity.hessian``), plus at most k_wall = 1 for grains on a wall, so
-dt = 0.2 (dt lambda <= 1.44) is within stability with a margin; the default of the commands
-stays 0.1. An unstable step blows up and is reported (NonFiniteError), never silent.
+Time step: by default a fifteenth of the shortest undamped binary contact time of the sample
+(``MechanicsParams.dt = None``); the engine refuses more than a tenth (TimeStepError).
 """
 
 from __future__ import annotations
@@ -30,7 +28,8 @@ def main():
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--v", type=float, default=1e-4)
     ap.add_argument("--alpha", type=float, default=0.8)
-    ap.add_argument("--dt", type=float, default=0.2)
+    ap.add_argument("--dt", type=float, default=None)
+    ap.add_argument("--friction", type=float, default=1.0)
     ap.add_argument("--max-strain", type=float, default=0.15)
     ap.add_argument("--settle-steps", type=int, default=20000)
     ap.add_argument("--gravity", type=float, default=0.05)
@@ -47,7 +46,8 @@ def main():
     s = make_sample(a.n, "cylinder", a.alpha, seed=a.seed, bulk=bulk)
     t1 = time.perf_counter()
     steps_done = []
-    r = compress(s, MechanicsParams(dt=a.dt, gravity=a.gravity), v=a.v, max_strain=a.max_strain,
+    prm = MechanicsParams(dt=a.dt, gravity=a.gravity, friction=a.friction)
+    r = compress(s, prm, v=a.v, max_strain=a.max_strain,
                  settle_steps=a.settle_steps,
                  progress=lambda k, n: steps_done.append(time.perf_counter()))
     t2 = time.perf_counter()
@@ -57,11 +57,12 @@ def main():
     n_ch = len(steps_done)
     t_load = (steps_done[-1] - steps_done[0]) * n_ch / max(n_ch - 1, 1) if n_ch > 1 else t2 - t1
     t_prep = (t2 - t1) - t_load
-    print("| N | v | dt | max strain | settle + relax [s] (settled steps) | loading steps | "
+    print("| N | v | dt | I | max strain | settle + relax [s] (settled steps) | loading steps | "
           "loading [s] | us/step | ns/grain-step | sample [s] | total [s] | E | creep/v | "
           "load avg before/after |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    print(f"| {s.n} | {a.v:g} | {a.dt:g} | {a.max_strain:g} | {t_prep:.1f} "
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(f"| {s.n} | {a.v:g} | {r.params['dt']:.4g} | {r.inertial_number:.2g} | "
+          f"{a.max_strain:g} | {t_prep:.1f} "
           f"({r.params['settled_steps']}) | {steps} | {t_load:.1f} | {1e6 * t_load / steps:.0f} | "
           f"{1e9 * t_load / steps / s.n:.1f} | {t1 - t0:.1f} | {t2 - t0:.1f} | {r.E:.4g} | "
           f"{r.creep_speed / a.v:.3f} | {load0:.2f} / {load1:.2f} |")

@@ -223,6 +223,21 @@ def test_slump_cli_mass_fraction_toml(tmp_path, bulk_file):
     assert n_frames(out / "slump_alpha0.5.gsd") >= 2
 
 
+def test_slump_cli_friction_option(tmp_path, bulk_file):
+    """--friction scales the repose-calibrated friction: its value is in the tables' header,
+    and uncoated grains without friction (--friction 0) flow out lower than with it."""
+    ratio = {}
+    for f in ("1", "0"):
+        out = tmp_path / f"f{f}"
+        assert main(["slump", "--n", "120", "--alphas", "0", "--friction", f, "--duration",
+                     "20", "--bulk", str(bulk_file), "--out", str(out), "--quiet"]) == 0
+        hdr, rows = read_table(out / "slump.csv")
+        assert hdr["params"]["friction"] == float(f)
+        assert hdr["params"]["mu"] == 0.5 and hdr["params"]["mu_roll"] == 0.3
+        ratio[f] = float(rows[0]["ratio"])
+    assert ratio["0"] < ratio["1"] < 1.0
+
+
 class Stop(Exception):
     pass
 
@@ -364,6 +379,8 @@ def test_cli_modules_do_not_import_matplotlib():
     (["--v", "-1"], "--v"),
     (["--max-strain", "1.5"], "--max-strain"),
     (["--mixture", "sand"], "mixture"),
+    (["--friction", "-1"], "--friction"),
+    (["--dt", "-0.1"], "--dt"),
 ])
 def test_cli_bad_input(tmp_path, capsys, extra, match):
     rc = main(["compress", "--n", "120", "--alphas", "0.5", "--out", str(tmp_path), "--quiet",
