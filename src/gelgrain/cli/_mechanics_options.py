@@ -108,6 +108,8 @@ def test_options(args, test: str, command: str, **settings) -> dict:
     mix = get_mixture(args.mixture)
     prm = params_from_args(args).as_dict()
     prm.pop("pair_params")
+    # each sand's density relative to the uncoated one's (the reduced mass unit)
+    prm["density"] = {"uncoated": 1.0, "coated": mix.coated.density / mix.uncoated.density}
     opts = {"test": test, "command": command, "n": int(args.n), "shape": args.shape,
             "seed": int(args.seed), "bulk": str(Path(args.bulk).resolve()) if args.bulk else None,
             "params": prm, "mixture": mix.to_dict(), "mixture_name": mix.name,

@@ -51,7 +51,7 @@ def slump_figure(rows, curves, akey: str, xlabel: str, keep: float = 0.9,
         h0 = cs[0]["height"]
         ax[0].plot([c["time"] for c in cs], [c["height"] / h0 for c in cs],
                    label=f"{akey}={a:g}")
-    ax[0].set_xlabel("time [gamma/k]")
+    ax[0].set_xlabel("time [sqrt(rho <d>^3 / k)]")
     ax[0].set_ylabel("H / H0")
     ax[0].legend(fontsize=7)
     ax[1].plot([r[akey] for r in rows], [r["ratio"] for r in rows], "o-")
@@ -103,7 +103,7 @@ def rate_figure(branch_rows, fraction: str, ax=None):
             ax.plot([b["v"] for b in br], [b[nm] for b in br], m + "-",
                     label=f"{nm} tau={lab}")
     ax.set_xscale("log")
-    ax.set_xlabel("v [<d> k / gamma]")
+    ax.set_xlabel("v [<d> / time]")
     ax.set_ylabel("E [k/<d>]")
     ax.set_title(f"E1, E2: means over alpha ({fraction} fraction)", fontsize=9)
     ax.legend(fontsize=7)
