@@ -393,7 +393,8 @@ def test_rolling_resistance_on_incline(tan_theta):
         out = run(st, model, dt=0.02, n_steps=6000, gravity=grav, floor=0.0)
         load = st.masses[0] * 1e-3 * np.sin(theta)
         xi = out._engine["whist"][0]
-        np.testing.assert_allclose(xi, [load / (2.0 / 7.0), 0, 0, load / 1.0, 0, 0],
+        # tangential, rolling displacements, twist angle
+        np.testing.assert_allclose(xi, [load / (2.0 / 7.0), 0, 0, load / 1.0, 0, 0, 0],
                                    rtol=1e-9, atol=1e-15)
         assert np.abs(out.velocities).max() < 1e-13
         return

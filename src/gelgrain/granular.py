@@ -37,7 +37,7 @@ from .box import Box
 from .errors import GelgrainError, raise_for_status
 
 PARAM_NAMES = ("kn", "kt", "gamma_n", "gamma_t", "mu", "k_roll", "gamma_roll", "mu_roll",
-               "k_att", "r_c")
+               "k_twist", "gamma_twist", "mu_twist", "k_att", "r_c")
 
 
 # the grains' arrays of a checkpoint (see GranularState.checkpoint_data)
@@ -52,21 +52,35 @@ class TimeStepError(GelgrainError, ValueError):
 @dataclass(frozen=True)
 class Wall:
     """A frictional plane: through ``point`` [length] with unit ``normal`` towards the grains,
-    moving at ``velocity`` [length / time] (a plate; it does not rotate). Its contacts follow
-    ``fix wall/gran hooke/history`` with the model's ``floor_params`` (both sides of the plane
-    repel, as LAMMPS's ``zplane``). The distance is taken from the grains' positions in the
-    box's primary cell: a plane whose normal has a component along a periodic direction
-    needs the grains to stay clear of the box faces there (a tilted plate inside a wide box,
-    side plates inside the box)."""
+    moving at ``velocity`` [length / time] and turning at ``angular_velocity`` Omega [rad /
+    time] about the axis along Omega through ``axis_point`` [length] (default: ``point``;
+    the axis point moves with ``velocity`` too). A side plate tilting about its bottom edge
+    on the floor, the grains at x > x0: ``Wall(point=(x0, 0, 0), normal=(1, 0, 0),
+    angular_velocity=(0, w, 0))`` leans over them (its top towards +x) at the rate w, its
+    normal after time t is (cos w t, 0, -sin w t). Its
+    contacts follow ``fix wall/gran hooke/history`` with the model's ``floor_params`` (both
+    sides of the plane repel, as LAMMPS's ``zplane``); the plate's velocity at a contact is
+    its surface's there, ``velocity`` + Omega x (x_c - axis point) at the foot x_c of the
+    grain's centre on the plane, and rolling and twisting resistance act on the grain's spin
+    relative to Omega (LAMMPS's planes do not rotate). The distance is taken from the grains'
+    positions in the box's primary cell: a plane whose normal has a component along a
+    periodic direction needs the grains to stay clear of the box faces there (a tilted plate
+    inside a wide box, side plates inside the box). A run returns the walls where they
+    ended (``GranularState.walls``): pass them to the next run to go on."""
 
     point: tuple = (0.0, 0.0, 0.0)
     normal: tuple = (0.0, 0.0, 1.0)
     velocity: tuple = (0.0, 0.0, 0.0)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
+    axis_point: tuple | None = None
 
     def __post_init__(self):
         p = convert_array(self.point, "Wall.point", (3,))
         nv = convert_array(self.normal, "Wall.normal", (3,))
         v = convert_array(self.velocity, "Wall.velocity", (3,))
+        om = convert_array(self.angular_velocity, "Wall.angular_velocity", (3,))
+        c = p if self.axis_point is None else convert_array(self.axis_point,
+                                                             "Wall.axis_point", (3,))
         norm = float(np.linalg.norm(nv))
         if norm == 0.0:
             raise ValueError("Wall.normal: got the zero vector; expected a direction")
@@ -75,9 +89,21 @@ class Wall:
         object.__setattr__(self, "point", tuple(float(x) for x in p))
         object.__setattr__(self, "normal", tuple(float(x) for x in nv / norm))
         object.__setattr__(self, "velocity", tuple(float(x) for x in v))
+        object.__setattr__(self, "angular_velocity", tuple(float(x) for x in om))
+        object.__setattr__(self, "axis_point", tuple(float(x) for x in c))
 
     def row(self) -> list:
-        return [*self.point, *self.normal, *self.velocity]
+        return [*self.point, *self.normal, *self.velocity, *self.angular_velocity,
+                *self.axis_point]
+
+    @classmethod
+    def from_row(cls, r) -> Wall:
+        """The wall of :meth:`row` (a row of 9 numbers, without rotation, is read too)."""
+        r = [float(x) for x in r]
+        if len(r) == 9:
+            return cls(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:9]))
+        return cls(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:9]), tuple(r[9:12]),
+                   tuple(r[12:15]))
 
 
 def _wall_array(floor, walls):
@@ -88,7 +114,7 @@ def _wall_array(floor, walls):
         if not isinstance(w, Wall):
             raise TypeError(f"walls: got {type(w).__name__}; expected gelgrain.granular.Wall")
         rows.append(w.row())
-    return np.array(rows, float).reshape(-1, 9)
+    return np.array(rows, float).reshape(-1, _kg.NWALL)
 
 
 def contact_time(kn: float, gamma_n: float, meff: float) -> float:
@@ -148,6 +174,19 @@ class HookeHistory:
             history [energy / length^2, force time / length, dimensionless]; off (0) by
             default. A sphere on a plane tilted by theta then stays put for tan theta <
             min(mu, mu_roll) (R_eff = R on the floor, R/2 between equal grains).
+        k_twist, gamma_twist, mu_twist (float): twisting resistance (LAMMPS ``twisting
+            sds``): the torque M n, M = -k_twist theta - gamma_twist w_n capped at mu_twist
+            |F_n|, w_n = (w_i - w_j) . n the twist rate and theta its history [energy / rad,
+            energy time, length]; off (0) by default.
+        twisting (str): "sds" (the coefficients above) or "marshall" (LAMMPS ``twisting
+            marshall``: k = k_t a^2 / 2, gamma = m_eff gamma_t a^2 / 2, mu = 2/3 mu a from
+            the tangential law and the contact radius a = sqrt(delta R_eff); on for every
+            contact).
+        tangential (str): the frame of the tangential history. "classic" (LAMMPS
+            ``gran/hooke/history``: advanced by v_t dt, then projected onto the tangent
+            plane, so it shrinks as the contact turns) or "linear_history" (LAMMPS ``pair
+            granular ... tangential linear_history``: turned into the tangent plane at
+            constant length, then advanced); the same for the walls.
         k_att (float): stiffness of the attractive well [energy / length^2] between grains
             out of contact, s <= r < r_c s (the paper's coated pairs; set it per pair of
             types with ``pair_params``, e.g. {("coated", "coated"): {"k_att": 0.05}}); 0: no
@@ -160,7 +199,8 @@ class HookeHistory:
         contact_torque (bool): lever arm R - delta/2 (the contact point, conserves angular
             momentum) instead of R (LAMMPS's classic styles).
         pair_params (mapping): {(type_a, type_b): {name: value}} overrides of ``kn``, ``kt``,
-            ``gamma_n``, ``restitution``, ``gamma_t``, ``mu`` for one pair of types.
+            ``gamma_n``, ``restitution``, ``gamma_t``, ``mu``, the rolling, twisting and well
+            parameters for one pair of types.
         floor_params (mapping): {name: value} overrides for grain-floor contacts (m_eff = m_i;
             restitution then refers to a grain of the type's mean size on the floor).
         normal (str): "hooke" (F_n = k_n delta - m_eff gamma_n v_n) or "hertz": F_n and
@@ -191,10 +231,20 @@ class HookeHistory:
     floor_params: Mapping = field(default_factory=dict)
     floor_tangential: str = "hooke"
     normal: str = "hooke"
+    k_twist: float = 0.0
+    gamma_twist: float = 0.0
+    mu_twist: float = 0.0
+    twisting: str = "sds"
+    tangential: str = "classic"
 
     def __post_init__(self):
         if self.normal not in ("hooke", "hertz"):
             raise ValueError(f"normal: got {self.normal!r}; expected 'hooke' or 'hertz'")
+        if self.twisting not in ("sds", "marshall"):
+            raise ValueError(f"twisting: got {self.twisting!r}; expected 'sds' or 'marshall'")
+        if self.tangential not in ("classic", "linear_history"):
+            raise ValueError(f"tangential: got {self.tangential!r}; expected 'classic' or "
+                             "'linear_history'")
         if self.bond_lifetime is not None and not (
                 isinstance(self.bond_lifetime, int | float) and self.bond_lifetime > 0):
             raise ValueError(f"bond_lifetime: got {self.bond_lifetime!r}; expected None or a "
@@ -222,7 +272,8 @@ class HookeHistory:
         return {"kn": self.kn, "kt": self.kt, "gamma_n": self.gamma_n,
                 "restitution": self.restitution, "gamma_t": self.gamma_t, "mu": self.mu,
                 "k_roll": self.k_roll, "gamma_roll": self.gamma_roll, "mu_roll": self.mu_roll,
-                "k_att": self.k_att, "r_c": self.r_c}
+                "k_twist": self.k_twist, "gamma_twist": self.gamma_twist,
+                "mu_twist": self.mu_twist, "k_att": self.k_att, "r_c": self.r_c}
 
     @staticmethod
     def _checked(over, where):
@@ -260,7 +311,8 @@ class HookeHistory:
             gt = check_real(gt, f"{where}: gamma_t", low=0.0)
         mu = check_real(p["mu"], f"{where}: mu", low=0.0)
         roll = {name: check_real(p[name], f"{where}: {name}", low=0.0)
-                for name in ("k_roll", "gamma_roll", "mu_roll")}
+                for name in ("k_roll", "gamma_roll", "mu_roll", "k_twist", "gamma_twist",
+                             "mu_twist")}
         k_att = check_real(p["k_att"], f"{where}: k_att", low=0.0)
         r_c = check_real(p["r_c"], f"{where}: r_c", low=1.0, low_open=True)
         return {"kn": kn, "kt": kt, "gamma_n": gn, "restitution": e, "gamma_t": gt, "mu": mu,
@@ -271,10 +323,16 @@ class HookeHistory:
         if gn is None:
             gn = gamma_from_restitution(p["restitution"], p["kn"], meff)
         gt = 0.5 * gn if p["gamma_t"] is None else p["gamma_t"]
+        if self.twisting == "marshall":
+            twist = 2.0
+        else:
+            twist = 1.0 if p["k_twist"] > 0.0 or p["gamma_twist"] > 0.0 else 0.0
         return [p["kn"], p["kt"], gn, gt, p["mu"], 1.0 if self.contact_torque else 0.0,
                 1.0 if self.floor_tangential == "lammps_contact_radius" else 0.0,
                 p["k_roll"], p["gamma_roll"], p["mu_roll"], p["k_att"], p["r_c"],
-                1.0 if self.normal == "hertz" else 0.0]
+                1.0 if self.normal == "hertz" else 0.0,
+                1.0 if self.tangential == "linear_history" else 0.0,
+                p["k_twist"], p["gamma_twist"], p["mu_twist"], twist]
 
     def tables(self, types, ref_mass):
         """(S * S, NPARAM) pair table and (S, NPARAM) wall table for the type names
@@ -465,12 +523,15 @@ class GranularState:
                 setattr(st, k, np.array(a[k], float).reshape(st.n, 3))
         st.step = int(plain["step"])
         st.list_builds = int(plain["list_builds"])
-        st.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:])) for r in plain["walls"])
+        st.walls = tuple(Wall.from_row(r) for r in plain["walls"])
         if plain.get("engine") is not None:
             eng = {}
             for k, v in plain["engine"].items():
                 if v == "array":
                     eng[k] = np.array(a[f"engine.{k}"])
+                    if k in ("hist", "whist") and eng[k].shape[1] < _kg.NHIST:
+                        # a checkpoint written before the twist angle's column: no twist
+                        eng[k] = np.pad(eng[k], ((0, 0), (0, _kg.NHIST - eng[k].shape[1])))
                 elif isinstance(v, dict):
                     eng[k] = tuple(np.asarray(a[f"engine.{k}.{m}"], np.uint8).tobytes()
                                    for m in range(int(v["bytes"])))
@@ -547,7 +608,8 @@ def _prepare(state, model, dt, skin, floor, gravity, walls=()):
 def _hertz_speed(state, gravity, walls):
     """The impact speed of the Hertz time-step check: the largest of twice the fastest
     grain's |v| + R |w|, the speed of a fall through the box's height sqrt(2 |g| L_z) and
-    the walls' speeds; 1 (the reduced unit) when all are 0."""
+    the walls' speeds (a turning plate's at the farthest grain); 1 (the reduced unit) when all
+    are 0."""
     v = 0.0
     if state.n:
         spin = 0.5 * state.diameters * np.linalg.norm(state.omegas, axis=1)
@@ -555,7 +617,11 @@ def _hertz_speed(state, gravity, walls):
     lz = state.box.to_matrix()[2, 2]
     v = max(v, math.sqrt(2.0 * float(np.linalg.norm(gravity)) * lz))
     for w in walls or ():
-        v = max(v, float(np.linalg.norm(w.velocity)))
+        # a turning plate's surface: as fast as its farthest point under a grain
+        reach = (float(np.max(np.linalg.norm(state.positions - np.array(w.axis_point), axis=1)))
+                 if state.n else 0.0)
+        v = max(v, float(np.linalg.norm(w.velocity))
+                + float(np.linalg.norm(w.angular_velocity)) * reach)
     return v if v > 0.0 else 1.0
 
 
@@ -661,8 +727,7 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     _raise(status, "granular run")
     key = (pair.tobytes(), wall.tobytes(), g.tobytes(), wa.tobytes())
     e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
-    out.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:]))
-                      for r in wa[(0 if floor is None else 1):])
+    out.walls = tuple(Wall.from_row(r) for r in wa[(0 if floor is None else 1):])
     out._engine = e
     out.forces = f
     out.torques = tq
@@ -741,9 +806,9 @@ def kinetic_energy(state: GranularState) -> tuple[float, float]:
 
 def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.0, 0.0),
                      floor: float | None = None, walls=()) -> float:
-    """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2 and k_roll
-    |xi_r|^2 / 2 of the stored history, pairs and floor) plus the gravitational -m g . r (r
-    unwrapped) [energy]."""
+    """Elastic energy of the contacts (k_n delta^2 / 2 normal, k_t |xi|^2 / 2, k_roll
+    |xi_r|^2 / 2 and k_twist theta^2 / 2 (sds) of the stored history, pairs and floor) plus
+    the gravitational -m g . r (r unwrapped) [energy]."""
     _, _, g, h, masses, pair, wall, floor, _, wa = _prepare(state, model, 1e-12, 0.3, floor,
                                                             gravity, walls)
     if state._engine is not None:
@@ -782,7 +847,7 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
         # a pair's history holds while it touches (the rows of others are stale)
         on = (en["touch"] & _kg.TOUCHING) != 0
-        for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR)):
+        for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR), (slice(6, 7), _kg.KTW)):
             e += 0.5 * float(np.sum(pair[qe[on], kcol]
                                     * np.sum(en["hist"][on][:, col] ** 2, axis=1)))
             nw = en["whist"].shape[0] // max(state.n, 1)

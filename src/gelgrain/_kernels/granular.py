@@ -71,8 +71,15 @@ MUR = 9
 KA = 10
 RC = 11
 HERTZ = 12
-NPARAM = 13
-NHIST = 6  # tangential displacement (3), rolling displacement (3)
+TANG = 13  # the tangential history's frame: 0 gran/hooke/history, 1 pair granular linear_history
+KTW = 14  # twisting (sds): k_twist, gamma_twist, mu_twist
+GTW = 15
+MUTW = 16
+TWIST = 17  # 0: no twisting, 1: sds, 2: marshall
+NPARAM = 18
+NHIST = 7  # tangential displacement (3), rolling displacement (3), twist angle (1)
+
+NWALL = 15  # a wall's row: point, unit normal, velocity, angular velocity, a point of its axis
 
 EPSILON = 1e-10  # LAMMPS gran_sub_mod's threshold for re-projecting the rolling history
 
@@ -126,7 +133,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             anywell = True
             if use_bonds:
                 special = True
-        if params[q, ARM] != 0.0 or params[q, KR] > 0.0 or params[q, GR] > 0.0:
+        if (params[q, ARM] != 0.0 or params[q, KR] > 0.0 or params[q, GR] > 0.0
+                or params[q, TWIST] != 0.0):
             special = True
         for c in range(KN, MU + 1):
             if params[q, c] != params[0, c]:
@@ -277,7 +285,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                      buf[5, a:b], buf[6, a:b], buf[7, a:b], buf[8, a:b], buf[9, a:b],
                      buf[10, a:b], buf[11, a:b], buf[12, a:b], buf[13, a:b], buf[14, a:b],
                      params[q, KN], params[q, KT], params[q, GN], params[q, GT],
-                     params[q, MU], dt, update)
+                     params[q, MU], dt, update, params[q, TANG] != 0.0)
             if uniform:
                 break
         for u in range(nb):
@@ -348,21 +356,39 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 tb[j, 2] -= armj * tor3
             kr = params[q, KR]
             gr = params[q, GR]
-            if special and (kr > 0.0 or gr > 0.0):
+            tw = params[q, TWIST]
+            rolls = special and (kr > 0.0 or gr > 0.0)
+            twists = special and tw != 0.0
+            if rolls or twists:
                 r = buf[6, s]
                 if fresh:
                     for c in range(3, NHIST):
                         hist[p, c] = 0.0
                 kk = code[p]
                 rinv = 1.0 / r
-                delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
-                dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
-                delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
+                n1 = (pos[i, 0] - (pos[j, 0] + t[kk, 0])) * rinv
+                n2 = (pos[i, 1] - (pos[j, 1] + t[kk, 1])) * rinv
+                n3 = (pos[i, 2] - (pos[j, 2] + t[kk, 2])) * rinv
                 reff = radi * radj / (radi + radj)
-                t1, t2, t3 = _rolling(hist, p, delx * rinv, dely * rinv, delz * rinv, reff,
-                                      omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1],
-                                      omega[i, 2] - omega[j, 2], kr, gr,
-                                      params[q, MUR] * abs(buf[7, s]), dt, update)
+                w1 = omega[i, 0] - omega[j, 0]
+                w2 = omega[i, 1] - omega[j, 1]
+                w3 = omega[i, 2] - omega[j, 2]
+                t1 = 0.0
+                t2 = 0.0
+                t3 = 0.0
+                if rolls:
+                    t1, t2, t3 = _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr,
+                                          params[q, MUR] * abs(buf[7, s]), dt, update)
+                if twists:
+                    mi = mass[i]
+                    mj = mass[j]
+                    ktw, gtw, mutw = _twist_coefficients(
+                        params, q, radi + radj - r, reff, mi * mj / (mi + mj))
+                    mt = _twisting(hist, p, w1 * n1 + w2 * n2 + w3 * n3, ktw, gtw,
+                                   mutw * abs(buf[7, s]), dt, update)
+                    t1 += mt * n1
+                    t2 += mt * n2
+                    t3 += mt * n3
                 tq[i, 0] += t1
                 tq[i, 1] += t2
                 tq[i, 2] += t3
@@ -380,14 +406,16 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
 
 @njit(**NJIT_NP)
 def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, gamman, gammat,
-         xmu, dt, update):
+         xmu, dt, update, rotate):
     """The contact law (module doc, LAMMPS's order of operations) of ``nb`` contacts of one
     pair of species, in place: in, del = r_i - r_j (X, Y, Z), v_i - v_j (V), R_i w_i + R_j
     w_j (W), R_i + R_j (RS), the masses (MI, MJ) and the tangential history (S); out, the
     force on i (X, Y, Z), the torque's n x F_t / r part (V; the callers multiply by the
     lever arms), r (W1), the normal force along del's unit length times r (W2: the Coulomb
-    bound over mu) and the new history (S). No branch (the slip is a select), so that LLVM
-    vectorises the loop."""
+    bound over mu) and the new history (S). ``rotate``: the history's frame as LAMMPS ``pair
+    granular ... tangential linear_history`` (turned into the tangent plane at constant length,
+    then advanced) instead of gran/hooke/history's (advanced, then projected). No branch on a
+    contact's outcome (the slip is a select), so that LLVM vectorises the loop."""
     for u in range(nb):
         delx = X[u]
         dely = Y[u]
@@ -417,16 +445,36 @@ def _law(nb, X, Y, Z, V1, V2, V3, W1, W2, W3, RS, MI, MJ, S1, S2, S3, kn, kt, ga
         s1 = S1[u]
         s2 = S2[u]
         s3 = S3[u]
-        if update:
-            s1 += vtr1 * dt
-            s2 += vtr2 * dt
-            s3 += vtr3 * dt
-        shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-        if update:
-            rsht = (s1 * delx + s2 * dely + s3 * delz) * rsqinv
-            s1 -= rsht * delx
-            s2 -= rsht * dely
-            s3 -= rsht * delz
+        if rotate:
+            # pair granular's linear_history: the history is first turned into the new
+            # tangent plane at constant length (where its normal part matters), then grows
+            if update:
+                rsht = (s1 * delx + s2 * dely + s3 * delz) * rinv
+                frame = abs(rsht) * kt > EPSILON * (xmu * abs(ccel * r))
+                hmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+                p1 = s1 - rsht * delx * rinv
+                p2 = s2 - rsht * dely * rinv
+                p3 = s3 - rsht * delz * rinv
+                prjmag = np.sqrt(p1 * p1 + p2 * p2 + p3 * p3)
+                sp = hmag / prjmag if prjmag > 0.0 else 0.0
+                s1 = p1 * sp if frame else s1
+                s2 = p2 * sp if frame else s2
+                s3 = p3 * sp if frame else s3
+                s1 += dt * vtr1
+                s2 += dt * vtr2
+                s3 += dt * vtr3
+            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+        else:
+            if update:
+                s1 += vtr1 * dt
+                s2 += vtr2 * dt
+                s3 += vtr3 * dt
+            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+            if update:
+                rsht = (s1 * delx + s2 * dely + s3 * delz) * rsqinv
+                s1 -= rsht * delx
+                s2 -= rsht * dely
+                s3 -= rsht * delz
         dt1 = meff * gammat * vtr1
         dt2 = meff * gammat * vtr2
         dt3 = meff * gammat * vtr3
@@ -527,16 +575,55 @@ def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
             reff * (n1 * fr2 - n2 * fr1))
 
 
+@njit(**NJIT_NP)
+def _twist_coefficients(params, q, delta, reff, meff):
+    """(k, gamma, mu) of the twisting torque of a contact of row ``q``: the sds
+    coefficients, or Marshall's (LAMMPS ``twisting marshall``, Marshall, J. Comput. Phys.
+    228, 1541 (2009), eq. 32) from the tangential law and the contact radius a = sqrt(delta
+    R_eff): k = k_t a^2 / 2, gamma = m_eff gamma_t a^2 / 2 (times a with the Hertz normal,
+    whose tangential dashpot is), mu = 2/3 mu a."""
+    if params[q, TWIST] == 1.0:
+        return params[q, KTW], params[q, GTW], params[q, MUTW]
+    a = np.sqrt(delta * reff)
+    damp = meff * params[q, GT]
+    if params[q, HERTZ] != 0.0:
+        damp *= a
+    return 0.5 * params[q, KT] * a * a, 0.5 * damp * a * a, 2.0 / 3.0 * params[q, MU] * a
+
+
+@njit(**NJIT_NP)
+def _twisting(hist, p, magtwist, k, gamma, mtcrit, dt, update):
+    """Twisting resistance of one contact (LAMMPS ``pair granular ... twisting``): the twist
+    rate (w_i - w_j) . n accumulates in history column 6, M = -k theta - gamma (w_i - w_j) .
+    n capped at ``mtcrit`` = mu_twist |F_n| (on slip theta becomes the elastic part of the
+    capped torque; the cap's sign is the twist rate's, as LAMMPS). Returns M: the torque M n
+    on i (-M n on j)."""
+    h = hist[p, 6]
+    if update:
+        h += magtwist * dt
+    m = -k * h - gamma * magtwist
+    sign = (1.0 if magtwist > 0.0 else 0.0) - (1.0 if magtwist < 0.0 else 0.0)
+    if abs(m) > mtcrit:
+        # without a spring the angle is idle (LAMMPS divides by k = 0)
+        h = (mtcrit * sign - gamma * magtwist) / k if k > 0.0 else 0.0
+        m = -mtcrit * sign
+    hist[p, 6] = h
+    return m
+
+
 @njit(**NJIT)
 def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, wtouch, dt,
                 update, f, tq, rec):
-    """Add the forces and torques of the planes ``walls`` (W, 9: a point, the unit normal
-    towards the grains, the velocity) to ``f``, ``tq``, with LAMMPS ``fix wall/gran
-    hooke/history`` semantics (a plane of radius 0, m_eff = m_i, contact while the distance d
-    = (x - p) . n to the plane is below R in magnitude, both sides as LAMMPS's ``zplane``);
-    ``wparams`` (S, NPARAM) per species, ``whist`` (N W, NHIST) and ``wtouch`` (N W,) the
-    history of each grain's contact with each wall (row i W + w); ``rec`` (N, 3) or (0, 3):
-    where given, each grain's total wall force. Returns the contacts."""
+    """Add the forces and torques of the planes ``walls`` (W, NWALL: a point, the unit normal
+    towards the grains, the velocity, the angular velocity, a point of the rotation axis) to
+    ``f``, ``tq``, with LAMMPS ``fix wall/gran hooke/history`` semantics (a plane of radius
+    0, m_eff = m_i, contact while the distance d = (x - p) . n to the plane is below R in
+    magnitude, both sides as LAMMPS's ``zplane``); the wall's velocity at the contact, the
+    foot x - d n of the grain's centre, is v + Omega x (x - d n - c) (LAMMPS's planes do not
+    rotate), and the rolling and twisting rates are those of w_i - Omega. ``wparams`` (S,
+    NPARAM) per species, ``whist`` (N W, NHIST) and ``wtouch`` (N W,) the history of each
+    grain's contact with each wall (row i W + w); ``rec`` (N, 3) or (0, 3): where given,
+    each grain's total wall force. Returns the contacts."""
     n = pos.shape[0]
     nw = walls.shape[0]
     ncontact = 0
@@ -572,9 +659,24 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             n1 = d * walls[w, 3] * rinv
             n2 = d * walls[w, 4] * rinv
             n3 = d * walls[w, 5] * rinv
-            vr1 = vel[i, 0] - walls[w, 6]
-            vr2 = vel[i, 1] - walls[w, 7]
-            vr3 = vel[i, 2] - walls[w, 8]
+            ox = walls[w, 9]
+            oy = walls[w, 10]
+            oz = walls[w, 11]
+            spinning = ox != 0.0 or oy != 0.0 or oz != 0.0
+            vw1 = walls[w, 6]
+            vw2 = walls[w, 7]
+            vw3 = walls[w, 8]
+            if spinning:
+                # the plate's surface velocity at the foot of the grain's centre
+                c1 = pos[i, 0] - d * walls[w, 3] - walls[w, 12]
+                c2 = pos[i, 1] - d * walls[w, 4] - walls[w, 13]
+                c3 = pos[i, 2] - d * walls[w, 5] - walls[w, 14]
+                vw1 += oy * c3 - oz * c2
+                vw2 += oz * c1 - ox * c3
+                vw3 += ox * c2 - oy * c1
+            vr1 = vel[i, 0] - vw1
+            vr2 = vel[i, 1] - vw2
+            vr3 = vel[i, 2] - vw3
             vnnr = vr1 * n1 + vr2 * n2 + vr3 * n3
             vt1 = vr1 - vnnr * n1
             vt2 = vr2 - vnnr * n2
@@ -601,19 +703,38 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             s1 = whist[p, 0]
             s2 = whist[p, 1]
             s3 = whist[p, 2]
-            if update:
-                s1 += dt * vtr1
-                s2 += dt * vtr2
-                s3 += dt * vtr3
-            shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-            if update:
-                rsht = s1 * n1 + s2 * n2 + s3 * n3
-                s1 -= rsht * n1
-                s2 -= rsht * n2
-                s3 -= rsht * n3
             ks = kt
             if hertz or wallkt:
                 ks = kt * a
+            if wparams[si, TANG] != 0.0:
+                # linear_history's frame (see _law)
+                if update:
+                    rsht = s1 * n1 + s2 * n2 + s3 * n3
+                    if abs(rsht) * ks > EPSILON * fscrit:
+                        hmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+                        s1 -= rsht * n1
+                        s2 -= rsht * n2
+                        s3 -= rsht * n3
+                        prjmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+                        sp = hmag / prjmag if prjmag > 0.0 else 0.0
+                        s1 *= sp
+                        s2 *= sp
+                        s3 *= sp
+                    s1 += dt * vtr1
+                    s2 += dt * vtr2
+                    s3 += dt * vtr3
+                shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+            else:
+                if update:
+                    s1 += dt * vtr1
+                    s2 += dt * vtr2
+                    s3 += dt * vtr3
+                shrmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+                if update:
+                    rsht = s1 * n1 + s2 * n2 + s3 * n3
+                    s1 -= rsht * n1
+                    s2 -= rsht * n2
+                    s3 -= rsht * n3
             # the history of the capped force: over the spring's k_t a (as a pair's), or
             # over k_t unscaled (LAMMPS's walls)
             kslip = kt if wallkt else ks
@@ -638,14 +759,57 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             tq[i, 2] -= radi * (n1 * fs2 - n2 * fs1)
             kr = wparams[si, KR]
             gr = wparams[si, GR]
+            w1 = omega[i, 0] - ox
+            w2 = omega[i, 1] - oy
+            w3 = omega[i, 2] - oz
             if kr > 0.0 or gr > 0.0:
-                t1, t2, t3 = _rolling(whist, p, n1, n2, n3, radi, omega[i, 0], omega[i, 1],
-                                      omega[i, 2], kr, gr, wparams[si, MUR] * abs(fntot), dt,
-                                      update)
+                t1, t2, t3 = _rolling(whist, p, n1, n2, n3, radi, w1, w2, w3, kr, gr,
+                                      wparams[si, MUR] * abs(fntot), dt, update)
                 tq[i, 0] += t1
                 tq[i, 1] += t2
                 tq[i, 2] += t3
+            if wparams[si, TWIST] != 0.0:
+                ktw, gtw, mutw = _twist_coefficients(wparams, si, delta, radi, meff)
+                mt = _twisting(whist, p, w1 * n1 + w2 * n2 + w3 * n3, ktw, gtw,
+                               mutw * abs(fntot), dt, update)
+                tq[i, 0] += mt * n1
+                tq[i, 1] += mt * n2
+                tq[i, 2] += mt * n3
     return ncontact
+
+
+@njit(**NJIT)
+def move_walls(walls, dt):
+    """Advance the walls (W, NWALL) by one step ``dt``: the point and the axis point move by
+    v dt; a wall with an angular velocity Omega then turns its normal and its point about
+    the axis through the axis point by the angle |Omega| dt (Rodrigues' formula)."""
+    for w in range(walls.shape[0]):
+        for a in range(3):
+            walls[w, a] += dt * walls[w, 6 + a]
+            walls[w, 12 + a] += dt * walls[w, 6 + a]
+        ox = walls[w, 9]
+        oy = walls[w, 10]
+        oz = walls[w, 11]
+        rate = np.sqrt(ox * ox + oy * oy + oz * oz)
+        if rate == 0.0:
+            continue
+        k1 = ox / rate
+        k2 = oy / rate
+        k3 = oz / rate
+        cs = np.cos(rate * dt)
+        sn = np.sin(rate * dt)
+        for a in range(3):
+            walls[w, a] -= walls[w, 12 + a]
+        for base in (0, 3):  # the point relative to the axis point, the normal
+            u1 = walls[w, base]
+            u2 = walls[w, base + 1]
+            u3 = walls[w, base + 2]
+            kd = (k1 * u1 + k2 * u2 + k3 * u3) * (1.0 - cs)
+            walls[w, base] = u1 * cs + (k2 * u3 - k3 * u2) * sn + k1 * kd
+            walls[w, base + 1] = u2 * cs + (k3 * u1 - k1 * u3) * sn + k2 * kd
+            walls[w, base + 2] = u3 * cs + (k1 * u2 - k2 * u1) * sn + k3 * kd
+        for a in range(3):
+            walls[w, a] += walls[w, 12 + a]
 
 
 @njit(**NJIT)
@@ -777,7 +941,7 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
     displacements since the last build add up to ``skin``. ``setup``: first compute the
     forces of the current state without advancing the history (as LAMMPS does at the start of
-    a run). ``walls`` (W, 9) move by their velocities each step (updated in place).
+    a run). ``walls`` (W, NWALL) move each step (:func:`move_walls`, in place).
     ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
     keep the pair and wall forces of the last step. Returns (start, nbr, code, hist, touch,
     status, builds, rec (M, 3) pair forces on i, wrec (N, 3) wall forces; both (0, 3)
@@ -834,10 +998,8 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
             plist = np.empty(nbr.shape[0], np.int64)
             if record:
                 rec = np.empty((nbr.shape[0], 3))
-        # the walls move with their velocities (positions at each force evaluation)
-        for w in range(walls.shape[0]):
-            for a in range(3):
-                walls[w, a] += dt * walls[w, 6 + a]
+        # the walls move (positions at each force evaluation)
+        move_walls(walls, dt)
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                    gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
                    f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag, fbuf,
