@@ -6,9 +6,10 @@ Runs one system larger than a machine in LAMMPS with MPI domain decomposition::
     cd lmp && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib mpirun -np 8 lmp -in in.minimize.lmp
 
 (see :mod:`gelgrain.io.lammps`). With ``--granular`` it writes the frictional model instead
-(``pair gran/hooke/history``, ``fix nve/sphere``, ``fix wall/gran`` floor; see
-:mod:`gelgrain.io.lammps_granular`) of a granular state (the GSD of ``gelgrain repose``) or a
-packing at rest::
+(``pair gran/hooke/history``, ``gran/hertz/history`` with ``--normal hertz``, or ``pair
+granular`` with rolling or twisting resistance; ``fix nve/sphere``, ``fix wall/gran`` floor;
+see :mod:`gelgrain.io.lammps_granular`) of a granular state (the GSD of ``gelgrain repose``)
+or a packing at rest::
 
     gelgrain export-lammps heap_mu0.5_roll0_seed1.gsd lmp/ --granular --steps 10000
     cd lmp && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib lmp -in in.granular.lmp
@@ -45,9 +46,25 @@ def add_parser(sub):
                         "DIR/in.granular.lmp (gran/hooke/history, nve/sphere, gravity, "
                         "wall/gran floor) instead: the run gelgrain.granular.run makes with "
                         "HookeHistory(kn=--k, kt=2/7 kn, gamma_n, gamma_t=gamma_n/2, mu=--mu, "
-                        "floor_tangential='lammps_contact_radius'); without rolling "
-                        "resistance or wells (the classic style has neither)")
+                        "floor_tangential='lammps_contact_radius'); with --k-roll, "
+                        "--gamma-roll, --k-twist, --gamma-twist or --twisting marshall the "
+                        "pair granular deck of HookeHistory(..., tangential='linear_history', "
+                        "contact_torque=True) instead")
     g.add_argument("--mu", type=float, default=0.5, help="Coulomb friction (default 0.5)")
+    g.add_argument("--normal", choices=("hooke", "hertz"), default="hooke",
+                   help="normal contact: hooke (gran/hooke/history) or hertz "
+                        "(gran/hertz/history: forces times sqrt(delta R_eff); needs --gamma-n)")
+    for name, what, unit in (("roll", "rolling", "energy/length^2, force time/length"),
+                             ("twist", "twisting", "energy/rad, energy time")):
+        g.add_argument(f"--k-{name}", type=float, default=0.0,
+                       help=f"{what} resistance spring (sds; default 0: off)")
+        g.add_argument(f"--gamma-{name}", type=float, default=0.0,
+                       help=f"{what} resistance dashpot (sds; default 0) [{unit}]")
+        g.add_argument(f"--mu-{name}", type=float, default=0.0,
+                       help=f"{what} resistance cap over |F_n| (default 0)")
+    g.add_argument("--twisting", choices=("sds", "marshall"), default="sds",
+                   help="twisting model: sds (--k-twist, --gamma-twist, --mu-twist) or "
+                        "marshall (from the tangential law and the contact radius)")
     g.add_argument("--restitution", type=float, default=0.5,
                    help="normal restitution of two grains of the mean size, converted to one "
                         "gamma_n for every pair and the floor (default 0.5)")
@@ -71,7 +88,14 @@ def _granular(args) -> int:
 
     import numpy as np
 
-    from ..granular import GranularState, HookeHistory, contact_time, gamma_from_restitution
+    from ..granular import (
+        GranularState,
+        HookeHistory,
+        TimeStepError,
+        contact_forces,
+        contact_time,
+        gamma_from_restitution,
+    )
     from ..io.granular_gsd import read_granular_state
     from ..io.gsd import read_packing
     from ..io.lammps_granular import export_granular
@@ -87,27 +111,58 @@ def _granular(args) -> int:
             raise
         state = GranularState.from_packing(read_packing(path, frame=args.frame),
                                            density=args.density)
+    hertz = args.normal == "hertz"
+    for name in ("k_roll", "gamma_roll", "mu_roll", "k_twist", "gamma_twist", "mu_twist"):
+        if getattr(args, name) < 0:
+            raise ValueError(f"--{name.replace('_', '-')}: got {getattr(args, name):g}; "
+                             "expected >= 0")
+    resist = (args.k_roll > 0 or args.gamma_roll > 0 or args.k_twist > 0
+              or args.gamma_twist > 0 or args.twisting == "marshall")
+    if hertz and resist:
+        raise ValueError("--normal: got hertz with rolling or twisting resistance; the pair "
+                         "granular deck they need is written for the Hooke normal only")
     if args.gamma_n is not None:
         gn = args.gamma_n
+    elif hertz:
+        raise ValueError("--gamma-n: missing with --normal hertz; expected a damping rate (a "
+                         "Hertz contact's restitution depends on the impact speed)")
     else:
         m = float(np.mean(state.masses)) if state.n else 1.0
         gn = gamma_from_restitution(args.restitution, args.k, 0.5 * m)
-    model = HookeHistory(kn=args.k, gamma_n=gn, mu=args.mu,
-                         floor_tangential="lammps_contact_radius")
+    extra = {}
+    if resist:
+        extra = dict(tangential="linear_history", contact_torque=True, k_roll=args.k_roll,
+                     gamma_roll=args.gamma_roll, mu_roll=args.mu_roll, k_twist=args.k_twist,
+                     gamma_twist=args.gamma_twist, mu_twist=args.mu_twist,
+                     twisting=args.twisting)
+    model = HookeHistory(kn=args.k, gamma_n=gn, mu=args.mu, normal=args.normal,
+                         floor_tangential="hooke" if resist else "lammps_contact_radius",
+                         **extra)
     floor = args.floor if args.floor is not None else meta.get("floor")
     gravity = args.gravity if args.gravity or "gravity" not in meta else float(meta["gravity"])
-    # a gelgrain run's checks, before writing: the time step against the shortest contact
-    # (two of the lightest grains), the grains above the floor
-    m_min = float(state.masses.min()) if state.n else 1.0
-    tc = contact_time(args.k, gn, 0.5 * m_min)
-    if not 0 < args.dt <= tc / 10:
-        raise ValueError(f"--dt: got {args.dt:g}; expected 0 < dt <= t_c / 10 = {tc / 10:.4g}")
+    # a gelgrain run's checks, before writing: the grains above the floor, the time step
+    # against the shortest contact (two of the lightest grains; Hertz: the run's own check)
     if floor is not None and state.n and state.positions[:, 2].min() < floor:
         raise ValueError(f"--floor: got {floor:g}, above the lowest grain (z = "
                          f"{state.positions[:, 2].min():.4g}); expected the grains above it")
+    if hertz:
+        if not args.dt > 0:
+            raise ValueError(f"--dt: got {args.dt:g}; expected > 0")
+        try:
+            contact_forces(state, model, dt=args.dt, gravity=(0.0, 0.0, -gravity),
+                           floor=floor)
+        except TimeStepError as exc:
+            raise ValueError(f"--{exc}") from exc  # "dt: got ..." of the run's check
+    else:
+        m_min = float(state.masses.min()) if state.n else 1.0
+        tc = contact_time(args.k, gn, 0.5 * m_min)
+        if not 0 < args.dt <= tc / 10:
+            raise ValueError(f"--dt: got {args.dt:g}; expected 0 < dt <= t_c / 10 = "
+                             f"{tc / 10:.4g}")
     paths = export_granular(state, args.directory, model, dt=args.dt, n_steps=args.steps,
                             gravity=gravity, floor=floor, skin=args.skin)
-    print(f"wrote {paths['data']}, {paths['input']}: N = {state.n}, mu = {args.mu:g}, "
+    print(f"wrote {paths['data']}, {paths['input']}: N = {state.n}, {args.normal}, "
+          f"mu = {args.mu:g}, "
           f"gamma_n = {gn:.6g}, g = {gravity:g}, floor = {floor}, {args.steps} steps of "
           f"{args.dt:g}")
     print(f"run: cd {args.directory} && LD_LIBRARY_PATH=$VIRTUAL_ENV/lib lmp -in in.granular.lmp")
