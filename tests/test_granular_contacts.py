@@ -360,3 +360,31 @@ def test_bad_twisting_and_wall_input_is_refused():
                           "bond_lifetime")]:
         with pytest.raises(ValueError, match=match):
             input_commands(model, st, "x.data", dt=0.01, n_steps=1)
+
+
+def test_turning_plate_and_twist_history_survive_a_checkpoint(tmp_path):
+    """A run stopped, written to GSD and read back goes on bit for bit with its turning plate
+    and twist angles; a checkpoint written before the twist column existed (6 history
+    values) reads with a zero twist angle."""
+    from gelgrain.io.granular_gsd import read_granular_state, write_granular_state
+
+    st = _lattice_state(60, 5.0, 1.02, seed=3, z0=0.55, vel=0.01, omega=0.05, types=1)
+    model = HookeHistory(kn=1.0, restitution=0.5, mu=0.5, k_twist=0.1, gamma_twist=0.05,
+                         mu_twist=0.05)
+    plate = Wall((-2.45, 0.0, 0.0), (1.0, 0.0, 0.0), angular_velocity=(0.0, 0.004, 0.0))
+    kw = dict(dt=0.02, gravity=(0, 0, -0.01), floor=0.0)
+    one = run(st, model, n_steps=300, walls=[plate], **kw)
+    part = run(st, model, n_steps=120, walls=[plate], **kw)
+    assert np.count_nonzero(part._engine["hist"][:, 6]) > 10
+    back = read_granular_state(write_granular_state(tmp_path / "c.gsd", part))
+    assert back.walls == part.walls
+    two = run(back, model, n_steps=180, walls=back.walls, **kw)
+    np.testing.assert_array_equal(two.positions, one.positions)
+    np.testing.assert_array_equal(two.omegas, one.omegas)
+    assert two.walls == one.walls
+    plain, arrays = part.checkpoint_data()
+    arrays = {**arrays, "engine.hist": arrays["engine.hist"][:, :6],
+              "engine.whist": arrays["engine.whist"][:, :6]}
+    old = GranularState.from_checkpoint_data(plain, arrays)
+    assert old._engine["hist"].shape[1] == 7 and np.all(old._engine["hist"][:, 6] == 0.0)
+    np.testing.assert_array_equal(old._engine["hist"][:, :6], part._engine["hist"][:, :6])
