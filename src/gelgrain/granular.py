@@ -6,6 +6,9 @@ hooke/history ... zplane``; the integrator is velocity Verlet for positions and 
 velocities (``fix nve/sphere``), masses m = rho pi d^3 / 6 and moments of inertia 2/5 m R^2
 from each type's density. ``HookeHistory(normal="hertz")`` is ``gran/hertz/history`` (and
 ``fix wall/gran hertz/history``): the same law times the contact radius sqrt(delta R_eff).
+``tangential="linear_history"`` with ``contact_torque=True`` is ``pair granular hooke ...
+tangential linear_history`` (with ``rolling sds`` and ``twisting sds`` or ``marshall`` where
+on). Walls (:class:`Wall`) translate and turn (tilting side plates).
 The box is periodic in x and y; with a floor the grains stay
 between it and the box's top in z (no pair crosses z, checked at each list build), without
 one the box is periodic in z too.

@@ -24,7 +24,12 @@ styles; angular momentum then changes by (delta / r) del x F_t per contact) or l
 
 Rolling resistance (``k_r``, ``gamma_r``, ``mu_r``; LAMMPS ``rolling sds``, off where k_r =
 gamma_r = 0) adds a torque from the rolling velocity R_eff (w_i - w_j) x n, R_eff = R_i R_j /
-(R_i + R_j) (R_i on a wall), see :func:`_rolling`. Pairs of types with a well (k_att > 0,
+(R_i + R_j) (R_i on a wall), see :func:`_rolling`; twisting resistance (``k_tw``,
+``gamma_tw``, ``mu_tw`` or Marshall's, column TWIST; LAMMPS ``twisting``) a torque along n
+from the twist rate (w_i - w_j) . n, see :func:`_twisting`. With column TANG = 1 the
+tangential history turns into the new tangent plane at constant length before it grows
+(LAMMPS ``pair granular ... tangential linear_history``) instead of growing, then being
+projected. Pairs of types with a well (k_att > 0,
 typically coated-coated) attract with the engine's pair formula
 (:func:`gelgrain._kernels.pair.pair_terms`: -k_att (r - s) for s <= r < r_c s) when not in
 contact; in contact they are frictional as any other. With bond states (as
@@ -40,7 +45,8 @@ from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with i < j
 unique). Parameters per pair of species are rows of a flat table
 ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
 point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), HERTZ (0: Hooke normal, 1:
-Hertz), and for the walls' table the
+Hertz), TANG, KTW, GTW, MUTW, TWIST (0: none, 1: sds, 2: Marshall), and for the walls' table
+the
 column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
 hooke/history``, through its GranularModel classic path, scales the tangential spring by the
 contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
