@@ -3,10 +3,10 @@
 The side plates are the planes x = x_l + g z and x = x_r + g z (hinged on the floor, tilting to
 shear strain g = tan(theta)), frictional walls of the granular engine as the floor
 (:func:`gelgrain.mechanics.walls.side_plates`): they start at the sample's outer faces, hold it
-while it relaxes (gravity on when G > 0) and then tilt. The engine's walls translate but do not
-turn, so the plates are set to the strain of the moment between short chunks of steps (the top
-of a plate moves at most ``max_jump`` diameters per chunk). The strain grows at a constant rate
-to ``max_strain`` (default 0.15, the paper's largest).
+while it relaxes (gravity on when G > 0) and then turn about their bottom edges at a constant
+angular velocity (:class:`gelgrain.granular.Wall` ``angular_velocity``: the plates' surface
+velocity enters the contacts), to the strain ``max_strain`` = tan(theta) (default 0.15, the
+paper's largest) at the mean rate ``rate``.
 
 Failure: the coated network is labelled by its active bonds (connected components, scipy) before
 and after; the sample fails when its largest cluster of coated grains drops below ``fail`` (0.5)
@@ -64,21 +64,21 @@ class ShearResult:
 
 def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: float = 0.15,
           rate: float = 2e-5, fail: float = 0.5, relax_steps: int = 5000,
-          relax_ftol: float = 1e-5, n_records: int = 15, max_jump: float = 0.005,
-          progress=None) -> ShearResult:
+          relax_ftol: float = 1e-5, n_records: int = 15, progress=None) -> ShearResult:
     """Shear ``sample`` between two tilting side plates.
 
     Args:
         sample (Sample): the block (or cylinder), >= 100 grains.
         params (MechanicsParams): model.
         max_strain (float): final shear strain tan(theta) [dimensionless], in (0, 1).
-        rate (float): shear rate dg/dt [1/time], > 0.
+        rate (float): mean shear rate, max_strain over the test's duration [1/time], > 0
+            (the plates turn at the constant angular velocity atan(max_strain) / duration,
+            so dg/dt = rate (1 + g^2) atan(max_strain) / max_strain: within 1.5% of it at
+            g <= 0.15).
         fail (float): failure threshold on largest cluster / initial [dimensionless].
         relax_steps, relax_ftol: relaxation before the test between the upright plates
             (gravity on when G > 0, the drag ``params.relax_drag``).
         n_records (int): cluster/bond records.
-        max_jump (float): the most a plate's top moves between two settings of its tilt
-            [length], > 0.
         progress: optional callable(done, n_records).
     """
     params = params or MechanicsParams()
@@ -87,12 +87,10 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     max_strain = check_real(max_strain, "max_strain", low=0.0, high=1.0, low_open=True,
                             high_open=True)
     rate = check_real(rate, "rate", low=0.0, low_open=True)
-    max_jump = check_real(max_jump, "max_jump", low=0.0, low_open=True)
     pk = sample.packing
     x = pk.unwrapped_positions
     xl = float(np.min(x[:, 0] - 0.5 * pk.diameters))
     xr = float(np.max(x[:, 0] + 0.5 * pk.diameters))
-    height = float(np.max(x[:, 2] + 0.5 * pk.diameters))
     sim = Simulation(pk, MechanicsParams(**{**params.__dict__, "tau": None}))
     sim.walls = side_plates(xl, xr, 0.0)
     sim.relax(relax_ftol, relax_steps)
@@ -103,20 +101,14 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     l0 = largest_cluster(sim.n, b0, coated)
     n_total = max(round(max_strain / (rate * sim.dt)), n_records)
     per = max(n_total // n_records, 1)
-    total = per * n_records  # the strain grows by max_strain / total per step
-    # steps between two settings of the tilt: the top of a plate moves by at most max_jump
-    sub = max(1, min(per, math.floor(max_jump / (rate * sim.dt * height))))
+    total = per * n_records
+    omega = math.atan(max_strain) / (total * sim.dt)  # the plates' angular velocity [1/time]
+    sim.walls = side_plates(xl, xr, 0.0, omega)
     strain, largest, bonds = [0.0], [l0], [len(b0)]
     frames = [sim.packing(test="shear", strain=0.0)]
-    done = 0
     for k in range(n_records):
-        for s0 in range(0, per, sub):
-            m = min(sub, per - s0)
-            # the tilt at the middle of the chunk (the plates' mean position over it)
-            sim.walls = side_plates(xl, xr, max_strain * (done + 0.5 * m) / total)
-            sim.run(m)
-            done += m
-        g = max_strain * done / total
+        sim.run(per)
+        g = math.tan(omega * sim.dt * per * (k + 1))
         b = sim.active_bonds()
         strain.append(g)
         largest.append(largest_cluster(sim.n, b, coated))
@@ -133,7 +125,7 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     area = (xr - xl) * float(np.ptp(x[:, 1]) + 1.0)
     pressure = weight / (2.0 * area)
     info = {"params": params.as_dict(), "max_strain": max_strain, "rate": rate,
-            "fail": fail, "n": sample.n, "max_jump": max_jump, "steps_per_tilt": sub,
+            "fail": fail, "n": sample.n, "angular_velocity": omega,
             "sample": sample.info, "dt": sim.dt, "t_contact": sim.t_contact, "g": sim.g,
             "steps": per * n_records, "pressure": pressure,
             "inertial_number": inertial_number(rate, pressure,

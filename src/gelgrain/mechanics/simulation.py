@@ -398,8 +398,7 @@ class Simulation:
         self.set_gravity(float(state["sim_G"]))
         self.tau = None if state["sim_tau"] is None else float(state["sim_tau"])
         self.drag = float(state["sim_drag"])
-        self.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:]))
-                           for r in state["sim_walls"])
+        self.walls = tuple(Wall.from_row(r) for r in state["sim_walls"])
 
 
 def open_checkpoint(path, every: int, test: str):

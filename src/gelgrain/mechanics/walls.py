@@ -7,8 +7,7 @@ spring with history capped at floor_mu |F_n|, rolling resistance):
 * the floor z = 0 (fixed);
 * the compression plate z = z_p(t) = z_p0 - v t (:func:`plate`, horizontal, moving down);
 * the shear plates x = x_l + g z and x = x_r + g z (:func:`side_plates`), hinged at the floor
-  and tilting to the shear strain g = tan(theta); the engine's walls translate but do not
-  rotate, so the shear test sets their normal between short chunks of steps.
+  and turning about their bottom edges to the shear strain g = tan(theta).
 
 Gravity is given as the dimensionless number
 
@@ -65,9 +64,12 @@ def plate(z: float, v: float = 0.0) -> Wall:
     return Wall((0.0, 0.0, float(z)), (0.0, 0.0, -1.0), (0.0, 0.0, -float(v)))
 
 
-def side_plates(x_left: float, x_right: float, g: float) -> tuple[Wall, Wall]:
+def side_plates(x_left: float, x_right: float, g: float,
+                omega: float = 0.0) -> tuple[Wall, Wall]:
     """The shear plates x = x_left + g z and x = x_right + g z, normals towards the sample
-    (+-(1, 0, -g) / sqrt(1 + g^2)), hinged at z = 0."""
+    (+-(1, 0, -g) / sqrt(1 + g^2)), hinged at z = 0 and turning about their bottom edges (the
+    y axis) at ``omega`` [rad / time] (g grows as tan(theta0 + omega t))."""
     c = 1.0 / math.sqrt(1.0 + g * g)
-    return (Wall((float(x_left), 0.0, 0.0), (c, 0.0, -g * c)),
-            Wall((float(x_right), 0.0, 0.0), (-c, 0.0, g * c)))
+    w = (0.0, float(omega), 0.0)
+    return (Wall((float(x_left), 0.0, 0.0), (c, 0.0, -g * c), angular_velocity=w),
+            Wall((float(x_right), 0.0, 0.0), (-c, 0.0, g * c), angular_velocity=w))
