@@ -1,0 +1,213 @@
+"""The thresholds of ``gelgrain experiment``, computed from the runs' rows, with their spread
+over seeds, beside the paper's numbers and the rigidity criteria.
+
+Each experimental threshold is computed seed by seed on the mass-fraction grid with the
+crossing helpers of :mod:`gelgrain.studies.thresholds`, then summarised by the mean and the
+standard deviation over seeds (ddof = 1; n/a with one seed):
+
+* ``slump_partial_from``: H/H0 (slump) first reaches the verdict's collapse level 0.5;
+* ``slump_kept_from``: H/H0 first reaches the keep level 0.9;
+* ``heap_angle``: the pile's angle, mean over the collapsed samples [degrees];
+* ``compress_stands_from``: a compression first gives a modulus (below: the sample collapses
+  under the plate);
+* ``E_jump``: middle of the grid interval with the largest rise of log E (over the samples
+  that stand);
+* ``one_piece_compress_from``, ``one_piece_shear_from``: the largest coated cluster first
+  stays one piece to the final strain;
+* ``rise_E1``, ``rise_E2``: E_hi / E_lo of the sigmoid fit with the bond lifetime;
+* ``v_t``, ``tau_fit``: the transition speed and <d>/v_t (reduced and laboratory units);
+* rigidity criteria: ``beta_c`` crosses 0.5 (connectivity), ``beta_proxy``, ``beta_central``,
+  ``beta_frictional`` cross 0.15 (the levels of ``gelgrain reproduce``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+
+from ..thresholds import BETA_C_LEVEL, BETA_R_LEVEL, crossing, modulus_jump
+
+__all__ = ["COLLAPSE", "CRITERIA", "KEEP", "criterion_sentence", "e_alpha_table",
+           "experimental_thresholds", "per_seed", "rate_fits", "rigidity_thresholds",
+           "summarise"]
+
+#: the slump verdict's levels on H/H0 (:func:`gelgrain.mechanics.slump.verdict` defaults)
+KEEP, COLLAPSE = 0.9, 0.5
+
+#: rigidity criteria: (column, level, label)
+CRITERIA = (("beta_c", BETA_C_LEVEL, "connectivity percolation (beta_c = 0.5)"),
+            ("beta_proxy", BETA_R_LEVEL, f"the >= 6 coated contacts proxy (beta = "
+                                          f"{BETA_R_LEVEL})"),
+            ("beta_central", BETA_R_LEVEL, f"the central-force pebble game (beta = "
+                                            f"{BETA_R_LEVEL})"),
+            ("beta_frictional", BETA_R_LEVEL, f"the frictional pebble game (beta = "
+                                               f"{BETA_R_LEVEL})"))
+
+
+def _f(v) -> float:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return x
+
+
+def per_seed(rows, key: str = "run_seed") -> dict:
+    """``{seed: rows sorted by alpha}``."""
+    out = defaultdict(list)
+    for r in rows:
+        out[r[key]].append(r)
+    return {s: sorted(rs, key=lambda r: r["alpha"]) for s, rs in sorted(out.items())}
+
+
+def summarise(values) -> dict:
+    """Mean, standard deviation over seeds (ddof 1; NaN with fewer than 2) and count of the
+    finite values (None is a seed without a crossing)."""
+    v = np.array([_f(x) for x in values if x is not None], float)
+    v = v[np.isfinite(v)]
+    return {"mean": float(v.mean()) if v.size else math.nan,
+            "std": float(v.std(ddof=1)) if v.size > 1 else math.nan,
+            "n_seeds": int(v.size), "n_runs": len(list(values)),
+            "values": [float(x) for x in v]}
+
+
+def collapsed(row) -> bool:
+    """A compression whose plate force never rose above the noise, or without a modulus."""
+    return not math.isfinite(_f(row.get("E")))
+
+
+def _crossing(rs, values, level):
+    return crossing([r["alpha"] for r in rs], values, level)
+
+
+def experimental_thresholds(slump, compress, shear) -> dict:
+    """The per-seed values and summaries of the experimental thresholds of the mass-fraction
+    grid (keys in the module docstring; each ``{"per_seed": {seed: value}, **summarise}``)."""
+    per: dict = defaultdict(dict)
+    for s, rs in per_seed(slump).items():
+        ratio = [_f(r["ratio"]) for r in rs]
+        per["slump_partial_from"][s] = _crossing(rs, ratio, COLLAPSE)
+        per["slump_kept_from"][s] = _crossing(rs, ratio, KEEP)
+        ang = [_f(r.get("heap_angle_deg")) for r in rs if r["verdict"] == "collapsed"]
+        ang = [a for a in ang if math.isfinite(a)]
+        per["heap_angle"][s] = float(np.mean(ang)) if ang else None
+    for s, rs in per_seed(compress).items():
+        per["compress_stands_from"][s] = _crossing(rs, [0.0 if collapsed(r) else 1.0
+                                                        for r in rs], 0.5)
+        ok = [r for r in rs if not collapsed(r)]
+        per["E_jump"][s] = modulus_jump([r["alpha"] for r in ok], [_f(r["E"]) for r in ok])
+        if all("one_piece" in r for r in rs):
+            per["one_piece_compress_from"][s] = _crossing(rs, [float(bool(r["one_piece"]))
+                                                               for r in rs], 0.5)
+    for s, rs in per_seed(shear).items():
+        per["one_piece_shear_from"][s] = _crossing(rs, [float(bool(r.get(
+            "one_piece", r["largest_initial"] > 0 and not r["failed"]))) for r in rs], 0.5)
+    return {k: {"per_seed": v, **summarise(v.values())} for k, v in per.items()}
+
+
+def rigidity_thresholds(rows) -> dict:
+    """Per-seed crossings and summaries of the rigidity criteria (:data:`CRITERIA`)."""
+    out = {}
+    for col, level, _ in CRITERIA:
+        v = {s: _crossing(rs, [_f(r[col]) for r in rs], level)
+             for s, rs in per_seed(rows).items()}
+        out[col] = {"per_seed": v, **summarise(v.values())}
+    return out
+
+
+def e_alpha_table(compress, akey: str = "alpha_mass") -> list[dict]:
+    """E(alpha) over seeds: one row per alpha with ``alpha`` (the mass fraction, the column
+    ``gelgrain labdata --simulation`` reads), ``alpha_number``, ``E`` (mean over the seeds
+    whose sample stands), ``E_err`` (standard deviation over them; the fit error with one
+    seed), ``E_sem`` and the collapsed count."""
+    groups = defaultdict(list)
+    for r in compress:
+        groups[r["alpha"]].append(r)
+    out = []
+    for a in sorted(groups):
+        rs = groups[a]
+        e = np.array([_f(r["E"]) for r in rs if not collapsed(r)], float)
+        n = int(e.size)
+        if n > 1:
+            err = float(e.std(ddof=1))
+        elif n == 1:
+            err = _f(next(r["E_err"] for r in rs if not collapsed(r)))
+        else:
+            err = math.nan
+        out.append({"alpha": float(a), akey: float(rs[0][akey]),
+                    "alpha_number": float(rs[0]["alpha_number"]),
+                    "E": float(e.mean()) if n else math.nan, "E_err": err,
+                    "E_sem": err / math.sqrt(n) if n > 1 else err,
+                    "n_seeds": len(rs), "n_standing": n, "n_collapsed": len(rs) - n})
+    return out
+
+
+def rate_fits(rate_rows, akey: str = "alpha_mass") -> tuple[list, dict, list]:
+    """E1, E2 per speed and lifetime, and the transition fit per lifetime.
+
+    Args:
+        rate_rows (list of dict): compressions with ``tau`` (None or the lifetime), ``v``,
+            ``akey``, ``E``, ``E_err``.
+
+    Returns:
+        (table rows with the lifetime label, branches per label, one summary row per label:
+        v_t, its error, tau_fit = <d>/v_t (reduced units, <d> = 1), the rise factors
+        E_hi / E_lo of E1 and E2, the fit's message).
+    """
+    from ...mechanics.rate import rate_analysis, tau_label
+
+    table = [{**r, "tau": tau_label(r["tau"])} for r in rate_rows]
+    branches, transitions = rate_analysis(table, akey)
+    lo = math.log10(min(r["v"] for r in table))
+    hi = math.log10(max(r["v"] for r in table))
+    fits = []
+    for lab, tr in transitions.items():
+        tin = math.inf if lab == "inf" else float(lab)
+        row = {"tau": lab, "tau_in": tin, "ok": bool(tr.ok), "v_t": tr.v_t,
+               "v_t_err": tr.v_t_err, "log10_v_t": tr.log10_v_t,
+               "v_t_in_range": bool(tr.ok and lo <= tr.log10_v_t <= hi),
+               "tau_fit": tr.tau if tr.ok and tr.tau is not None else math.nan,
+               "tau_fit_err": tr.tau_err if tr.ok and tr.tau_err is not None else math.nan,
+               "message": tr.message or ("ok" if tr.ok else "failed")}
+        for nm in ("E1", "E2"):
+            b = tr.branches.get(nm) if tr.ok else None
+            if b and b[0] != 0:
+                elo, ehi, slo, shi = b
+                rise = ehi / elo
+                err = abs(rise) * math.hypot(slo / elo, shi / ehi) if ehi else math.nan
+            else:
+                rise, err = math.nan, math.nan
+            row[f"rise_{nm}"], row[f"rise_{nm}_err"] = rise, err
+        row["tau_fit_over_tau"] = row["tau_fit"] / tin
+        fits.append(row)
+    return table, branches, fits
+
+
+def criterion_sentence(name: str, label: str, th: dict, rigidity: dict, spacing: float
+                       ) -> str:
+    """Which rigidity criterion an experimental threshold follows, from the numbers: the
+    criterion nearest to it, and whether the two agree within their combined spread over
+    seeds or, with one seed, within half the local grid spacing ``spacing``."""
+    m = th.get("mean", math.nan)
+    if not math.isfinite(m):
+        return f"{label}: not located on the grid (no crossing), so no criterion is compared."
+    best = None
+    for col, _, clabel in CRITERIA:
+        r = rigidity.get(col)
+        if r is None or not math.isfinite(r["mean"]):
+            continue
+        d = abs(r["mean"] - m)
+        if best is None or d < best[0]:
+            best = (d, clabel, r)
+    if best is None:
+        return f"{label}: no rigidity criterion crosses its level on the grid."
+    d, clabel, r = best
+    s = [x for x in (th.get("std"), r.get("std")) if x is not None and math.isfinite(x)]
+    tol = math.sqrt(sum(x * x for x in s)) if s else 0.0
+    tol = max(tol, 0.5 * spacing)
+    verdict = "follows" if d <= tol else "is nearest to, but apart from,"
+    return (f"{label} (mass fraction {m:.3f}) {verdict} {clabel} at {r['mean']:.3f}: "
+            f"difference {d:.3f}, tolerance {tol:.3f} (combined spread over seeds, at least "
+            "half the grid spacing).")
