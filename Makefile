@@ -13,7 +13,7 @@ UV      = uv==0.13.15
 KSTAMP  = $(VENV)/.kernels-cache
 KERNELS = $(wildcard src/gelgrain/_kernels/*.py) src/gelgrain/_config.py
 
-.PHONY: run test test-latest lock lint bench clean clean-cache install
+.PHONY: run experiment test test-latest lock lint bench clean clean-cache install
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,11 @@ $(KSTAMP): $(KERNELS) | $(VENV)/bin/python
 ## make run: set up .venv if needed, then run the main job on its default settings
 run: $(STAMP) $(KSTAMP)
 	$(VENV)/bin/gelgrain reproduce --out results
+
+## make experiment: the paper's laboratory tests on its two-sand mixture, beside the paper's
+## numbers (gelgrain experiment; resumable: a re-run skips the finished tasks)
+experiment: $(STAMP) $(KSTAMP)
+	$(VENV)/bin/gelgrain experiment --out results/experiment
 
 ## make test: set up .venv with the test extras, then run the whole test suite
 test: $(TSTAMP) $(KSTAMP)

@@ -16,7 +16,7 @@ from ._compile_notice import compile_notice
 
 # module names inside gelgrain.cli providing add_parser(subparsers)
 COMMANDS = ["pack", "coat", "rigidity", "export-lammps", "reproduce", "labdata", "sweep",
-            "elasticity", "slump", "compress", "shear", "rate", "repose"]
+            "elasticity", "slump", "compress", "shear", "rate", "repose", "experiment"]
 
 
 def build_parser() -> argparse.ArgumentParser:

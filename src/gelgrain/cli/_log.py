@@ -47,7 +47,7 @@ def log_path(args) -> tuple[Path, Path] | None:
     """``(log file, the output it belongs to)`` of ``args.command``, or None (no output)."""
     cmd = args.command
     folder = {"labdata": "out", "slump": "out", "compress": "out", "shear": "out", "rate": "out",
-              "sweep": "store", "export-lammps": "directory"}.get(cmd)
+              "experiment": "out", "sweep": "store", "export-lammps": "directory"}.get(cmd)
     if folder is not None:
         out = Path(getattr(args, folder))
         return out / f"gelgrain-{cmd}.log", out
