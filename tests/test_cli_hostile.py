@@ -284,7 +284,7 @@ def test_lab_reads_recordings_from_the_data_folder_only(lab_data, tmp_path, caps
 
 @pytest.mark.parametrize("command", ["pack", "coat", "rigidity", "reproduce", "labdata", "sweep",
                                      "elasticity", "slump", "compress", "shear", "rate",
-                                     "export-lammps"])
+                                     "export-lammps", "experiment"])
 def test_threads_option_on_every_command(tmp_path, monkeypatch, capsys, command):
     import importlib
 
