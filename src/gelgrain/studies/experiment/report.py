@@ -171,6 +171,9 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
                      f"{_g(sum(lost) / len(lost)) if lost else 'n/a'} | "
                      f"{_g(sum(cr) / len(cr)) if cr else 'n/a'} | {still}/{len(rs)} |")
     L.append("")
+    notes = sorted({r.get("hold_note", "") for r in parts["compress"] + parts["shear"]} - {""})
+    if notes:
+        L.append("Hold: " + "; ".join(notes) + ".\n")
     msgs = Counter(re.sub(r"\d[\d.e+-]*", "#", r["message"]).strip(" ;")
                    for r in parts["compress"] if r.get("message"))
     if msgs:
