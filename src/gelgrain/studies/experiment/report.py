@@ -249,15 +249,19 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
                  "sizes.\n")
     # ------------------------------------------------------------------ timing
     L.append("## Run time\n")
-    L.append("| tasks | size | count | mean [s] | total [s] |")
-    L.append("|---|---|---|---|---|")
+    L.append("| tasks | size | count | wall, mean [s] | wall, total [s] | CPU, mean [s] | "
+             "CPU, total [s] |")
+    L.append("|---|---|---|---|---|---|---|")
     for r in res["timings"]:
         L.append(f"| {r['kind']} | {r['size']} | {r['tasks']} | {r['mean_s']:.3g} | "
-                 f"{r['total_s']:.4g} |")
+                 f"{r['total_s']:.4g} | {r['cpu_mean_s']:.3g} | {r['cpu_total_s']:.4g} |")
     L.append("")
-    L.append(f"Sum of the task times: {res['task_time_s']:.4g} s (each task's wall time as "
-             f"recorded when it ran); on 2 cores with 2 workers about "
-             f"{res['task_time_s'] / 2:.4g} s plus numba's first compilation. This call: "
+    cpu = res["timings"][-1]["cpu_total_s"]
+    L.append(f"Sums over the tasks as recorded when each ran: wall {res['task_time_s']:.4g} s, "
+             f"CPU {cpu:.4g} s (the CPU time is the cost on one core whatever else the "
+             f"machine ran; the samples are small enough to run on one thread each). On 2 "
+             f"free cores with 2 workers the tasks take about {cpu / 2:.4g} s, plus numba's "
+             f"first compilation (1-3 minutes, once per machine). This call: "
              f"{res['wall_time_s']:.4g} s (`--workers {workers}`).\n")
     L.append("## Files\n")
     L.append("config.toml, slump.csv, slump_curves.csv, compress.csv, compress_curves.csv, "

@@ -190,20 +190,23 @@ def _views(e, out, slump_rows):
 
 
 def _timings(rows, e, workers):
-    """Mean wall time per task kind and the total, and the estimate on 2 cores."""
+    """Wall and CPU time per task kind and in total (CPU time: the cost on one core,
+    whatever else the machine runs; NaN for tasks stored without it)."""
     kinds = {}
     for r in rows:
         k = r["kind"] if r["kind"] != "compress" else (
             "compress (held)" if r["hold"] else "compress (rate)")
-        kinds.setdefault((k, r["size"]), []).append(float(r.get("wall_s", math.nan)))
-    out = []
-    for (k, size), w in sorted(kinds.items()):
-        out.append({"kind": k, "size": size, "tasks": len(w), "mean_s": sum(w) / len(w),
-                    "total_s": sum(w)})
-    total = sum(r["total_s"] for r in out)
-    out.append({"kind": "all", "size": e["n"], "tasks": len(rows), "mean_s": total / len(rows),
-                "total_s": total})
-    return out, total
+        kinds.setdefault((k, r["size"]), []).append(r)
+
+    def stats(rs):
+        w = [float(r.get("wall_s", math.nan)) for r in rs]
+        c = [float(r.get("cpu_s", math.nan)) for r in rs]
+        return {"tasks": len(rs), "mean_s": sum(w) / len(w), "total_s": sum(w),
+                "cpu_mean_s": sum(c) / len(c), "cpu_total_s": sum(c)}
+
+    out = [{"kind": k, "size": size, **stats(rs)} for (k, size), rs in sorted(kinds.items())]
+    out.append({"kind": "all", "size": e["n"], **stats(rows)})
+    return out, out[-1]["total_s"]
 
 
 def run_experiment(cfg: dict, out, *, workers=0, scheduler=None, progress: bool = False,

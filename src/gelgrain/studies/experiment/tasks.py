@@ -267,7 +267,7 @@ def rigidity_row(o: dict, alpha: float) -> dict:
 
 def experiment_task(task, base: dict) -> dict:
     """One task of the grid (``call="task"`` of :func:`gelgrain.sweep.run`)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p = task.params
     kind = p["kind"]
     o = task_options(base, kind, p["size"], p["run_seed"])
@@ -287,6 +287,8 @@ def experiment_task(task, base: dict) -> dict:
     if p["hold"]:
         row.update(_deformation(o, p, row, float(base["cfg"]["experiment"]["hold_time"])))
     row["wall_s"] = time.perf_counter() - t0
+    # the CPU time of this process: what the task costs on one core, whatever the load
+    row["cpu_s"] = time.process_time() - c0
     import json
 
     return json.loads(json.dumps(row))
@@ -295,7 +297,7 @@ def experiment_task(task, base: dict) -> dict:
 def run_experiment_tasks(base: dict, *, workers=0, scheduler=None, progress=False,
                          force=False) -> list[dict]:
     """Run every task not yet in the store and return all rows (the point's values first;
-    ``wall_s``: the task's wall time)."""
+    ``wall_s``, ``cpu_s``: the task's wall and CPU time)."""
     g = grid(base)
     store = Path(base["out"]) / "store" / "experiment"
     res = run_tasks(partial(experiment_task, base=base), g, store, workers=workers,
