@@ -252,3 +252,39 @@ def test_bad_config_file_refused_before_work(tmp_path, capsys):
     assert main(["experiment", "--out", str(out), "--config", str(bad)]) == 1
     err = capsys.readouterr().err
     assert "--config" in err and "speed" in err and not out.exists()
+
+
+def test_labdata_overlays_the_experiments_e_alpha(tiny, tmp_path):
+    """`gelgrain labdata ... --simulation OUT/e_alpha.csv` draws the simulated E(alpha) on
+    the recorded one."""
+    from gelgrain.labdata.synthetic import make_dataset
+
+    out, _ = tiny
+    info = make_dataset(tmp_path / "data", alphas=(0.4, 0.6, 1.0), speeds=(0.1,), n_trials=1,
+                        n_samples=200, seed=1)
+    rc = main(["labdata", str(tmp_path / "data"), "--manifest", str(info["manifest"]),
+               "--out", str(tmp_path / "lab"), "--quiet", "--no-figures", "--simulation",
+               str(out / "e_alpha.csv")])
+    assert rc == 0 and (tmp_path / "lab" / "lab_vs_simulation.png").read_bytes()[:8] == PNG
+
+
+def test_hold_of_a_relaxed_sample_creeps_less_than_a_squeezed_one():
+    """Held still, a sample relaxed at rest barely moves; the same sample with the plate
+    pushed into its top first moves (it relaxes the overlap) and then slows down."""
+    from gelgrain.mechanics import MechanicsParams, make_sample
+    from gelgrain.mechanics.simulation import Simulation
+    from gelgrain.protocols import paper_protocol
+    from gelgrain.studies.experiment.hold import hold
+
+    s = make_sample(120, alpha=1.0, seed=2, bulk=paper_protocol(160, seed=2))
+    prm = MechanicsParams(gravity=0.0, seed=2)
+    sim = Simulation(s.packing, prm)
+    sim.relax(1e-6, 20000)
+    rest = sim.packing()
+    top = float(np.max(rest.unwrapped_positions[:, 2] + 0.5 * rest.diameters))
+    free = hold(rest, prm, duration=200.0)
+    squeezed = hold(rest, prm, duration=200.0, plate_z=top - 0.3)
+    assert free["hold_note"] == "" and squeezed["hold_note"] == ""
+    assert squeezed["creep_speed_first"] > 10 * free["creep_speed_first"]
+    assert squeezed["creep_speed"] < squeezed["creep_speed_first"]
+    assert squeezed["hold_plate_force"][0] > 0
