@@ -219,13 +219,21 @@ def test_command_writes_every_file_with_metadata(tiny):
     assert np.array_equal(np.isnan(e), [r["E"] == "nan" for r in rows]) and err is not None
 
 
-def test_rerun_skips_finished_tasks(tiny, capsys):
-    out, cfg = tiny
-    assert main(["experiment", "--out", str(out), "--config", str(cfg), "--workers", "0",
+def test_rerun_from_the_written_config_skips_finished_tasks(tiny, capsys):
+    """--config OUT/config.toml reads the run's options back: the same tasks, all skipped."""
+    out, _ = tiny
+    written = out / "config.toml"
+    before = written.read_text()
+    assert main(["experiment", "--out", str(out), "--config", str(written), "--workers", "0",
                  "--quiet"]) == 0
     summary = json.loads((out / "store" / "experiment" / "summary.json").read_text())
     assert summary["n_computed"] == 0 and summary["n_skipped"] == summary["n_tasks"] > 0
     assert "replacing existing" in capsys.readouterr().err
+    assert written.read_text() == before
+    # a flag that changes it would overwrite the input: refused
+    assert main(["experiment", "--out", str(out), "--config", str(written), "--n", "120",
+                 "--quiet"]) == 1
+    assert "config.toml" in capsys.readouterr().err and written.read_text() == before
 
 
 @pytest.mark.parametrize("argv, needle", [

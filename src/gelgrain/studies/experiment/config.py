@@ -29,9 +29,13 @@ __all__ = ["DEFAULTS", "HELP", "LAB_DEFAULTS", "ConfigError", "model_defaults", 
 #: the mass fractions the paper's experiments quote thresholds between (issue 28)
 PAPER_ALPHAS = (0.0, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 
-#: the ``[experiment]`` table at its defaults (see :data:`HELP`)
+#: the ``[experiment]`` table at its defaults (see :data:`HELP`). The size: per-task CPU times
+#: at n = 600 (one core each, this engine) are about 16 s per slump (its bulk packing
+#: included), 4 s per held compression, 1 s per shear, 1-4 s per rate compression and 0.2 s
+#: per rigidity measure, so the 153 tasks cost about 650 CPU seconds: 5-6 minutes on 2
+#: cores, plus numba's first compilation (1-3 minutes), within the ~15 minutes asked for
 DEFAULTS = {
-    "n": 300,
+    "n": 600,
     "shape": "cylinder",
     "mixture": "experiment",
     "seeds": [1, 2, 3],
