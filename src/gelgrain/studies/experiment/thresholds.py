@@ -173,12 +173,13 @@ def rate_fits(rate_rows, akey: str = "alpha_mass") -> tuple[list, dict, list]:
                "message": tr.message or ("ok" if tr.ok else "failed")}
         for nm in ("E1", "E2"):
             b = tr.branches.get(nm) if tr.ok else None
-            if b and b[0] != 0:
+            rise, err = math.nan, math.nan
+            if b and b[0] > 0:
                 elo, ehi, slo, shi = b
                 rise = ehi / elo
                 err = abs(rise) * math.hypot(slo / elo, shi / ehi) if ehi else math.nan
-            else:
-                rise, err = math.nan, math.nan
+            elif b:  # a ratio to a modulus ~0 (the network dissolved at the slow end)
+                row["message"] += f"; {nm}: E_lo = {b[0]:.3g} <= 0, no rise factor"
             row[f"rise_{nm}"], row[f"rise_{nm}_err"] = rise, err
         row["tau_fit_over_tau"] = row["tau_fit"] / tin
         fits.append(row)
