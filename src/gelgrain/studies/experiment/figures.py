@@ -115,6 +115,8 @@ def figure1(views, slump_rows, thresholds, meta, paper):
         t = thresholds.get(nm, {})
         if math.isfinite(t.get("mean", math.nan)):
             h.axvline(t["mean"], c=c, lw=0.8)
+    h.set_xlim(-0.05, 1.05)
+    h.set_xlim(-0.05, 1.05)
     h.set_xlabel(ALPHA_LABEL)
     h.set_ylabel("final H / H0 (dots: seeds, coloured by verdict)")
     g = ax[2, 1]
@@ -162,6 +164,7 @@ def figure2(curves, e_alpha, branch_rows, fits, branches_E, thresholds, meta):
     if math.isfinite(t.get("mean", math.nan)):
         e.axvline(t["mean"], ls=":", c="k", label=f"largest jump at {t['mean']:.2f}")
     e.set_yscale("log")
+    e.set_xlim(-0.05, 1.05)
     e.set_xlabel(ALPHA_LABEL)
     e.set_ylabel("E [k/<d>]")
     e.legend(fontsize=7)
@@ -218,6 +221,7 @@ def figure3(compress_curves, compress_rows, shear_rows, meta):
     for rows, nm, m in ((compress_rows, "compression", "o-"), (shear_rows, "shear", "s--")):
         a, mu, sd = _by_alpha(rows, "bonds_lost")
         b.errorbar(a, mu, sd, fmt=m, capsize=2, label=nm)
+    b.set_xlim(-0.05, 1.05)
     b.set_xlabel(ALPHA_LABEL)
     b.set_ylabel("fraction of coated bonds lost")
     b.legend(fontsize=7)
@@ -228,6 +232,7 @@ def figure3(compress_curves, compress_rows, shear_rows, meta):
         a, mu, sd = _by_alpha(rr, "keep")
         c.errorbar(a, mu, sd, fmt=m, capsize=2, label=nm)
     c.axhline(0.5, ls=":", c="tab:red", label="one-piece level")
+    c.set_xlim(-0.05, 1.05)
     c.set_xlabel(ALPHA_LABEL)
     c.set_ylabel("largest coated cluster, final / initial")
     c.legend(fontsize=7)
@@ -237,6 +242,7 @@ def figure3(compress_curves, compress_rows, shear_rows, meta):
         h.errorbar(a, mu, sd, fmt=m, capsize=2, label=nm)
     h.axhline(meta["still_ratio"], ls=":", c="k", label="stands still below")
     h.set_yscale("log")
+    h.set_xlim(-0.05, 1.05)
     h.set_xlabel(ALPHA_LABEL)
     h.set_ylabel(f"creep speed / loading speed (hold {meta['hold_time']:g})")
     h.legend(fontsize=7)
