@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from collections import defaultdict
 
 import numpy as np
@@ -182,6 +183,12 @@ def figure2(curves, e_alpha, branch_rows, fits, branches_E, thresholds, meta):
                    label=f"{nm}, {name}")
         f = fit_by.get(lab)
         if f and f["ok"] and lab != "inf" and math.isfinite(f["v_t"]):
+            vs = np.logspace(math.log10(br[0]["v"]), math.log10(br[-1]["v"]), 100)
+            x = (np.log10(vs) - f["log10_v_t"]) / f["width"]
+            for nm in ("E1", "E2"):
+                lo, hi = f.get(f"{nm}_lo", math.nan), f.get(f"{nm}_hi", math.nan)
+                if math.isfinite(lo) and math.isfinite(hi):
+                    r.plot(vs, lo + (hi - lo) / (1.0 + np.exp(-x)), ":", c="0.4", lw=1)
             r.axvline(f["v_t"], c="0.5", lw=0.8)
             r.text(f["v_t"], r.get_ylim()[1], f" v_t = {f['v_t']:.2g}", fontsize=7,
                    va="top")
@@ -189,13 +196,17 @@ def figure2(curves, e_alpha, branch_rows, fits, branches_E, thresholds, meta):
     r.set_yscale("log")
     r.set_xlabel("plate speed v [<d> k/gamma]")
     r.set_ylabel("E1, E2 [k/<d>]")
+    r.set_title("dotted: the sigmoid fit (lifetime); grey line: v_t", fontsize=8)
     r.legend(fontsize=6)
     q = ax[1, 1]
     lab = [f for f in fits if f["tau"] != "inf"]
     for k, f in enumerate(lab):
         q.errorbar([k], [f["tau_fit"]], [np.nan_to_num(f["tau_fit_err"])], fmt="o",
-                   capsize=3, label=f"tau_fit = <d>/v_t ({f['message']})")
-        q.plot([k], [f["tau_in"]], "s", mfc="none", mec="k", ms=9, label="tau put in")
+                   capsize=3, label="tau_fit = <d>/v_t" if k == 0 else None)
+        q.plot([k], [f["tau_in"]], "s", mfc="none", mec="k", ms=9,
+               label="tau put in" if k == 0 else None)
+    q.set_title("\n".join(textwrap.wrap("fit: " + "; ".join(f["message"] for f in lab), 70)),
+                fontsize=7)
     q.set_xticks(range(len(lab)), [f"tau = {f['tau']}" for f in lab])
     q.set_yscale("log")
     q.set_ylabel("bond lifetime [gamma/k]")

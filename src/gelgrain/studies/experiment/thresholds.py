@@ -167,13 +167,14 @@ def rate_fits(rate_rows, akey: str = "alpha_mass") -> tuple[list, dict, list]:
         tin = math.inf if lab == "inf" else float(lab)
         row = {"tau": lab, "tau_in": tin, "ok": bool(tr.ok), "v_t": tr.v_t,
                "v_t_err": tr.v_t_err, "log10_v_t": tr.log10_v_t,
-               "v_t_in_range": bool(tr.ok and lo <= tr.log10_v_t <= hi),
+               "v_t_in_range": bool(tr.ok and lo <= tr.log10_v_t <= hi), "width": tr.width,
                "tau_fit": tr.tau if tr.ok and tr.tau is not None else math.nan,
                "tau_fit_err": tr.tau_err if tr.ok and tr.tau_err is not None else math.nan,
                "message": tr.message or ("ok" if tr.ok else "failed")}
         for nm in ("E1", "E2"):
             b = tr.branches.get(nm) if tr.ok else None
             rise, err = math.nan, math.nan
+            row[f"{nm}_lo"], row[f"{nm}_hi"] = (b[0], b[1]) if b else (math.nan, math.nan)
             if b and b[0] > 0:
                 elo, ehi, slo, shi = b
                 rise = ehi / elo
