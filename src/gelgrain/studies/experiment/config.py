@@ -26,7 +26,7 @@ from ..._version import __version__
 __all__ = ["DEFAULTS", "HELP", "LAB_DEFAULTS", "ConfigError", "model_defaults", "read_config",
            "resolve", "to_toml", "write_config"]
 
-#: the mass fractions the paper's experiments quote thresholds between (issue 28)
+#: the mass fractions the paper's experiments quote their thresholds between
 PAPER_ALPHAS = (0.0, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 
 #: the ``[experiment]`` table at its defaults (see :data:`HELP`). The size: per-task CPU times
