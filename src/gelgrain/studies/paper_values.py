@@ -15,8 +15,8 @@ PAPER_EXPERIMENT = {"shape_kept_from": (0.3, 0.5), "youngs_modulus_jump": (0.5, 
 #: the paper's laboratory results on its two-sand mixture, in coated mass fraction unless
 #: stated (H. Fujio, H. Yokota, M. Tani, R. Kurita, "Gel-like granular materials with high
 #: durability and high deformability", arXiv:2302.09770: the experiments of its figures 1-3
-#: and their text). Intervals (lo, hi): the
-#: threshold lies between the two measured fractions (None: that side not measured).
+#: and their text). Intervals (lo, hi): the threshold lies between the two measured fractions
+#: (None: that side not measured).
 PAPER_LAB = {
     # slump: a mound at alpha <= 0.25, the shape partly kept at 0.3-0.4, fully from 0.5
     "slump_partial_from": (0.25, 0.3),
