@@ -84,90 +84,6 @@ def _split(rows, e):
     return out
 
 
-def _threshold_rows(exp, rig, fits, units, mix, e):
-    """One row per threshold: paper, gelgrain (mean, sd over seeds, runs with a crossing),
-    mass and number fractions."""
-    labels = {
-        "slump_partial_from": "shape partly kept from (H/H0 >= 0.5)",
-        "slump_kept_from": "shape kept from (H/H0 >= 0.9)",
-        "heap_angle": "heap angle of the collapsed samples [deg]",
-        "compress_stands_from": "stands under compression from (below: collapses)",
-        "E_jump": "Young's modulus jump between",
-        "one_piece_compress_from": f"one piece to strain {e['max_strain']:g} in compression "
-                                   "from",
-        "one_piece_shear_from": f"one piece to strain {e['max_strain']:g} in shear from",
-    }
-    rows = []
-
-    def frac_row(key, label, t, paper, kind="experiment"):
-        m, s = t["mean"], t["std"]
-        num = float(mix.convert(m, "mass", "number")) if math.isfinite(m) else math.nan
-        if math.isfinite(m) and math.isfinite(s):
-            lo = float(mix.convert(max(m - s, 0.0), "mass", "number"))
-            hi = float(mix.convert(min(m + s, 1.0), "mass", "number"))
-            nsd = 0.5 * (hi - lo)
-        else:
-            nsd = math.nan
-        rows.append({"kind": kind, "threshold": key, "label": label, "unit": "mass fraction",
-                     "paper": _paper_text(paper), "gelgrain_mean": m, "gelgrain_std": s,
-                     "n_seeds": t["n_seeds"], "n_runs": t["n_runs"], "number_mean": num,
-                     "number_std": nsd, "per_seed": t["per_seed"]})
-
-    for key, label in labels.items():
-        if key not in exp:
-            continue
-        if key == "heap_angle":
-            t = exp[key]
-            rows.append({"kind": "experiment", "threshold": key, "label": label,
-                         "unit": "degrees", "paper": _paper_text(PAPER_LAB["heap_angle_deg"]),
-                         "gelgrain_mean": t["mean"], "gelgrain_std": t["std"],
-                         "n_seeds": t["n_seeds"], "n_runs": t["n_runs"],
-                         "number_mean": math.nan, "number_std": math.nan,
-                         "per_seed": t["per_seed"]})
-            continue
-        frac_row(key, label, exp[key], PAPER_LAB.get(key))
-    fin = [f for f in fits if f["tau"] != "inf"]
-    for f in fin:
-        for nm in ("E1", "E2"):
-            rows.append({"kind": "rate", "threshold": f"rise_{nm}",
-                         "label": f"{nm} rise across v_t (E_hi / E_lo, tau = {f['tau']})",
-                         "unit": "ratio", "paper": f"~{PAPER_LAB[f'rise_{nm}']:g}",
-                         "gelgrain_mean": f[f"rise_{nm}"], "gelgrain_std": f[f"rise_{nm}_err"],
-                         "n_seeds": e["rate_seeds"], "n_runs": 1, "number_mean": math.nan,
-                         "number_std": math.nan, "per_seed": {}})
-        rows.append({"kind": "rate", "threshold": "v_t",
-                     "label": f"transition speed v_t (tau = {f['tau']}) [mm/s]", "unit": "mm/s",
-                     "paper": f"~{PAPER_LAB['v_t_mm_s']:g}",
-                     "gelgrain_mean": f["v_t"] * units["speed_mm_s"],
-                     "gelgrain_std": f["v_t_err"] * units["speed_mm_s"],
-                     "n_seeds": e["rate_seeds"], "n_runs": 1, "number_mean": math.nan,
-                     "number_std": math.nan, "per_seed": {},
-                     "reduced": f["v_t"]})
-        rows.append({"kind": "rate", "threshold": "tau_fit",
-                     "label": f"tau_fit = <d>/v_t (tau put in: {f['tau']} = "
-                              f"{units['time_s'] * f['tau_in']:g} s) [s]", "unit": "s",
-                     "paper": f"~{PAPER_LAB['tau_s']:g}",
-                     "gelgrain_mean": f["tau_fit"] * units["time_s"],
-                     "gelgrain_std": f["tau_fit_err"] * units["time_s"],
-                     "n_seeds": e["rate_seeds"], "n_runs": 1, "number_mean": math.nan,
-                     "number_std": math.nan, "per_seed": {}, "reduced": f["tau_fit"]})
-    for col, _, label in th.CRITERIA:
-        if col in rig:
-            frac_row(col, label, rig[col], None, kind="rigidity")
-    return rows
-
-
-def _paper_text(p) -> str:
-    if p is None:
-        return ""
-    if isinstance(p, tuple):
-        lo, hi = p
-        if lo is None:
-            return f"<= {hi:g}"
-        return f"{lo:g}-{hi:g}"
-    return f"{p:g}"
-
-
 def _views(e, out, slump_rows):
     """(alpha, release, final, ratio, verdict) of the first seed at the view alphas, and the
     frames for ``slump_views.gsd``."""
@@ -301,7 +217,7 @@ def run_experiment(cfg: dict, out, *, workers=0, scheduler=None, progress: bool 
               header={**hdr, "tau_fit": "<d>/v_t in reduced units (<d> = 1)"})
     if parts["rigidity"]:
         write_csv(out / "rigidity.csv", _summary(parts["rigidity"]), header=hdr)
-    trows = _threshold_rows(exp, rig, fits, units, mix, e)
+    trows = th.threshold_table(exp, rig, fits, units, mix, e)
     write_csv(out / "thresholds.csv", trows, header=hdr)
     if sizes:
         fs = [{"size": size, "threshold": k, "mean": v["mean"], "std": v["std"],
