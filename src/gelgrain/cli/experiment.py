@@ -118,6 +118,8 @@ def run(args) -> int:
                          progress=not args.quiet, force=args.force, command=cmd)
     for r in res["threshold_rows"]:
         m, s = r["gelgrain_mean"], r["gelgrain_std"]
+        if math.isfinite(s) and abs(s) <= 1e-9 * abs(m):
+            s = 0.0  # equal over seeds, up to rounding
         val = "n/a" if not math.isfinite(m) else (f"{m:.3g}" + (f" ± {s:.2g}"
                                                                if math.isfinite(s) else ""))
         print(f"  {r['label']}: {val}" + (f" (paper {r['paper']})" if r["paper"] else ""))

@@ -31,6 +31,8 @@ def _g(v, p=3) -> str:
 def _pm(m, s, p=3) -> str:
     if m is None or not math.isfinite(m):
         return "n/a"
+    if s is not None and math.isfinite(s) and abs(s) <= 1e-9 * max(abs(m), 1e-300):
+        s = 0.0  # equal values over seeds, up to rounding
     return f"{m:.{p}g} ± {s:.{p - 1}g}" if s is not None and math.isfinite(s) else f"{m:.{p}g}"
 
 
@@ -206,9 +208,10 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
              f"{e['speeds'][0] * u['speed_mm_s']:.3g}-{e['speeds'][-1] * u['speed_mm_s']:.3g}"
              " mm/s |")
     if res["e_alpha"]:
-        es = [r["E"] for r in res["e_alpha"] if math.isfinite(r["E"])]
+        es = [r["E"] for r in res["e_alpha"] if math.isfinite(r["E"]) and r["E"] > 0]
         if es:
-            L.append(f"| Young's modulus (range over alpha) | {min(es):.3g}-{max(es):.3g} | "
+            L.append(f"| Young's modulus (positive ones, range over alpha) | "
+                     f"{min(es):.3g}-{max(es):.3g} | "
                      f"{min(es) * u['stress_Pa']:.3g}-{max(es) * u['stress_Pa']:.3g} Pa |")
     L.append("")
     gr = res["groups"]

@@ -102,7 +102,8 @@ def inertial_number(v: float, height: float, stress: float, units: dict) -> dict
 
 def quasi_static(branches_inf: list, rows_inf: list, akey: str = "alpha_mass") -> dict:
     """Rate independence with permanent bonds: the relative change of E1, E2 and of E at
-    every alpha between the slowest speed and the speed nearest to ten times it (a decade).
+    every alpha between the slowest speed and the speed nearest to ten times it (a decade);
+    moduli ~0 at the slowest speed (below 1e-6 of the largest: no network) are left out.
 
     Returns:
         dict with ``v_lo``, ``v_hi``, ``changes`` ({name: relative change}), ``max_change``.
@@ -113,19 +114,22 @@ def quasi_static(branches_inf: list, rows_inf: list, akey: str = "alpha_mass") -
     v0 = speeds[0]
     v1 = min(speeds[1:], key=lambda v: abs(math.log10(v / v0) - 1.0))
     out = {}
+    top = max((abs(r["E"]) for r in rows_inf if math.isfinite(r["E"])), default=0.0)
+    floor = 1e-6 * top  # below it a modulus is ~0 (no network): no relative change
     b0 = next(b for b in branches_inf if b["v"] == v0)
     b1 = next(b for b in branches_inf if b["v"] == v1)
     for nm in ("E1", "E2"):
-        if math.isfinite(b0[nm]) and b0[nm] != 0 and math.isfinite(b1[nm]):
+        if math.isfinite(b0[nm]) and b0[nm] > floor and math.isfinite(b1[nm]):
             out[nm] = abs(b1[nm] - b0[nm]) / abs(b0[nm])
     for a in sorted({r[akey] for r in rows_inf}):
         e0 = [r["E"] for r in rows_inf if r[akey] == a and r["v"] == v0]
         e1 = [r["E"] for r in rows_inf if r[akey] == a and r["v"] == v1]
         e0 = [e for e in e0 if math.isfinite(e)]
         e1 = [e for e in e1 if math.isfinite(e)]
-        if e0 and e1 and sum(e0) != 0:
+        if e0 and e1:
             m0, m1 = sum(e0) / len(e0), sum(e1) / len(e1)
-            out[f"E({akey}={a:g})"] = abs(m1 - m0) / abs(m0)
+            if m0 > floor:
+                out[f"E({akey}={a:g})"] = abs(m1 - m0) / m0
     vals = [v for v in out.values() if math.isfinite(v)]
     return {"v_lo": v0, "v_hi": v1, "changes": out,
             "max_change": max(vals) if vals else math.nan}
