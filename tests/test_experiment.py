@@ -36,7 +36,7 @@ def read_table(path):
 
 def test_config_round_trip(tmp_path):
     cfg = resolve({"experiment": {"n": 250, "seeds": [4, 7], "sizes": [150, 400]},
-                   "model": {"gravity": 0.03}, "lab": {"bond_lifetime_s": 2.0}})
+                   "model": {"gravity": 0.03}, "lab": {"gravity_m_s2": 1.62}})
     path = tmp_path / "config.toml"
     path.write_text(to_toml(cfg))
     again = resolve(read_config(path))
@@ -277,22 +277,27 @@ def test_labdata_overlays_the_experiments_e_alpha(tiny, tmp_path):
 
 
 def test_hold_of_a_relaxed_sample_creeps_less_than_a_squeezed_one():
-    """Held still, a sample relaxed at rest barely moves; the same sample with the plate
-    pushed into its top first moves (it relaxes the overlap) and then slows down."""
+    """Held still, a sample relaxed at rest under its weight barely moves; the same sample
+    with a still plate pushed 0.05 <d> into its top first moves (it relaxes the overlap),
+    then slows down, and the plate stays loaded (the coated solid holds the squeeze)."""
     from gelgrain.mechanics import MechanicsParams, make_sample
+    from gelgrain.mechanics.hold import hold
     from gelgrain.mechanics.simulation import Simulation
+    from gelgrain.mechanics.walls import plate
     from gelgrain.protocols import paper_protocol
-    from gelgrain.studies.experiment.hold import hold
 
     s = make_sample(120, alpha=1.0, seed=2, bulk=paper_protocol(160, seed=2))
-    prm = MechanicsParams(gravity=0.0, seed=2)
+    prm = MechanicsParams(seed=2)
     sim = Simulation(s.packing, prm)
     sim.relax(1e-6, 20000)
     rest = sim.packing()
     top = float(np.max(rest.unwrapped_positions[:, 2] + 0.5 * rest.diameters))
-    free = hold(rest, prm, duration=200.0)
-    squeezed = hold(rest, prm, duration=200.0, plate_z=top - 0.3)
-    assert free["hold_note"] == "" and squeezed["hold_note"] == ""
-    assert squeezed["creep_speed_first"] > 10 * free["creep_speed_first"]
-    assert squeezed["creep_speed"] < squeezed["creep_speed_first"]
-    assert squeezed["hold_plate_force"][0] > 0
+    free = hold(sim, 200.0)
+    sq = Simulation(rest, prm)
+    sq.walls = (plate(top - 0.05, 1e-3),)  # the hold stops it
+    squeezed = hold(sq, 200.0, force=lambda s, wf: -s.wall_force(wf, s.walls[0]))
+    assert sq.walls[0].velocity == (0.0, 0.0, 0.0)
+    assert squeezed["hold_creep_speed_first"] > 10 * free["hold_creep_speed_first"]
+    assert squeezed["hold_creep_speed"] < squeezed["hold_creep_speed_first"]
+    assert squeezed["hold_plate_force"][0] > 0 and squeezed["hold_plate_force"][1] > 0
+    assert math.isnan(free["hold_plate_force"][0])  # no force asked for

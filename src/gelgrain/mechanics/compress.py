@@ -32,6 +32,7 @@ import numpy as np
 from .._validate import check_int, check_real
 from ..analysis.loading_rate import branch_moduli as _branch_moduli
 from ..analysis.stress_strain import ModulusFit, fit_modulus, stress_strain_curve
+from .hold import hold
 from .samples import MIN_GRAINS, Sample, central_height
 from .simulation import (
     MechanicsParams,
@@ -79,6 +80,8 @@ class CompressResult:
         params (dict): parameters, ``dt``, ``steps``, ``inertial_number`` and the
             ``pressure`` it is taken at.
         inertial_number (float): I of the loading (see the module doc).
+        hold (dict): the creep once the plate stops (:func:`gelgrain.mechanics.hold.hold`;
+            NaN values without ``hold_time``).
     """
 
     strain: np.ndarray
@@ -99,6 +102,7 @@ class CompressResult:
     message: str = ""
     creep_speed: float = 0.0
     inertial_number: float = math.nan
+    hold: dict = field(default_factory=dict)
 
 
 def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float = 2e-4,
@@ -107,7 +111,8 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
              n_records: int = 400, n_chunks: int = 20, n_frames: int = 10, band: float = 1.0,
              rtol: float = 1e-2, start_max: float = 0.4, progress=None,
              checkpoint=None, checkpoint_every: int = 10000,
-             age_before_loading: bool = False) -> CompressResult:
+             age_before_loading: bool = False, hold_time: float = 0.0,
+             hold_records: int = 10) -> CompressResult:
     """Compress ``sample`` with a horizontal plate at speed ``v`` up to ``max_strain``.
 
     Args:
@@ -142,6 +147,9 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             coated pair in the well is bonded then), as a freshly prepared laboratory sample
             holds its bonds; otherwise a lifetime shorter than the preparation (relax_steps +
             settling, in time units) dissolves the network before the test at every speed.
+        hold_time (float): after the loading, hold the plate still this long [time], >= 0,
+            and record the grains' creep (``result.hold``).
+        hold_records (int): records over the hold, >= 2.
 
     Returns:
         CompressResult
@@ -157,6 +165,8 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
     settle_steps = check_int(settle_steps, "settle_steps", low=0)
     settle_chunk = check_int(settle_chunk, "settle_chunk", low=1)
     creep_tol = check_real(creep_tol, "creep_tol", low=0.0)
+    hold_time = check_real(hold_time, "hold_time", low=0.0)
+    hold_records = check_int(hold_records, "hold_records", low=2)
     g = params.gravity
     tau = params.tau
     prep_tau = tau if age_before_loading else None
@@ -250,6 +260,8 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             last_save = sim.step
         if progress is not None:
             progress(c + 1, n_chunks)
+    held = hold(sim, hold_time, hold_records,
+                force=lambda s, wf: -s.wall_force(wf, s.walls[0]))
     rec = np.concatenate(rows)
     strain = (zp0 - rec[:, 1]) / H0
     stress = rec[:, 2] / A0
@@ -281,13 +293,14 @@ def compress(sample: Sample, params: MechanicsParams | None = None, *, v: float 
             "creep_tol": creep_tol, "relax_steps": relax_steps, "rtol": rtol,
             "n": sample.n, "sample": sample.info, "steps": n_total, "dt": sim.dt,
             "t_contact": sim.t_contact, "g": sim.g, "strain_rate": rate,
-            "pressure": pressure, "inertial_number": inertial}
+            "pressure": pressure, "inertial_number": inertial, "hold_time": hold_time}
     result = CompressResult(strain=strain, stress=stress, plate_force=rec[:, 2],
                             floor_force=rec[:, 3], curve=curve, fit=fit,
                             E=fit.E if fit is not None else math.nan, H0=H0, A0=A0,
                             settle_ratio=settle_ratio, bulge_strain=np.asarray(bs),
                             bulge=np.asarray(bl), weight=weight, frames=frames, params=info,
-                            message=msg, creep_speed=creep, inertial_number=inertial)
+                            message=msg, creep_speed=creep, inertial_number=inertial,
+                            hold=held)
     if ckpt is not None:
         ckpt.clear()
     return result

@@ -22,7 +22,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .._validate import check_real
+from .._validate import check_int, check_real
+from .hold import hold
 from .samples import MIN_GRAINS, Sample
 from .simulation import MechanicsParams, Simulation, inertial_number
 from .walls import side_plates
@@ -51,6 +52,8 @@ class ShearResult:
         bonds_lost (float): fraction of the initial coated bonds not active at the end.
         failed (bool): the largest cluster fell below ``fail`` of its initial size.
         frames (list of Packing), params (dict: ``dt``, ``steps``, ``inertial_number``).
+        hold (dict): the creep once the plates stop (:func:`gelgrain.mechanics.hold.hold`;
+            NaN values without ``hold_time``).
     """
 
     strain: np.ndarray
@@ -60,11 +63,13 @@ class ShearResult:
     failed: bool
     frames: list = field(default_factory=list)
     params: dict = field(default_factory=dict)
+    hold: dict = field(default_factory=dict)
 
 
 def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: float = 0.15,
           rate: float = 2e-5, fail: float = 0.5, relax_steps: int = 5000,
-          relax_ftol: float = 1e-5, n_records: int = 15, progress=None) -> ShearResult:
+          relax_ftol: float = 1e-5, n_records: int = 15, hold_time: float = 0.0,
+          hold_records: int = 10, progress=None) -> ShearResult:
     """Shear ``sample`` between two tilting side plates.
 
     Args:
@@ -79,6 +84,9 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
         relax_steps, relax_ftol: relaxation before the test between the upright plates
             (gravity on when G > 0, the drag ``params.relax_drag``).
         n_records (int): cluster/bond records.
+        hold_time (float): after the loading, hold the plates still this long [time], >= 0,
+            and record the grains' creep (``result.hold``).
+        hold_records (int): records over the hold, >= 2.
         progress: optional callable(done, n_records).
     """
     params = params or MechanicsParams()
@@ -87,6 +95,8 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     max_strain = check_real(max_strain, "max_strain", low=0.0, high=1.0, low_open=True,
                             high_open=True)
     rate = check_real(rate, "rate", low=0.0, low_open=True)
+    hold_time = check_real(hold_time, "hold_time", low=0.0)
+    hold_records = check_int(hold_records, "hold_records", low=2)
     pk = sample.packing
     x = pk.unwrapped_positions
     xl = float(np.min(x[:, 0] - 0.5 * pk.diameters))
@@ -117,6 +127,7 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
         if progress is not None:
             progress(k + 1, n_records)
     b1 = sim.active_bonds()
+    held = hold(sim, hold_time, hold_records)
     key0 = set(map(tuple, b0.tolist()))
     key1 = set(map(tuple, b1.tolist()))
     lost = 1.0 - len(key0 & key1) / len(key0) if key0 else float("nan")
@@ -125,11 +136,11 @@ def shear(sample: Sample, params: MechanicsParams | None = None, *, max_strain: 
     area = (xr - xl) * float(np.ptp(x[:, 1]) + 1.0)
     pressure = weight / (2.0 * area)
     info = {"params": params.as_dict(), "max_strain": max_strain, "rate": rate,
-            "fail": fail, "n": sample.n, "angular_velocity": omega,
+            "fail": fail, "n": sample.n, "angular_velocity": omega, "hold_time": hold_time,
             "sample": sample.info, "dt": sim.dt, "t_contact": sim.t_contact, "g": sim.g,
             "steps": per * n_records, "pressure": pressure,
             "inertial_number": inertial_number(rate, pressure,
                                                float(np.mean(sim.state.density)))}
     return ShearResult(strain=np.asarray(strain), largest=np.asarray(largest),
                        bonds=np.asarray(bonds), bonds_lost=float(lost), failed=failed,
-                       frames=frames, params=info)
+                       frames=frames, params=info, hold=held)

@@ -62,14 +62,14 @@ HELP = {
     "seeds": "seeds of the bulk packings and draws; every point runs once per seed",
     "alphas": "coated mass fractions of the slump, compression and shear tests",
     "slump_duration": "slump run length in gravity times",
-    "speeds": "plate speeds [<d> k/gamma] of the rate test; the slowest is the speed of "
+    "speeds": "plate speeds [<d>/t] of the rate test; the slowest is the speed of "
               "every other compression",
     "rate_alphas": "mass fractions of the rate test (E1: 0.4-0.5, E2: 0.6-1.0)",
     "rate_seeds": "the rate test runs on the first this many seeds",
-    "bond_tau": "the finite bond lifetime [gamma/k] compared with none in the rate test",
+    "bond_tau": "the finite bond lifetime [t] compared with none in the rate test",
     "max_strain": "final strain of compression and shear",
-    "shear_rate": "shear rate [k/gamma]",
-    "hold_time": "time the plates are held still after the loading [gamma/k]",
+    "shear_rate": "shear rate [1/t]",
+    "hold_time": "time the plates are held still after the loading [t]",
     "still_ratio": "a held sample stands still when its creep speed is below this fraction "
                    "of the loading speed",
     "view_alphas": "mass fractions of the side views of figure 1",
@@ -83,13 +83,10 @@ HELP = {
 #: the ``[lab]`` table: what fixes the reduced-to-laboratory units (:mod:`.units`)
 LAB_DEFAULTS = {
     "gravity_m_s2": 9.81,
-    "bond_lifetime_s": 1.0,
 }
 
 LAB_HELP = {
     "gravity_m_s2": "acceleration of gravity [m/s^2]",
-    "bond_lifetime_s": "the laboratory bond lifetime that `bond_tau` stands for [s] (the "
-                       "paper's tau ~ <d>/v_t ~ 1 s): it fixes the time unit",
 }
 
 #: model fields set per task, not in the ``[model]`` table

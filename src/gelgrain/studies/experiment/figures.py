@@ -194,7 +194,7 @@ def figure2(curves, e_alpha, branch_rows, fits, branches_E, thresholds, meta):
                    va="top")
     r.set_xscale("log")
     r.set_yscale("log")
-    r.set_xlabel("plate speed v [<d> k/gamma]")
+    r.set_xlabel("plate speed v [<d>/t]")
     r.set_ylabel("E1, E2 [k/<d>]")
     r.set_title("dotted: the sigmoid fit (lifetime); grey line: v_t", fontsize=8)
     r.legend(fontsize=6)
@@ -209,7 +209,7 @@ def figure2(curves, e_alpha, branch_rows, fits, branches_E, thresholds, meta):
                 fontsize=7)
     q.set_xticks(range(len(lab)), [f"tau = {f['tau']}" for f in lab])
     q.set_yscale("log")
-    q.set_ylabel("bond lifetime [gamma/k]")
+    q.set_ylabel("bond lifetime [t]")
     q.legend(fontsize=7)
     _caption(fig, meta)
     return fig

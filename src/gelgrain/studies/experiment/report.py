@@ -134,7 +134,7 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append("E1: mean modulus over mass fractions 0.4-0.5, E2 over 0.6-1.0 "
              "(`analysis.loading_rate.branch_moduli`); v_t from the sigmoid fit of E1 and E2 "
              "against log v (`fit_transition`), tau_fit = <d>/v_t (reduced units, <d> = 1).\n")
-    L.append("| lifetime | v_t [<d> k/gamma] | v_t inside the speeds | tau_fit | tau put in | "
+    L.append("| lifetime | v_t [<d>/t] | v_t inside the speeds | tau_fit | tau put in | "
              "tau_fit / tau | E1 rise | E2 rise | fit |")
     L.append("|---|---|---|---|---|---|---|---|---|")
     for f in res["fits"]:
@@ -153,7 +153,7 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append(f"After the loading the plates are held still for {e['hold_time']:g} time units "
              f"({e['hold_time'] * res['units']['time_s']:.3g} s in the unit map below; the "
              f"paper's samples stand for {PAPER_LAB['stands_s']:g} s). A held sample stands "
-             f"still when its creep speed (rms speed of the mobile grains over the second "
+             f"still when its creep speed (rms speed of the grains over the second "
              f"half of the hold) is below {e['still_ratio']:g} of the loading speed. One "
              "piece: the largest coated cluster keeps at least half its grains.\n")
     L.append("| test | alpha | one piece (seeds) | bonds lost | creep / loading speed | "
@@ -173,9 +173,6 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
                      f"{_g(sum(lost) / len(lost)) if lost else 'n/a'} | "
                      f"{_g(sum(cr) / len(cr)) if cr else 'n/a'} | {still}/{len(rs)} |")
     L.append("")
-    notes = sorted({r.get("hold_note", "") for r in parts["compress"] + parts["shear"]} - {""})
-    if notes:
-        L.append("Hold: " + "; ".join(notes) + ".\n")
     msgs = Counter(re.sub(r"\d[\d.e+-]*", "#", r["message"]).strip(" ;")
                    for r in parts["compress"] if r.get("message"))
     if msgs:
@@ -189,9 +186,10 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append("Length: the mean diameter <d> of the mixture at mass fraction "
              f"{u['alpha_ref_mass']:g} (number fraction {u['alpha_ref_number']:.3f}); force: "
              "a grain of diameter <d> weighs the model's reduced weight (G x the well's "
-             "largest force); time: the model's bond lifetime stands for the laboratory "
-             f"one ({cfg['lab']['bond_lifetime_s']:g} s), so v_t in mm/s tests tau_fit = "
-             "tau rather than being an independent prediction.\n")
+             "largest force); time: that grain falls with the reduced gravity "
+             f"{u['reduced_gravity']:.3g} <d>/t^2, which is {u['gravity_m_s2']:g} m/s^2. "
+             f"The bond lifetime put in, {e['bond_tau']:g}, is then {u['bond_tau_s']:.3g} s "
+             "(the paper reads tau ~ 1 s off its v_t).\n")
     L.append("| quantity | reduced | laboratory |")
     L.append("|---|---|---|")
     L.append(f"| grain size <d> | 1 | {u['d_mm']:.4g} mm (uncoated {u['d_uncoated_mm']:.3g}, "
@@ -199,9 +197,10 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append(f"| grain density | - | {u['density_g_cm3']:.4g} g/cm^3 |")
     L.append(f"| gravity | G = {cfg['model']['gravity']:g} (weight {u['reduced_weight']:.3g}"
              f" k<d>) | {u['gravity_m_s2']:g} m/s^2, grain weight {u['grain_weight_N']:.3g} N |")
-    L.append(f"| time unit gamma/k | 1 | {u['time_s']:.3g} s |")
+    L.append(f"| time unit sqrt(m/k) | 1 | {u['time_s']:.3g} s |")
     L.append(f"| force unit k<d> | 1 | {u['force_N']:.3g} N |")
     L.append(f"| stress unit k/<d> | 1 | {u['stress_Pa']:.3g} Pa |")
+    L.append(f"| bond lifetime | {e['bond_tau']:g} | {u['bond_tau_s']:.3g} s |")
     v0 = e["speeds"][0]
     L.append(f"| plate speed (slowest) | {v0:g} | {v0 * u['speed_mm_s']:.3g} mm/s |")
     L.append(f"| plate speeds | {e['speeds'][0]:g}-{e['speeds'][-1]:g} | "
@@ -220,12 +219,13 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append(f"- cohesion over weight (largest attractive pair force / weight of a grain): "
              f"{_g(gr['cohesion_over_weight'])}")
     L.append(f"- contact stiffness over weight (k <d> / m g): {_g(gr['stiffness_over_weight'])}")
-    ok = inert["I_model"] < 1e-3
-    L.append(f"- inertial number of the loading at the slowest speed: strain rate v/H0 times "
-             f"the contact time gamma/k = {_g(inert['I_model'])} "
-             f"({'< 1e-3: quasi-static' if ok else '>= 1e-3: NOT quasi-static'}); in "
-             f"laboratory units (v/H0) <d> sqrt(rho/P) with P the peak stress "
-             f"{_g(inert['stress_Pa'])} Pa: {_g(inert['I_lab'])}")
+    ok = inert["I_tests"] < 1e-3
+    L.append(f"- inertial number of the loading at the slowest speed, (v/H0) <d> sqrt(rho/P): "
+             f"{_g(inert['I_tests'])} at most over the compressions with P their weight per "
+             f"area at mid-height "
+             f"({'< 1e-3: quasi-static' if ok else '>= 1e-3: NOT quasi-static'}); "
+             f"{_g(inert['I_model'])} with P the mean peak stress {_g(inert['stress_Pa'])} Pa "
+             f"(in laboratory units {_g(inert['I_lab'])}, the same number)")
     qs = res["quasi_static"]
     if qs["changes"]:
         ok = qs["max_change"] < 0.1

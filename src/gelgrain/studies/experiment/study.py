@@ -169,6 +169,9 @@ def run_experiment(cfg: dict, out, *, workers=0, scheduler=None, progress: bool 
     else:
         h0, p = math.nan, math.nan
     inertia = un.inertial_number(e["speeds"][0], h0, p, units)
+    inertia["I_tests"] = max((r["inertial_number"] for r in parts["compress"]
+                              if math.isfinite(r.get("inertial_number", math.nan))),
+                             default=math.nan)
     inf_rows = [r for r in rate_table if r["tau"] == "inf"]
     qs = un.quasi_static(branches.get("inf", []), inf_rows, AKEY)
     sizes = {}

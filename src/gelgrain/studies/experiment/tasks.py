@@ -8,7 +8,8 @@ plus what the experiment adds to its row:
 * slump: the heap angle of the final pile (:func:`heap_angle`);
 * the compressions at the slowest speed without a bond lifetime, and the shear tests: the
   coated bonds lost and the largest coated cluster before and after (from the trajectory's
-  first and last snapshots), then the hold (:func:`gelgrain.studies.experiment.hold.hold`);
+  first and last snapshots), and the creep while the plates are then held still
+  (``hold_time``: :func:`gelgrain.mechanics.hold.hold` inside the test);
 * rigidity: connectivity (beta_c), the >= 6 proxy and the central and frictional pebble games
   on the bulk packing the samples of that (alpha, seed) are carved from.
 
@@ -38,8 +39,6 @@ KINDS = ("slump", "compress", "shear", "rigidity")
 #: the shear test's failure level on largest coated cluster / initial
 #: (:func:`gelgrain.mechanics.shear.shear`'s default), used for the compressions too
 ONE_PIECE = 0.5
-#: the shear test's grip distance (its default) [length]
-GRIP = 1.0
 
 
 def run_dir(out, size: int, seed: int) -> Path:
@@ -192,22 +191,11 @@ def _gsd(o, test, alpha, v=None, tau=None) -> Path:
     return Path(o["out"]) / f"{test}_{mt.task_key(test, alpha, v, tau)}.gsd"
 
 
-def _shear_plates(o, alpha):
-    """(x_left, x_right, mobile) of the shear test of ``alpha`` as
-    :func:`gelgrain.mechanics.shear.shear` sets them on the fresh sample."""
-    s, _ = mt.coated_sample(o, alpha)
-    pk = s.packing
-    x = pk.unwrapped_positions
-    xl = float(np.min(x[:, 0] - 0.5 * pk.diameters))
-    xr = float(np.max(x[:, 0] + 0.5 * pk.diameters))
-    mobile = (x[:, 0] - xl > GRIP + 0.5) & (xr - x[:, 0] > GRIP + 0.5)
-    return xl, xr, mobile
-
-
-def _deformation(o, p, row, hold_time) -> dict:
+def _deformation(o, p, row) -> dict:
+    """Bonds lost and the largest coated cluster (first and last snapshots of the loading),
+    and the creep of the hold that followed it (in ``row`` from the test)."""
     from ...io.gsd import read_packing
     from ...mechanics import MechanicsParams
-    from .hold import hold
 
     prm = MechanicsParams(**{**o["params"], "tau": None})
     test = p["kind"]
@@ -216,22 +204,15 @@ def _deformation(o, p, row, hold_time) -> dict:
     out = {}
     if test == "compress":
         out.update(_bonds_and_cluster(first, last, well_range(prm)))
-        strain = row["bulge_strain"][-1] if row["bulge_strain"] else math.nan
-        zp = row["H0"] * (1.0 - strain)
-        h = hold(last, prm, duration=hold_time, plate_z=zp)
+        out["strain_final"] = row["bulge_strain"][-1] if row["bulge_strain"] else math.nan
         load_speed = float(p["v"])
-        out["strain_final"] = strain
     else:
-        xl, xr, mobile = _shear_plates(o, p["alpha"])
-        g = float(row["strain"][-1])
-        h = hold(last, prm, duration=hold_time, shear=(xl, xr, g), mobile=mobile)
         # the fastest grains of a shear move at the plate's top: rate x height
         height = float(np.max(first.unwrapped_positions[:, 2] + 0.5 * first.diameters))
         load_speed = float(o["rate"]) * height
         out["one_piece"] = bool(row["largest_initial"] > 0 and not row["failed"])
-    out.update(h)
     out["load_speed"] = load_speed
-    out["creep_over_load"] = h["creep_speed"] / load_speed
+    out["creep_over_load"] = row["hold_creep_speed"] / load_speed
     return out
 
 
@@ -274,18 +255,21 @@ def experiment_task(task, base: dict) -> dict:
     Path(o["out"]).mkdir(parents=True, exist_ok=True)
     if kind == "rigidity":
         row = rigidity_row(o, p["alpha"])
-    elif kind == "compress":
-        o["trajectories"] = bool(p["hold"])
-        row = mt.run_task(o, p["alpha"], p["v"], p["tau"])
     else:
-        row = mt.run_task(o, p["alpha"])
+        if p["hold"]:
+            o["hold_time"] = float(base["cfg"]["experiment"]["hold_time"])
+        if kind == "compress":
+            o["trajectories"] = bool(p["hold"])
+            row = mt.run_task(o, p["alpha"], p["v"], p["tau"])
+        else:
+            row = mt.run_task(o, p["alpha"])
     if kind == "slump":
         from ...io.gsd import read_packing
 
         ang, err, msg = heap_angle(read_packing(_gsd(o, "slump", p["alpha"]), -1))
         row.update(heap_angle_deg=ang, heap_angle_err_deg=err, heap_fit=msg)
     if p["hold"]:
-        row.update(_deformation(o, p, row, float(base["cfg"]["experiment"]["hold_time"])))
+        row.update(_deformation(o, p, row))
     row["wall_s"] = time.perf_counter() - t0
     # the CPU time of this process: what the task costs on one core, whatever the load
     row["cpu_s"] = time.process_time() - c0

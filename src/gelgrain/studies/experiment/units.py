@@ -1,20 +1,22 @@
 """The reduced-to-laboratory unit map of ``gelgrain experiment`` and the dimensionless groups
 that decide its outcome.
 
-Reduced units of :mod:`gelgrain.mechanics`: length <d> (the mixture's mean diameter: the
-experiment mixture divides its diameters by their mean), stiffness k = 1, time gamma/k, force
-k <d>, stress k/<d>, speed <d> k/gamma. The laboratory numbers that fix them:
+Reduced units of :mod:`gelgrain.mechanics` (the inertial granular engine): length <d> (the
+mixture's mean diameter: the experiment mixture divides its diameters by their mean),
+stiffness k_n = 1, mass rho_u <d>^3 (the uncoated sand's density is 1), time
+sqrt(rho_u <d>^3 / k_n). The laboratory numbers that fix them:
 
 * length: <d> in mm, the number-weighted mean of the two species' mean equivalent diameters
   at the mass fraction ``alpha_ref`` (0.5);
-* force: the weight of a grain of diameter <d>, m g = rho pi <d>^3 g / 6 (rho: the
-  mixture's density by volume at ``alpha_ref``), is ``w`` in reduced units (the model's
-  dimensionless gravity G times the largest attractive pair force,
-  :mod:`gelgrain.mechanics.walls`), so one force unit is m g / w;
-* time: the model's bond lifetime ``bond_tau`` stands for the laboratory lifetime
-  ``bond_lifetime_s`` (the paper's tau ~ <d>/v_t ~ 1 s), so one time unit is
-  bond_lifetime_s / bond_tau. With this choice a v_t in mm/s is a test of tau_fit = tau (the
-  model's own prediction is tau_fit / tau), not an independent number.
+* gravity, hence time: a grain of diameter <d> (the mixture's density by volume at
+  ``alpha_ref``) weighs ``w`` in reduced units (the model's dimensionless gravity G times the
+  largest attractive pair force, :mod:`gelgrain.mechanics.walls`), so the reduced
+  acceleration of gravity is g_r = w / m_r and one time unit is sqrt(g_r <d> / g) [s];
+* force: the weight m g of that grain is ``w``, so one force unit is m g / w.
+
+The bond lifetime the model is given (``bond_tau``) is then a laboratory time too, and the
+v_t and tau_fit the rate test finds are predictions to put beside the paper's v_t ~ 0.2 mm/s
+and tau ~ 1 s.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def _reduced_weight(model) -> float:
     return float(model["gravity"]) * fa
 
 
-def unit_map(mixture, model: dict, lab: dict, bond_tau: float) -> dict:
+def unit_map(mixture, model: dict, lab: dict, bond_tau: float | None = None) -> dict:
     """Laboratory values of the reduced units (see the module docstring).
 
     Returns:
@@ -63,13 +65,18 @@ def unit_map(mixture, model: dict, lab: dict, bond_tau: float) -> dict:
     w = _reduced_weight(model)
     force = weight_N / w if w > 0 else math.nan
     length_m = d_mm * 1e-3
-    time_s = float(lab["bond_lifetime_s"]) / float(bond_tau)
+    # the reduced mass of that grain (uncoated density 1) and its acceleration of gravity
+    m_r = rho / mixture.uncoated.density * math.pi / 6.0
+    g_r = w / m_r
+    time_s = math.sqrt(g_r * length_m / g) if g_r > 0 else math.nan
     return {"alpha_ref_mass": ALPHA_REF, "alpha_ref_number": x, "d_mm": d_mm,
             "d_uncoated_mm": du, "d_coated_mm": dc, "density_g_cm3": rho,
             "grain_mass_g": mass_g, "grain_weight_N": weight_N, "reduced_weight": w,
             "gravity_m_s2": g, "length_m": length_m, "time_s": time_s, "force_N": force,
             "stress_Pa": force / length_m ** 2, "speed_mm_s": d_mm / time_s,
-            "stiffness_N_m": force / length_m}
+            "stiffness_N_m": force / length_m, "reduced_gravity": g_r,
+            "density_reduced": rho / mixture.uncoated.density,
+            "bond_tau_s": bond_tau * time_s if bond_tau is not None else math.nan}
 
 
 def groups(model: dict, units: dict) -> dict:
@@ -86,18 +93,17 @@ def inertial_number(v: float, height: float, stress: float, units: dict) -> dict
     """How quasi-static a loading at plate speed ``v`` is, for a sample of height ``height``
     under the stress ``stress`` (reduced units).
 
-    * ``I_model``: strain rate v/H times the model's contact time gamma/k, the overdamped
-      analogue of the inertial number (the loading is quasi-static when a contact relaxes
-      much faster than the sample deforms);
-    * ``I_lab``: the inertial number of the same loading in laboratory units,
-      (v/H) <d> sqrt(rho / P), with rho the grain density and P the stress.
+    * ``I_model``: the inertial number (v/H) <d> sqrt(rho / P) in reduced units, rho the
+      grains' density and P the stress (quasi-static: I < 1e-3, GDR MiDi 2004);
+    * ``I_lab``: the same in laboratory units (equal to I_model: a check of the unit map).
     """
     rate = v / height
+    i_model = rate * math.sqrt(units["density_reduced"] / stress) if stress > 0 else math.inf
     p_pa = stress * units["stress_Pa"]
     rho = units["density_g_cm3"] * 1e3  # kg/m^3
     rate_lab = rate / units["time_s"]
     i_lab = rate_lab * units["length_m"] * math.sqrt(rho / p_pa) if p_pa > 0 else math.inf
-    return {"strain_rate": rate, "I_model": rate, "I_lab": i_lab, "stress_Pa": p_pa}
+    return {"strain_rate": rate, "I_model": i_model, "I_lab": i_lab, "stress_Pa": p_pa}
 
 
 def quasi_static(branches_inf: list, rows_inf: list, akey: str = "alpha_mass") -> dict:

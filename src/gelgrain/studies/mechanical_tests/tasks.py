@@ -254,7 +254,8 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
         v = check_real(v, "v", low=0.0, low_open=True)
         r = compress(sample, prm, v=v, max_strain=float(opts["max_strain"]), progress=progress,
                      checkpoint=ck, checkpoint_every=every,
-                     age_before_loading=bool(opts.get("age_before_loading", False)))
+                     age_before_loading=bool(opts.get("age_before_loading", False)),
+                     hold_time=float(opts.get("hold_time", 0.0)))
         row.update({"E": r.E, "E_err": r.fit.E_err if r.fit else math.nan,
                     "fit_strain_end": r.fit.strain_end if r.fit else math.nan,
                     "H0": r.H0, "A0": r.A0, "settle_ratio": r.settle_ratio,
@@ -268,7 +269,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
         from ...mechanics.shear import shear
 
         r = shear(sample, prm, max_strain=float(opts["max_strain"]), rate=float(opts["rate"]),
-                  progress=progress)
+                  hold_time=float(opts.get("hold_time", 0.0)), progress=progress)
         nc = max(int(cols["n_coated"]), 1)
         row.update({"failed": r.failed, "bonds_lost": r.bonds_lost,
                     "inertial_number": r.params["inertial_number"],
@@ -276,6 +277,8 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
                     "beta_initial": int(r.largest[0]) / nc, "beta_final": int(r.largest[-1]) / nc,
                     "strain": r.strain.tolist(), "largest": [int(m) for m in r.largest],
                     "bonds": [int(b) for b in r.bonds]})
+    if test != "slump" and opts.get("hold_time", 0.0) > 0:
+        row.update(r.hold)
     if opts.get("trajectories", True):
         write_trajectory(_gsd_name(opts, key), r.frames)
     return json.loads(json.dumps(row))  # plain JSON values, as the sweep store holds them
