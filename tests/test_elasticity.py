@@ -52,18 +52,33 @@ def _lattice(kind: str, a: float, n: int, tilt_cells: int = 0) -> Packing:
 
 
 @pytest.fixture(scope="module")
-def jammed():
-    """N = 500 paper-protocol packing compressed to phi = 0.66 and relaxed to ftol 1e-13."""
-    p = paper_protocol(n=500, seed=1)
-    q = _scale_to_phi(p, 0.66)
-    q, res = fire(q, Harmonic(k_att=0.0), ftol=1e-13)
-    assert res.converged
-    return q
+def jammed_pair():
+    """N = 500 paper-protocol packing compressed to phi = 0.66, relaxed to ftol 1e-13, and its
+    Elasticity. A small packing at finite pressure can be unstable to shear (Dagois-Bohy et
+    al., PRL 109, 095703 (2012)): its stiffness B then has a negative eigenvalue and E_z, which
+    needs B positive definite, is reported 0. Which seed gives such a packing depends on
+    FIRE's path, so on the CPU's rounding: the fixture takes the first seed whose packing is
+    shear-stable."""
+    for seed in range(1, 6):
+        p = paper_protocol(n=500, seed=seed)
+        q = _scale_to_phi(p, 0.66)
+        q, res = fire(q, Harmonic(k_att=0.0), ftol=1e-13)
+        assert res.converged
+        el = Elasticity(potential=Harmonic(k_att=0.0)).compute(q)
+        b = el.stiffness_tensor
+        if np.linalg.eigvalsh(0.5 * (b + b.T))[0] > 0:
+            return q, el
+    raise AssertionError("no shear-stable packing among seeds 1-5")
 
 
 @pytest.fixture(scope="module")
-def jammed_el(jammed):
-    return Elasticity(potential=Harmonic(k_att=0.0)).compute(jammed)
+def jammed(jammed_pair):
+    return jammed_pair[0]
+
+
+@pytest.fixture(scope="module")
+def jammed_el(jammed_pair):
+    return jammed_pair[1]
 
 
 def _small_mixture(seed=3, n=40, phi=0.72, tilt=(0.1, -0.05, 0.07)):
@@ -250,6 +265,7 @@ def test_moduli_are_physical(jammed_el):
     assert 0 < el.youngs_modulus < 3 * el.bulk_modulus
     assert -1 < el.poisson_ratio < 0.5
     assert el.youngs_modulus_z > 0
+    assert el.youngs_modulus_z == pytest.approx(1.0 / np.linalg.inv(el.stiffness_tensor)[2, 2])
     m = isotropic_moduli(el.stiffness_tensor)
     assert m["shear_modulus"] == el.shear_modulus
     # B - C is the prestress term, of the order of the pressure
