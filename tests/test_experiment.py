@@ -80,9 +80,13 @@ def test_bad_model_value_names_the_field():
 ALPHAS = [0.0, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
 
 
+#: the slump rows' collapse level (the height of their heap at the repose angle)
+HEAP = 0.7
+
+
 def _slump_rows(seed, c0, c1):
-    return [{"run_seed": seed, "alpha": a, "ratio": c0 + c1 * a,
-             "verdict": "collapsed" if c0 + c1 * a < th.COLLAPSE else "partial",
+    return [{"run_seed": seed, "alpha": a, "ratio": c0 + c1 * a, "collapse_level": HEAP,
+             "verdict": "collapsed" if c0 + c1 * a <= HEAP else "partial",
              "heap_angle_deg": 20.0 + seed} for a in ALPHAS]
 
 
@@ -102,7 +106,7 @@ def test_thresholds_from_synthetic_rows():
     shear = [{"run_seed": s, "alpha": a, "failed": k <= k_collapse, "largest_initial": 10}
              for s in lines for k, a in enumerate(ALPHAS)]
     t = th.experimental_thresholds(slump, compress, shear)
-    for key, level in (("slump_partial_from", th.COLLAPSE), ("slump_kept_from", th.KEEP)):
+    for key, level in (("slump_partial_from", HEAP), ("slump_kept_from", th.KEEP)):
         want = [(level - c0) / c1 for c0, c1 in lines.values()]
         assert t[key]["mean"] == pytest.approx(np.mean(want))
         assert t[key]["std"] == pytest.approx(np.std(want, ddof=1))

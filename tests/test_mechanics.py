@@ -14,6 +14,7 @@ from gelgrain.mechanics import MechanicsParams, Sample, Simulation, compress, sl
 from gelgrain.mechanics.samples import carve, make_sample, sample_dimensions
 from gelgrain.mechanics.shear import largest_cluster
 from gelgrain.mechanics.simulation import inertial_number
+from gelgrain.mechanics.slump import heap_ratio
 from gelgrain.mechanics.walls import grain_weights, plate
 from gelgrain.protocols import paper_protocol
 
@@ -199,7 +200,22 @@ def test_slump_friction_and_coating(bulk):
     assert rf.ratio < 0.9 and rf.spread[-1] > 1.1 * rf.spread[0]
     assert r0.ratio < rf.ratio and r0.spread[-1] > rf.spread[-1]
     assert r0.verdict == "collapsed"
+    # the frictional heap is no taller than the sample as a cone at the repose angle
+    assert rf.collapse_level == pytest.approx(heap_ratio(s0)) and rf.verdict == "collapsed"
     assert r1.params["dt"] < r1.params["t_contact"] / 10
+
+
+def test_heap_ratio_is_the_cone_of_the_same_volume():
+    """A cylinder of radius R and height H as a cone at 45 degrees: the cone's height h
+    solves pi R^2 H = pi h^3 / 3, so h / H = (3 R^2 / H^2)^(1/3); a squat sample flatter
+    than its heap stays at 1."""
+    r, h = 2.0, 10.0
+    tall = Sample(None, "cylinder", h, math.pi * r * r, (2 * r,))
+    assert heap_ratio(tall, 45.0) == pytest.approx((3 * r * r / h**2) ** (1 / 3), rel=1e-12)
+    a = heap_ratio(tall, 20.0)
+    assert a < heap_ratio(tall, 25.0) < heap_ratio(tall, 45.0)
+    flat = Sample(None, "cylinder", 1.0, math.pi * 100.0, (20.0,))
+    assert heap_ratio(flat, 25.0) == 1.0
 
 
 def test_time_step_and_inertial_number():

@@ -14,7 +14,11 @@ released: gravity on, the bond lifetime on from then, the contacts' damping (and
 ``params.gamma``, 0 by default) alone dissipating.
 
 Verdict from the final ratio H/H0: ``"keeps shape"`` (>= ``keep``, default 0.9), ``"partial"``
-(>= ``collapse``, default 0.5) or ``"collapsed"``.
+(above ``collapse``) or ``"collapsed"``. Frictional grains do not spread flat: an uncoated
+sample collapses into a heap at its angle of repose, so by default ``collapse`` is
+:func:`heap_ratio`, the height ratio the sample has as a cone of its own volume with flanks at
+``REPOSE_ANGLE`` (25 degrees, the top of the paper's 20-25 degrees for its uncoated sand): a
+sample no taller than that heap has collapsed.
 """
 
 from __future__ import annotations
@@ -35,14 +39,28 @@ from .simulation import (
     open_checkpoint,
 )
 
-__all__ = ["SlumpResult", "central_height", "foot_radius", "gravity_time", "slump", "verdict"]
+__all__ = ["REPOSE_ANGLE", "SlumpResult", "central_height", "foot_radius", "gravity_time",
+           "heap_ratio", "slump", "verdict"]
+
+#: angle of repose [degrees] of the collapse level (the paper's 20-25 for its uncoated sand)
+REPOSE_ANGLE = 25.0
 
 
 def verdict(ratio: float, keep: float = 0.9, collapse: float = 0.5) -> str:
     """``"keeps shape"``, ``"partial"`` or ``"collapsed"`` for a height ratio H/H0."""
     if ratio >= keep:
         return "keeps shape"
-    return "partial" if ratio >= collapse else "collapsed"
+    return "partial" if ratio > collapse else "collapsed"
+
+
+def heap_ratio(sample: Sample, angle_deg: float = REPOSE_ANGLE) -> float:
+    """Height over H0 of a cone of the sample's volume (A0 H0) whose flanks stand at
+    ``angle_deg``: (3 A0 tan^2(theta) / (pi H0^2))^(1/3), at most 1 (a sample already flatter
+    than its heap) [dimensionless]."""
+    angle_deg = check_real(angle_deg, "repose_angle", low=0.0, high=90.0, low_open=True,
+                           high_open=True)
+    t = math.tan(math.radians(angle_deg))
+    return min(1.0, (3.0 * sample.area * t * t / (math.pi * sample.height ** 2)) ** (1 / 3))
 
 
 def gravity_time(params: MechanicsParams, mean_mass: float = math.pi / 6.0) -> float:
@@ -64,6 +82,7 @@ class SlumpResult:
         H0 (float): central height at release [length].
         ratio (float): final height / H0 [dimensionless].
         verdict (str): keeps shape / partial / collapsed.
+        collapse_level (float): the ratio at or below which the sample collapsed.
         bonds ((T,) int): active coated bonds.
         frames (list of Packing): snapshots (release first, final last).
         params (dict): the parameters (``dt``, ``t_gravity``, the unit of time).
@@ -81,6 +100,7 @@ class SlumpResult:
     frames: list = field(default_factory=list)
     params: dict = field(default_factory=dict)
     spread: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    collapse_level: float = 0.5
 
     @property
     def com_ratio(self) -> float:
@@ -89,7 +109,7 @@ class SlumpResult:
 
 def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: float = 15.0,
           n_records: int = 40, n_frames: int = 10, relax_steps: int = 5000,
-          relax_ftol: float = 1e-5, keep: float = 0.9, collapse: float = 0.5,
+          relax_ftol: float = 1e-5, keep: float = 0.9, collapse: float | None = None,
           progress=None, checkpoint=None, checkpoint_every: int = 10000) -> SlumpResult:
     """Relax a sample with attraction on (no gravity), then release it under gravity.
 
@@ -104,7 +124,8 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
         relax_steps (int): most relaxation steps before the release (with the drag
             ``params.relax_drag``).
         relax_ftol (float): relaxation stops when max |F| < relax_ftol [force].
-        keep, collapse (float): verdict thresholds on H/H0.
+        keep, collapse (float): verdict thresholds on H/H0 (collapse None:
+            :func:`heap_ratio` of the sample at ``REPOSE_ANGLE``).
         progress: optional callable(done_records, n_records).
         checkpoint: path of a GSD checkpoint (:class:`gelgrain.io.checkpoint.Checkpoint`),
             saved at the first record after every ``checkpoint_every`` steps; an existing one
@@ -118,6 +139,9 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     if sample.n < MIN_GRAINS:
         raise ValueError(f"sample: {sample.n} grains; expected at least {MIN_GRAINS}")
     duration = check_real(duration, "duration", low=0.0, low_open=True)
+    collapse = heap_ratio(sample) if collapse is None else check_real(collapse, "collapse",
+                                                                      low=0.0)
+    keep = check_real(keep, "keep", low=0.0)
     n_records = check_int(n_records, "n_records", low=1)
     n_frames = check_int(n_frames, "n_frames", low=1)
     g = params.gravity
@@ -181,9 +205,11 @@ def slump(sample: Sample, params: MechanicsParams | None = None, *, duration: fl
     info = {"params": params.as_dict(), "duration_tg": duration, "t_gravity": t_g,
             "dt": sim.dt, "t_contact": sim.t_contact, "g": sim.g, "steps": per * n_records,
             "relax_ftol": relax_ftol, "relax_steps": relax_steps, "n": sample.n,
+            "keep": keep, "collapse": collapse,
             "sample": sample.info}
     return SlumpResult(time=np.asarray(t), height=hc, com_height=np.asarray(hm), H0=float(hc[0]),
                        ratio=ratio, verdict=verdict(ratio, keep, collapse),
+                       collapse_level=collapse,
                        bonds=np.asarray(nb), frames=frames, params=info,
                        spread=np.asarray(sp))
 

@@ -5,7 +5,9 @@ Each experimental threshold is computed seed by seed on the mass-fraction grid w
 crossing helpers of :mod:`gelgrain.studies.thresholds`, then summarised by the mean and the
 standard deviation over seeds (ddof = 1; n/a with one seed):
 
-* ``slump_partial_from``: H/H0 (slump) first reaches the verdict's collapse level 0.5;
+* ``slump_partial_from``: H/H0 (slump) first rises above the verdict's collapse level, the
+  height of the sample as a heap at the repose angle (:func:`gelgrain.mechanics.slump.heap_ratio`,
+  in each row);
 * ``slump_kept_from``: H/H0 first reaches the keep level 0.9;
 * ``heap_angle``: the pile's angle, mean over the collapsed samples [degrees];
 * ``compress_stands_from``: a compression first gives a modulus (below: the sample collapses
@@ -33,12 +35,12 @@ import numpy as np
 from ..paper_values import PAPER_LAB
 from ..thresholds import BETA_C_LEVEL, BETA_R_LEVEL, crossing, modulus_jump
 
-__all__ = ["COLLAPSE", "CRITERIA", "KEEP", "criterion_sentence", "e_alpha_table",
+__all__ = ["CRITERIA", "KEEP", "criterion_sentence", "e_alpha_table",
            "experimental_thresholds", "paper_text", "per_seed", "rate_fits",
            "rigidity_thresholds", "summarise", "threshold_table"]
 
-#: the slump verdict's levels on H/H0 (:func:`gelgrain.mechanics.slump.verdict` defaults)
-KEEP, COLLAPSE = 0.9, 0.5
+#: the slump verdict's keep level on H/H0 (:func:`gelgrain.mechanics.slump.slump` default)
+KEEP = 0.9
 
 #: rigidity criteria: (column, level, label)
 CRITERIA = (("beta_c", BETA_C_LEVEL, "connectivity percolation (beta_c = 0.5)"),
@@ -92,7 +94,10 @@ def experimental_thresholds(slump, compress, shear) -> dict:
     per: dict = defaultdict(dict)
     for s, rs in per_seed(slump).items():
         ratio = [_f(r["ratio"]) for r in rs]
-        per["slump_partial_from"][s] = _crossing(rs, ratio, COLLAPSE)
+        # above the heap's height: the ratio's excess over each sample's collapse level
+        per["slump_partial_from"][s] = _crossing(
+            rs, [x - _f(r.get("collapse_level", 0.5)) for x, r in zip(ratio, rs, strict=True)],
+            0.0)
         per["slump_kept_from"][s] = _crossing(rs, ratio, KEEP)
         ang = [_f(r.get("heap_angle_deg")) for r in rs if r["verdict"] == "collapsed"]
         ang = [a for a in ang if math.isfinite(a)]

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections import defaultdict
 
+import numpy as np
+
 __all__ = ["compress_figure", "rate_figure", "shear_figure", "slump_figure"]
 
 
@@ -32,12 +34,12 @@ def _by(rows, key):
     return out
 
 
-def slump_figure(rows, curves, akey: str, xlabel: str, keep: float = 0.9,
-                 collapse: float = 0.5, axes=None):
+def slump_figure(rows, curves, akey: str, xlabel: str, keep: float = 0.9, axes=None):
     """``shape_retention.png``: H/H0 over time per alpha, and the final H/H0 against alpha.
 
     Args:
-        rows (list of dict): one per alpha with ``akey`` and ``ratio``.
+        rows (list of dict): one per alpha with ``akey``, ``ratio`` and ``collapse_level``
+            (drawn: the height of the sample as a heap at the angle of repose).
         curves (list of dict): ``akey``, ``time``, ``height`` records.
         akey (str): the alpha column (e.g. ``"alpha_mass"``).
         xlabel (str): label of the alpha axis (names the fraction basis).
@@ -56,7 +58,9 @@ def slump_figure(rows, curves, akey: str, xlabel: str, keep: float = 0.9,
     ax[0].legend(fontsize=7)
     ax[1].plot([r[akey] for r in rows], [r["ratio"] for r in rows], "o-")
     ax[1].axhline(keep, ls=":", c="g")
-    ax[1].axhline(collapse, ls=":", c="r")
+    levels = [r["collapse_level"] for r in rows if "collapse_level" in r]
+    if levels:
+        ax[1].axhline(float(np.mean(levels)), ls=":", c="r", label="heap at the repose angle")
     ax[1].set_xlabel(xlabel)
     ax[1].set_ylabel("final H / H0")
     return ax

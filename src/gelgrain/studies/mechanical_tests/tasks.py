@@ -245,6 +245,7 @@ def run_task(opts: dict, alpha: float, v=None, tau="opts", progress=None) -> dic
                   progress=progress, checkpoint=ck, checkpoint_every=every)
         row.update({"H0": r.H0, "H_final": float(r.height[-1]), "ratio": r.ratio,
                     "com_ratio": r.com_ratio, "verdict": r.verdict,
+                    "collapse_level": r.collapse_level,
                     "bonds_initial": int(r.bonds[0]), "bonds_final": int(r.bonds[-1]),
                     "time": r.time.tolist(), "height": r.height.tolist(),
                     "com_height": r.com_height.tolist()})
