@@ -34,6 +34,7 @@ from gelgrain._config import force_chunks, get_num_threads, num_threads, team_th
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import fire as kfire
 from gelgrain._kernels import pair as kp
+from gelgrain._kernels.fire import passes as kpass
 from gelgrain.minimize import INNER_SKIN
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,9 +182,9 @@ def bench(p, threads, repeats, a_inner=INNER_SKIN):
                                                          np.empty(0, np.uint8)),
             # on copies: the passes move the particles, which would change the pairs the
             # pieces timed after them see (the filter, the inner-list forces)
-            "update": lambda: kfire._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,
+            "update": lambda: kpass._update(xu, vu, fu, ref, 0.01, 1.0, 0.9, 0.1, False, 0,
                                             gsrc, gshift),
-            "dots": lambda: kfire._half_kick_dots(vu, fu, fbu, 0.01, 1.0, True, gsrc,
+            "dots": lambda: kpass._half_kick_dots(vu, fu, fbu, 0.01, 1.0, True, gsrc,
                                                   reach),
             "rebuild": lambda: kfire.resort_and_build(xr, n, img, spec, v, perm, h, nc, 1.0,
                                                       bf.SKIN, cap),

@@ -13,8 +13,8 @@ from gelgrain._config import num_threads
 from gelgrain._kernels import cells as kc
 from gelgrain._kernels import dynamics as kdyn
 from gelgrain._kernels import escape as ke
-from gelgrain._kernels import fire as kf
 from gelgrain._kernels import pair as kp
+from gelgrain._kernels.fire import lists as kfl
 
 from . import reference
 from .conftest import make_random
@@ -30,7 +30,7 @@ def _built(p, factor=1.05):
     nc = kc.cell_grid(h, factor * float(p.diameters.max()) + SKIN)
     assert (nc >= 3).all()
     xd = np.column_stack([p.positions, 0.5 * p.diameters])
-    out = kf._resort_build(xd, n, p.images.copy(), p.typeid.copy(), np.zeros((n, 3)),
+    out = kfl._resort_build(xd, n, p.images.copy(), p.typeid.copy(), np.zeros((n, 3)),
                            np.arange(n), h, nc, factor, SKIN, 0)
     xd, _, spec, _, _, start, rows, nbr, gsrc, gshift, st, cstart = out
     assert st == 0 and cstart[-1] == n

@@ -246,7 +246,7 @@ def test_fire_dot_pass_sums_force_buffers_and_ghosts(nch):
     2: the merging path), zeroes the chunk buffers and ghost rows, and returns F.v, |F|^2,
     |v|^2, max |F_i|^2 of the kicked velocities. A chunk buffer is read only in its chunk's
     reach (real rows and ghosts its pairs can touch): NaN everywhere else must not leak in."""
-    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels.fire import passes as kpass
 
     rng = np.random.default_rng(3)
     n, ng = 1000, 37
@@ -267,7 +267,7 @@ def test_fire_dot_pass_sums_force_buffers_and_ghosts(nch):
     ft = f[:n] + live[:, :n].sum(axis=0)
     np.add.at(ft, gsrc, f[n:] + live[:, n:].sum(axis=0))
     vt = v + 0.5 * 0.1 * ft
-    p, ff, vv, fm = kf._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, reach)
+    p, ff, vv, fm = kpass._half_kick_dots(v, f, fbuf, 0.1, 1.0, True, gsrc, reach)
     assert np.allclose(f[:n], ft) and np.allclose(v, vt)
     for c in range(1, nch):  # read rows zeroed, the others untouched
         r0, r1, g0, g1 = reach[c]
@@ -324,7 +324,7 @@ def test_dots_split_gives_members_contiguous_blocks_of_equal_cost(team):
     rows per member to within a chunk; with a buffer's reach (and ghosts) in the second half,
     the first member's block grows, each block's cost (rows + 2 x merged rows + 2 x ghosts)
     within one chunk's cost of the mean."""
-    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels.fire import team as kteam
 
     n, nch = 32768, 32
     none = np.zeros((2, 4), np.int64)
@@ -332,7 +332,7 @@ def test_dots_split_gives_members_contiguous_blocks_of_equal_cost(team):
     reach = np.array([[0, 0, 0, 0], [16000, 20500, 0, 0]], np.int64)
     gsrc = np.sort(np.concatenate([np.arange(0, 1300), np.arange(17000, 33000, 9) % n]))
     for rch, gs in ((none, ghosts0), (reach, gsrc)):
-        split = kf._dots_split(n, nch, team, gs, rch)
+        split = kteam._dots_split(n, nch, team, gs, rch)
         assert split.shape == (team + 1,) and split[0] == 0 and split[-1] == nch
         assert np.all(np.diff(split) >= (1 if nch >= team else 0))
         lo = np.arange(nch) * n // nch
@@ -344,8 +344,8 @@ def test_dots_split_gives_members_contiguous_blocks_of_equal_cost(team):
             block = np.add.reduceat(cost, split[:-1])
             assert np.all(np.abs(block - cost.sum() / team) <= cost.max()), (split, block)
     if team == 2:
-        assert kf._dots_split(n, nch, 2, ghosts0, none)[1] == 16
-        assert kf._dots_split(n, nch, 2, gsrc, reach)[1] > 16
+        assert kteam._dots_split(n, nch, 2, ghosts0, none)[1] == 16
+        assert kteam._dots_split(n, nch, 2, gsrc, reach)[1] > 16
 
 
 @pytest.mark.parametrize("nch", [2, 3, 5, 40])
@@ -493,7 +493,7 @@ def test_fire_update_pass_moves_ghosts_and_zeroes_forces():
     """FIRE's update pass (velocity Verlet, mode 0) moves the particles, keeps every ghost row
     at its source plus its shift, zeroes the used forces and returns the displacement bound
     (u_1 + u_2)^2 of the two largest displacements from the reference."""
-    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels.fire import passes as kpass
 
     rng = np.random.default_rng(4)
     n, ng = 500, 41
@@ -507,7 +507,7 @@ def test_fire_update_pass_moves_ghosts_and_zeroes_forces():
     vmix = a * v + b * f[:n]
     xt = xd[:n, :3] + dt * vmix + 0.5 * dt * dt * f[:n]
     vt = vmix + 0.5 * dt * f[:n]
-    disp2 = kf._update(xd, v, f, ref, dt, 1.0, a, b, False, 0, gsrc, gshift)
+    disp2 = kpass._update(xd, v, f, ref, dt, 1.0, a, b, False, 0, gsrc, gshift)
     assert np.allclose(xd[:n, :3], xt) and np.allclose(v, vt)
     assert np.allclose(xd[n:, :3], xd[gsrc, :3] + gshift) and np.all(xd[n:, 3] == xd[gsrc, 3])
     assert np.all(f[:n] == 0.0)
@@ -520,10 +520,10 @@ def test_fire_pass_serial_twins_equal_parallel_kernels(mode):
     """The serial twins FIRE calls on one thread (_config.parallel_and_serial) give the
     parallel kernels' results bitwise, for the update pass in each mode and the dot pass with
     a chunk buffer; each twin has its own qualified name (so numba caches it apart)."""
-    from gelgrain._kernels import fire as kf
+    from gelgrain._kernels.fire import passes as kpass
 
-    assert kf._update_serial.py_func.__qualname__ == "_update_serial"
-    assert kf._half_kick_dots_serial.py_func.__qualname__ == "_half_kick_dots_serial"
+    assert kpass._update_serial.py_func.__qualname__ == "_update_serial"
+    assert kpass._half_kick_dots_serial.py_func.__qualname__ == "_half_kick_dots_serial"
     rng = np.random.default_rng(5)
     n, ng = 5000, 300  # several pass chunks
     gsrc = np.sort(rng.integers(0, n, ng))
@@ -536,8 +536,8 @@ def test_fire_pass_serial_twins_equal_parallel_kernels(mode):
     reach = np.array([[0, n, 0, ng], [n // 3, n, 0, ng]], np.int64)
     ref = xd[:n, :3] + 0.01 * rng.normal(size=(n, 3))
     outs = []
-    for par, dots in ((kf._update, kf._half_kick_dots),
-                      (kf._update_serial, kf._half_kick_dots_serial)):
+    for par, dots in ((kpass._update, kpass._half_kick_dots),
+                      (kpass._update_serial, kpass._half_kick_dots_serial)):
         a = [x.copy() for x in (xd, v, f, fbuf)]
         d2 = par(a[0], a[1], a[2], ref, 0.05, 1.0, 0.9, 0.02, mode == 1, mode, gsrc, gshift)
         a[2][:] = f  # the forces of the next step, then the dot pass on them

@@ -1,7 +1,7 @@
 """numba's on-disk cache and kernels called directly from a fresh process.
 
-As a cached serial kernel calling ``fire._resort_build`` (a serial kernel whose callees run
-parallel regions), ``fire.resort_and_build``, compiled in a process that loaded
+As a cached serial kernel calling ``fire.lists._resort_build`` (a serial kernel whose callees run
+parallel regions), ``fire.lists.resort_and_build``, compiled in a process that loaded
 ``_resort_build`` from the cache, crashes when loaded as the first numba call of the next
 process ("LLVM ERROR: Symbol not found: allocate_sched" or a segfault; docs/architecture.md,
 numba pitfalls): in the sequence below the third process exited -11 every time on this
@@ -22,8 +22,8 @@ SCRIPT = textwrap.dedent("""
     import sys
     import numpy as np
     from gelgrain._kernels import cells as kc
-    from gelgrain._kernels import fire as kf
-    fn = getattr(kf, sys.argv[1])
+    from gelgrain._kernels.fire import lists as kfl
+    fn = getattr(kfl, sys.argv[1])
     rng = np.random.default_rng(0)
     n = 3000
     L = (n * np.pi / 6 / 0.6) ** (1 / 3)

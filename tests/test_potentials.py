@@ -116,6 +116,7 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
     from gelgrain._kernels import cells as kc
     from gelgrain._kernels import fire as kf
     from gelgrain._kernels import pair as kp
+    from gelgrain._kernels.fire import passes as kpass
 
     p = make_random(n=n, phi=0.63 if n > 60 else 0.5, seed=5, frac_coated=frac_coated,
                     tilt=(0.2, 0.0, -0.1))
@@ -151,10 +152,10 @@ def test_engine_kernel_matches_full_list(frac_coated, n):
             f = np.zeros((p.n + ng, 3))
             fbuf = np.full((nch - 1, p.n + ng, 3), np.nan)
             _heads, splits, reach = kp.chunk_layout(start, rows, nbr, b, p.n, ng)
-            kf.zero_reach(fbuf, reach, p.n)
+            kpass.zero_reach(fbuf, reach, p.n)
             e = kp.forces_ranges_acc(xd, spec, kmat, kamat, rcmat, True, rows, nbr,
                                      kp.pair_ranges(start, b), splits, fbuf, f, k_uniform)
-            kf._half_kick_dots(np.zeros((p.n, 3)), f, fbuf, 0.0, 1.0, False, gsrc, reach)
+            kpass._half_kick_dots(np.zeros((p.n, 3)), f, fbuf, 0.0, 1.0, False, gsrc, reach)
             assert e == pytest.approx(e0, rel=1e-12)
             assert np.allclose(f[: p.n], f0[perm], atol=1e-12)
             assert np.all(f[p.n:] == 0.0)
