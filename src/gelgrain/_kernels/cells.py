@@ -241,6 +241,14 @@ def build_list(pos, diam, h, factor, skin, half):
     ``pos`` must already be wrapped into the box. Returns ``(start, nbr, code, status)``; status
     is 2 when the largest cutoff exceeds half of a perpendicular box width.
     """
+    # bool(half): a kernel's constant ``True`` (numba types it as a literal) and a Python
+    # bool compile the list's passes once, not once each (only this wrapper compiles twice)
+    return _build_list(pos, diam, h, factor, skin, bool(half))
+
+
+@njit(**NJIT)
+def _build_list(pos, diam, h, factor, skin, half):
+    """:func:`build_list` (``half`` a bool, not a literal)."""
     n = pos.shape[0]
     rmax = factor * np.max(diam) + skin
     w = perpendicular_widths(h)

@@ -32,7 +32,9 @@ def overdamped_run(pos, images, diam, species, kmat, kamat, rcmat, shift, h, fac
     params[P_DT0] = dt
     params[P_MASS] = gamma
     state = np.zeros(N_STATE)
+    # (the variant as an int64 value, not a literal: the minimiser's own specialization, not
+    # a second compile of the whole loop)
     out = fire_minimize(pos, images, diam, species, kmat, kamat, rcmat, shift, h, factor, skin,
-                        inner, 0.0, -np.inf, n_steps, params, VARIANT_OVERDAMPED, ext.copy(),
-                        state, nchunk, serial, team, wave_mode)
+                        inner, 0.0, -np.inf, n_steps, params, np.int64(VARIANT_OVERDAMPED),
+                        ext.copy(), state, nchunk, serial, team, wave_mode)
     return out[2], out[4], out[5], out[6], out[7]

@@ -253,7 +253,9 @@ def _fire_core(g0, kmat, kamat, rcmat, shift, h, factor, skin, inner, ftol, etol
     step = 0
     reason = REASON_MAX_STEPS
     refilter = False
-    p, ff, vv, fmax2 = _dots_on(serial, g.v, f, fbuf, 0.0, inv_m, False, o.gsrc, o.reach)
+    # (no kick: np.bool_(False), not the literal False, so that the dot pass compiles once)
+    p, ff, vv, fmax2 = _dots_on(serial, g.v, f, fbuf, 0.0, inv_m, np.bool_(False), o.gsrc,
+                                o.reach)
     pending = False  # a step whose update the team made (disp2 its displacement bound)
     disp2 = 0.0
     while True:

@@ -134,7 +134,9 @@ def _resort_build(xd, n, images, species, extra, perm, h, nc, factor, skin, cap_
         wrap_positions(xd[:n], images, h)
         xs[:n] = xd[:n]
         ss[:n] = species[:n]
-        start, nb0, cd0, status = build_list(xs[:n], 2.0 * xs[:n, 3], h, factor, skin, True)
+        # (np.bool_(True), not the literal True: the specialization the Python callers use)
+        start, nb0, cd0, status = build_list(xs[:n], 2.0 * xs[:n, 3], h, factor, skin,
+                                             np.bool_(True))
         mid, nbr, code = split_rows(start, nb0, cd0)
     nbr, gsrc, gshift = ghost_rows(n, start, mid, nbr, code, shift_table(h))
     ng = gsrc.shape[0]
