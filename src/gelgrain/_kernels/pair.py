@@ -599,7 +599,9 @@ def forces_ranges_acc(xd, species, kmat, kamat, rcmat, shift, rows, nbr, ranges,
     tab = _pair_table(kmat, kamat, rcmat, shift)
     ns = np.uint64(kmat.shape[0])
     for c in prange(nchunk):
-        ech[c] = force_chunk(c, xd, species, ns, tab, rows, nbr, ranges, splits, fbuf, f,
+        # (np.int64: a parallel region's index is unsigned, the typing's signed, and each
+        # would compile force_chunk once)
+        ech[c] = force_chunk(np.int64(c), xd, species, ns, tab, rows, nbr, ranges, splits, fbuf, f,
                              k_uniform)
     return _serial_sum(ech)
 

@@ -182,7 +182,7 @@ def _fire_core(g0, kmat, kamat, rcmat, shift, h, factor, skin, inner, ftol, etol
     nbr_i = o.nbr
     ranges = pair_ranges(o.start, o.bounds)
     ref_o = np.empty((0, 3))
-    filters = 0
+    filters = np.int64(0)
     if two:
         rows_i = np.empty_like(o.rows)
         nbr_i = np.empty_like(o.nbr)
@@ -193,7 +193,9 @@ def _fire_core(g0, kmat, kamat, rcmat, shift, h, factor, skin, inner, ftol, etol
         filters = 1
         ref_o = g.xd[:n, :3].copy()
     bp, hs = _list_blocks(rows, ranges, o.bounds, o.need, o.heads)  # ... in the list in use
-    last_list = 0  # step of the last build or filtering
+    # (counters start as int64 values, not literal 0s: numba compiles a callee again for
+    # each argument type it meets before the loop's types settle, a literal among them)
+    last_list = np.int64(0)  # step of the last build or filtering
     # f and the chunk buffers fbuf[c - 1] of chunks c = 1..C - 1 (rows: N particles, then G
     # ghosts) are zero on entry to the force kernel, the buffers in their chunks' reach
     # (``o.reach``, of the heads' pairs in the outer list; the inner list reaches no further;
@@ -220,37 +222,37 @@ def _fire_core(g0, kmat, kamat, rcmat, shift, h, factor, skin, inner, ftol, etol
     ecap = max(_ESC_MIN, n // _ESC_FRACTION) if esc_on else 0
     elist = np.empty(ecap, np.int64)
     xs = np.empty((ecap, 3))
-    ne = 0
+    ne = np.int64(0)
     mask = np.zeros(f.shape[0], np.uint8)
     nomask = np.empty(0, np.uint8)
     sa = np.empty(16 * ecap, np.int64)
     sb = np.empty(16 * ecap, np.int64)
     ssh = np.empty((16 * ecap, 3))
-    nsp = 0
+    nsp = np.int64(0)
     sigma = _ESC_SIDE * skin
     u1o = 0.0
     w_side = 0.0
-    escaped = 0  # particles escaped, all builds together
-    team_steps = 0  # steps run by the team
-    wave_steps = 0  # steps run as wavefront sweeps
+    escaped = np.int64(0)  # particles escaped, all builds together
+    team_steps = np.int64(0)  # steps run by the team
+    wave_steps = np.int64(0)  # steps run as wavefront sweeps
     e = _force_on(serial, g.xd, pot, rows, nbr, bp, hs, fbuf, f)
     dt = params[P_DT0]
     inv_m = 1.0 / params[P_MASS]
     alpha = params[P_ALPHA0]
-    npos = 0
+    npos = np.int64(0)
     # pending mixing of the classic variant: v <- 0 (zero) or a v + b f
     mix_a = 1.0
     mix_b = 0.0
-    zero = True
-    done = 0  # steps of earlier calls (continued minimisation)
+    zero = np.bool_(True)  # (a value, not a literal: see last_list)
+    done = np.int64(0)  # steps of earlier calls (continued minimisation)
     if state[S_DT] > 0.0:
         dt, alpha, npos, mix_a, mix_b, zero = _fire_scalars(state)
         done = np.int64(state[S_STEPS])
-    rebuilds = 1
+    rebuilds = np.int64(1)
     lim = inner if two else skin
     lim2 = lim * lim  # against (u_1 + u_2)^2 of the update pass
     ftol2 = ftol * ftol
-    step = 0
+    step = np.int64(0)
     reason = REASON_MAX_STEPS
     refilter = False
     # (no kick: np.bool_(False), not the literal False, so that the dot pass compiles once)
@@ -300,8 +302,8 @@ def _fire_core(g0, kmat, kamat, rcmat, shift, h, factor, skin, inner, ftol, etol
                     return (step, 0, e, np.sqrt(fmax2), rebuilds, filters, status, escaped + ne,
                             team_steps, wave_steps)
                 escaped += ne
-                ne = 0
-                nsp = 0
+                ne = np.int64(0)
+                nsp = np.int64(0)
                 side = False
                 rebuilds += 1
                 rows = o.rows

@@ -196,7 +196,7 @@ def _update(xd, v, f, ref, dt, inv_m, a, b, halfback, mode, gsrc, gshift):
     nch = _pass_chunks(n)
     part = np.zeros((nch, 2))
     for c in prange(nch):
-        _update_pass(c, nch, mv, k, part)
+        _update_pass(np.int64(c), nch, mv, k, part)  # (np.int64: see team._team_steps)
     return pair_bound2(part)
 
 
@@ -350,7 +350,7 @@ def _half_kick_dots(v, f, fbuf, dt, inv_m, kick, gsrc, reach):
     nch = _pass_chunks(n)
     part = np.zeros((nch, 4))
     for c in prange(nch):
-        _dots_pass(c, nch, fo, 0.5 * dt * inv_m, kick, part)
+        _dots_pass(np.int64(c), nch, fo, 0.5 * dt * inv_m, kick, part)
     return _dots_sums(part)
 
 

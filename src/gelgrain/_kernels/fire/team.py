@@ -106,7 +106,7 @@ def _team_member(t, team, sync, mv, fo, pot, ls, o, side, run, parts, fs):
     c1 = (t + 1) * nch // team
     k0 = t * nfc // team
     k1 = (t + 1) * nfc // team
-    gen = 0
+    gen = np.int64(0)  # (int64 values, not literals: see driver._fire_core)
     pending = False
     disp2 = fs[T_DISP2]
     lim = np.sqrt(run.lim2)
@@ -115,7 +115,7 @@ def _team_member(t, team, sync, mv, fo, pot, ls, o, side, run, parts, fs):
     s1 = s0
     q0 = 0.0
     q1 = 0.0
-    waves = 0
+    waves = np.int64(0)
     while _stop(e, fsq, fmax2, step, run.max_steps, run.etol, run.ftol2) == 0:
         dt, alpha, npos, a, b, halfback, mode = _next_update(
             run.variant, p, fsq, vv, dt, alpha, npos, step + run.done, mix_a, mix_b, zero,
@@ -261,4 +261,6 @@ def _team_steps(team, xd, v, f, fbuf, ref, pot, ls, o, side, run, fs):
                                                           o.reach)
     parts = Parts(upart, dpart, ech, wpart, dsplit)
     for t in prange(team):
-        _team_member(t, team, sync, mv, fo, pot, ls, o, side, run, parts, fs)
+        # (np.int64: the region's index is unsigned, the typing's signed, and each would
+        # compile the member and its callees once)
+        _team_member(np.int64(t), team, sync, mv, fo, pot, ls, o, side, run, parts, fs)
