@@ -75,12 +75,14 @@ def _print_duplicate_specializations():
     import gelgrain._kernels as kernels
 
     print("\nkernels with several specializations:")
-    for info in pkgutil.iter_modules(kernels.__path__):
-        mod = importlib.import_module(f"gelgrain._kernels.{info.name}")
+    prefix = "gelgrain._kernels."
+    for info in pkgutil.walk_packages(kernels.__path__, prefix):  # fire/ is a package
+        mod = importlib.import_module(info.name)
         for name, obj in vars(mod).items():
-            if isinstance(obj, numba.core.registry.CPUDispatcher) and len(obj.signatures) > 1:
+            if (isinstance(obj, numba.core.registry.CPUDispatcher) and len(obj.signatures) > 1
+                    and obj.__module__ == info.name):
                 for sig in obj.signatures:
-                    print(f"  {info.name}.{name}: {sig}")
+                    print(f"  {info.name[len(prefix):]}.{name}: {sig}")
 
 
 if __name__ == "__main__":
