@@ -32,10 +32,10 @@ tangential history turns into the new tangent plane at constant length before it
 projected. Pairs of types with a well (k_att > 0,
 typically coated-coated) attract with the engine's pair formula
 (:func:`gelgrain._kernels.pair.pair_terms`: -k_att (r - s) for s <= r < r_c s) when not in
-contact; in contact they are frictional as any other. With bond states (as
-``_kernels/mechanics.py``) a well pair bonds when it touches, loses the bond beyond r_c s and,
+contact; in contact they are frictional as any other. With bond states (the simulated
+tests' bond lifetime) a well pair bonds when it touches, loses the bond beyond r_c s and,
 while stretched, with probability dt / tau per step (the counter-based hash
-:func:`gelgrain._kernels.mechanics.pair_uniform` of (seed, step, i, j): independent of the list
+:func:`gelgrain._kernels.hashing.pair_uniform` of (seed, step, i, j): independent of the list
 order), and attracts only while bonded.
 
 History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
