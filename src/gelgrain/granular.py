@@ -402,24 +402,34 @@ class GranularState:
                          for k, v in self._engine.items()}
         return c
 
+    def _pairs(self, bit):
+        """The engine's entries with flag ``bit``, as (pairs (K, 2) i < j in this state's
+        order, sorted; entry index (K,); sign (K,): -1 where the engine lists the pair as
+        (j, i))."""
+        e = self._engine
+        perm = _perm(e, self.n)
+        rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
+        sel = np.flatnonzero((e["touch"] & bit) != 0)
+        a = perm[rows[sel]]
+        b = perm[np.asarray(e["nbr"])[sel]]
+        sign = np.where(a < b, 1.0, -1.0)
+        pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1).astype(np.int64)
+        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+        return pairs[order], sel[order], sign[order]
+
     def bonds(self) -> np.ndarray:
         """The bonded pairs (K, 2) int64, i < j (with ``bond_lifetime``; empty otherwise)."""
         if self._engine is None:
             return np.empty((0, 2), np.int64)
-        e = self._engine
-        rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
-        sel = (e["touch"] & _kg.BONDED) != 0
-        return np.stack([rows[sel], e["nbr"][sel]], axis=1)
+        return self._pairs(_kg.BONDED)[0]
 
     def contacts(self):
         """The touching pairs and their tangential history: (pairs (K, 2) int64 with i < j,
-        shear (K, 3) [length]); empty before the first run."""
+        sorted, shear (K, 3) [length], of the pair as (i, j)); empty before the first run."""
         if self._engine is None:
             return np.empty((0, 2), np.int64), np.empty((0, 3))
-        e = self._engine
-        rows = np.repeat(np.arange(self.n), np.diff(e["start"]))
-        sel = (e["touch"] & _kg.TOUCHING) != 0
-        return np.stack([rows[sel], e["nbr"][sel]], axis=1), e["hist"][sel, :3].copy()
+        pairs, sel, sign = self._pairs(_kg.TOUCHING)
+        return pairs, self._engine["hist"][sel, :3] * sign[:, None]
 
     def checkpoint_data(self) -> tuple[dict, dict]:
         """Everything a run needs to continue this state bit for bit, as (plain, arrays):
@@ -559,26 +569,44 @@ def _hertz_speed(state, gravity, walls):
     return v if v > 0.0 else 1.0
 
 
-def _engine_for(state, factor, skin, h, zlo, zhi):
-    """The state's list and history, (re)built when absent or built with another skin or
-    cutoff factor."""
-    e = state._engine
+def _perm(e, n):
+    """The engine's order: the state's index of each of its grains (identity without one)."""
+    if e is None or "perm" not in e:
+        return np.arange(n)
+    return e["perm"]
+
+
+def _engine_for(e, g, factor, skin, h, zlo, zhi):
+    """The list and history ``e`` (None: none yet), (re)built when absent or built with
+    another skin or cutoff factor; ``g`` the grains' arrays in the engine's order (a build
+    renumbers them in place, ``g["ids"]`` with them)."""
     if e is not None and e["skin"] == skin and e["factor"] == factor:
         return e
-    n = state.n
-    empty = np.zeros(n + 1, np.int64)
+    n = g["pos"].shape[0]
     if e is None:
-        e = {"start": empty, "nbr": np.empty(0, np.int64), "hist": np.empty((0, _kg.NHIST)),
-             "touch": np.empty(0, np.int8), "whist": np.zeros((n, _kg.NHIST)),
-             "wtouch": np.zeros(n, np.int8)}
+        e = {"start": np.zeros(n + 1, np.int64), "nbr": np.empty(0, np.int32),
+             "hist": np.empty((0, _kg.NHIST)), "touch": np.empty(0, np.int8),
+             "whist": np.zeros((n, _kg.NHIST)), "wtouch": np.zeros(n, np.int8)}
     ref = np.empty((n, 3))
+    whist, wtouch = e["whist"].copy(), e["wtouch"].copy()
     start, nbr, code, hist, touch, status = _kg.rebuild(
-        state.positions, state.images, h, state.diameters, factor, skin, e["start"], e["nbr"],
-        e["hist"], e["touch"], ref, zlo, zhi)
+        g["pos"], g["images"], g["vel"], g["omega"], g["f"], g["tq"], g["radius"], g["mass"],
+        g["species"], g["ids"], whist, wtouch, h, factor, skin, e["start"],
+        np.ascontiguousarray(e["nbr"], np.int32), e["hist"], e["touch"], ref, zlo, zhi)
     _raise(status, "granular list build")
     return {"start": start, "nbr": nbr, "code": code, "hist": hist, "touch": touch,
-            "ref": ref, "whist": e["whist"], "wtouch": e["wtouch"], "skin": skin,
-            "factor": factor}
+            "ref": ref, "whist": whist, "wtouch": wtouch, "skin": skin, "factor": factor}
+
+
+def _engine_arrays(state, masses, perm):
+    """The grains' arrays of a run in the engine's order ``perm`` (copies)."""
+    n = state.n
+    f = np.zeros((n, 3)) if state.forces is None else state.forces[perm]
+    tq = np.zeros((n, 3)) if state.torques is None else state.torques[perm]
+    return {"pos": state.positions[perm], "images": state.images[perm],
+            "vel": state.velocities[perm], "omega": state.omegas[perm], "f": f, "tq": tq,
+            "radius": 0.5 * state.diameters[perm], "mass": masses[perm],
+            "species": state.typeid[perm], "ids": np.array(perm, np.int64)}
 
 
 def _list_factor(pair):
@@ -640,7 +668,10 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     key = (pair.tobytes(), wall.tobytes(), g.tobytes(), wa.tobytes())
     carried = out._engine is not None and out._engine.get("key") == key
     factor = _list_factor(pair)
-    e = _engine_for(out, factor, skin, h, zlo, zhi)
+    # the run works in the engine's order (cell order, renumbered at each list build) and
+    # puts the grains back in the state's order at its end
+    ga = _engine_arrays(out, masses, _perm(out._engine, out.n))
+    e = _engine_for(out._engine, ga, factor, skin, h, zlo, zhi)
     if e["whist"].shape[0] != out.n * wa.shape[0]:
         # another set of walls: their contacts start afresh
         e["whist"] = np.zeros((out.n * wa.shape[0], _kg.NHIST))
@@ -649,29 +680,34 @@ def run(state: GranularState, model: HookeHistory, dt: float, n_steps: int,
     # a state that carries its list and forces goes on bit for bit; otherwise the forces of
     # the current state first, the history not advanced (LAMMPS's setup)
     setup = out.forces is None or not carried
-    f = np.zeros((out.n, 3)) if out.forces is None else out.forces
-    tq = np.zeros((out.n, 3)) if out.torques is None else out.torques
+    ids = ga["ids"]
     start, nbr, code, hist, touch, status, builds, rec, wrec = _kg.run_steps(
-        out.positions, out.images, out.velocities, out.omegas, f, tq, 0.5 * out.diameters,
-        masses, out.typeid, len(out.types), pair, wall, wa, g, h, factor, skin, dt, n_steps,
-        setup, e["start"],
-        e["nbr"], e["code"], e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi,
-        drag, bool(record), model.bond_lifetime is not None, p_break, seed, state.step,
+        ga["pos"], ga["images"], ga["vel"], ga["omega"], ga["f"], ga["tq"], ga["radius"],
+        ga["mass"], ga["species"], ids, len(out.types), pair, wall, wa, g, h, factor, skin,
+        dt, n_steps, setup, e["start"], np.ascontiguousarray(e["nbr"], np.int32), e["code"],
+        e["hist"], e["touch"], e["ref"], e["whist"], e["wtouch"], zlo, zhi, drag,
+        bool(record), model.bond_lifetime is not None, p_break, seed, state.step,
         force_chunks(out.n))
     _raise(status, "granular run")
+    # the walls moved: the key of the forces' walls is where they are now
     key = (pair.tobytes(), wall.tobytes(), g.tobytes(), wa.tobytes())
-    e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key)
+    for name, arr in (("positions", "pos"), ("images", "images"), ("velocities", "vel"),
+                      ("omegas", "omega")):
+        getattr(out, name)[ids] = ga[arr]
+    out.forces = np.empty((out.n, 3))
+    out.torques = np.empty((out.n, 3))
+    out.forces[ids] = ga["f"]
+    out.torques[ids] = ga["tq"]
+    e.update(start=start, nbr=nbr, code=code, hist=hist, touch=touch, key=key, perm=ids)
     out.walls = tuple(Wall(tuple(r[:3]), tuple(r[3:6]), tuple(r[6:]))
                       for r in wa[(0 if floor is None else 1):])
     out._engine = e
-    out.forces = f
-    out.torques = tq
     out.last_pair_forces = None
     if record:
-        rows = np.repeat(np.arange(out.n), np.diff(start))
-        sel = (touch & _kg.TOUCHING) != 0
-        out.last_pair_forces = (np.stack([rows[sel], nbr[sel]], axis=1), rec[sel],
-                                wrec.copy())
+        pairs, sel, sign = out._pairs(_kg.TOUCHING)
+        fw = np.empty_like(wrec)
+        fw[ids] = wrec
+        out.last_pair_forces = (pairs, rec[sel] * sign[:, None], fw)
     out.step = state.step + n_steps
     out.list_builds = state.list_builds + int(builds)
     if not (np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))):
@@ -686,44 +722,56 @@ def contact_forces(state: GranularState, model: HookeHistory, dt: float = 1e-3,
     check."""
     dt, _, g, h, masses, pair, wall, floor, _, wa = _prepare(state, model, dt, 0.3, floor,
                                                              gravity, walls)
-    pos = state.positions.copy()
-    img = state.images.copy()
     zlo, zhi = _zlimits(state, floor)
     if state._engine is not None:
         e = state._engine
-        start, nbr, code = e["start"], e["nbr"], e["code"]
+        perm = _perm(e, state.n)
+        start, nbr, code = e["start"], np.ascontiguousarray(e["nbr"], np.int32), e["code"]
         hist, touch = e["hist"].copy(), e["touch"].copy()
         whist, wtouch = e["whist"].copy(), e["wtouch"].copy()
         if whist.shape[0] != state.n * wa.shape[0]:
             whist = np.zeros((state.n * wa.shape[0], _kg.NHIST))
             wtouch = np.zeros(state.n * wa.shape[0], np.int8)
     else:
-        if not _kg.z_range_ok(_wrapped(pos, img, h), zlo, zhi):
+        perm = np.arange(state.n)
+        pos = state.positions.copy()
+        if not _kg.z_range_ok(_wrapped(pos, state.images.copy(), h), zlo, zhi):
             _raise(_kg.STATUS_LEFT_BOX, "contact_forces")
         start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
                                               True)
         _raise(status, "contact_forces")
+        nbr = nbr.astype(np.int32)
         hist = np.zeros((nbr.shape[0], _kg.NHIST))
         touch = np.zeros(nbr.shape[0], np.int8)
         whist = np.zeros((state.n * wa.shape[0], _kg.NHIST))
         wtouch = np.zeros(state.n * wa.shape[0], np.int8)
+    ga = _engine_arrays(state, masses, perm)
+    if state._engine is None:
+        ga["pos"] = pos
     f = np.empty((state.n, 3))
     tq = np.empty((state.n, 3))
-    _kg.all_forces(pos, state.velocities, state.omegas, 0.5 * state.diameters, masses,
-                   state.typeid, len(state.types), pair, wall, wa, g, start, nbr, code,
-                   shift_table(h), hist,
+    _kg.all_forces(ga["pos"], ga["vel"], ga["omega"], ga["radius"], ga["mass"], ga["species"],
+                   len(state.types), pair, wall, wa, g, start, nbr, code, shift_table(h), hist,
                    touch, whist, wtouch, dt, False, f, tq, np.empty((0, 3)),
                    np.empty((0, 3)), model.bond_lifetime is not None, 0.0, 0, state.step, 0.0,
-                   *_buffers(state.n), pair_rows(start), np.empty(nbr.shape[0], np.int64))
-    return f, tq
+                   *_buffers(state.n), pair_rows(start), np.empty(nbr.shape[0], np.int64),
+                   ga["ids"])
+    fu = np.empty_like(f)
+    tu = np.empty_like(tq)
+    fu[perm] = f
+    tu[perm] = tq
+    return fu, tu
 
 
 def _buffers(n):
-    """The pair loop's per-chunk force and torque buffers (C, N, 3), zero (C = 1: none)."""
+    """The pair loop's per-chunk force and torque buffers (C, N, 3), zero, and their row
+    marks and lists (C, N) (C = 1: none)."""
     c = force_chunks(n)
     if c <= 1:
-        return np.empty((1, 0, 3)), np.empty((1, 0, 3))
-    return np.zeros((c, n, 3)), np.zeros((c, n, 3))
+        return (np.empty((1, 0, 3)), np.empty((1, 0, 3)), np.zeros((1, 0), np.int8),
+                np.empty((1, 0), np.int32))
+    return (np.zeros((c, n, 3)), np.zeros((c, n, 3)), np.zeros((c, n), np.int8),
+            np.empty((c, n), np.int32))
 
 
 def _wrapped(pos, img, h):
@@ -749,14 +797,17 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
     if state._engine is not None:
         # the run's list (positions moved less than its skin since it was built)
         en = state._engine
-        pos, start, nbr, code = state.positions, en["start"], en["nbr"], en["code"]
+        perm = _perm(en, state.n)
+        pos, start, code = state.positions, en["start"], en["code"]
+        nbr = perm[en["nbr"]]
     else:
+        perm = np.arange(state.n)
         pos = state.positions.copy()
         _wrapped(pos, state.images.copy(), h)
         start, nbr, code, status = build_list(pos, state.diameters, h, _list_factor(pair), 0.0,
                                               True)
         _raise(status, "potential_energy")
-    rows = np.repeat(np.arange(state.n), np.diff(start))
+    rows = perm[np.repeat(np.arange(state.n), np.diff(start))]
     t = shift_table(h)
     d = pos[nbr] + t[code] - pos[rows]
     r = np.linalg.norm(d, axis=1)
@@ -778,15 +829,14 @@ def potential_energy(state: GranularState, model: HookeHistory, gravity=(0.0, 0.
         e += 0.5 * float(np.sum(wall[state.typeid, _kg.KN] * delta**2))
     if state._engine is not None:
         en = state._engine
-        erow = np.repeat(np.arange(state.n), np.diff(en["start"]))
-        qe = state.typeid[erow] * len(state.types) + state.typeid[en["nbr"]]
+        qe = state.typeid[rows] * len(state.types) + state.typeid[nbr]
         # a pair's history holds while it touches (the rows of others are stale)
         on = (en["touch"] & _kg.TOUCHING) != 0
         for col, kcol in ((slice(0, 3), _kg.KT), (slice(3, 6), _kg.KR)):
             e += 0.5 * float(np.sum(pair[qe[on], kcol]
                                     * np.sum(en["hist"][on][:, col] ** 2, axis=1)))
             nw = en["whist"].shape[0] // max(state.n, 1)
-            e += 0.5 * float(np.sum(wall[np.repeat(state.typeid, nw), kcol]
+            e += 0.5 * float(np.sum(wall[np.repeat(state.typeid[perm], nw), kcol]
                                     * np.sum(en["whist"][:, col] ** 2, axis=1)))
     e -= float(np.sum(masses * (state.unwrapped_positions() @ g)))
     return e

@@ -30,18 +30,21 @@ typically coated-coated) attract with the engine's pair formula
 contact; in contact they are frictional as any other. With bond states (as
 ``_kernels/mechanics.py``) a well pair bonds when it touches, loses the bond beyond r_c s and,
 while stretched, with probability dt / tau per step (the counter-based hash
-:func:`gelgrain._kernels.mechanics.pair_uniform` of (seed, step, i, j): independent of the list
-order), and attracts only while bonded.
+:func:`gelgrain._kernels.mechanics.pair_uniform` of (seed, step, i, j), i < j the grains'
+indices in the caller's order: independent of the list and of the engine's numbering), and
+attracts only while bonded.
 
+The engine renumbers the grains in cell order at every list build (:func:`rebuild`; the
+caller keeps the permutation, ``ids``), so that a grain's neighbours lie near it in memory.
 History lives per entry of the half list (``hist`` (M, NHIST), ``touch`` (M,)); a pair that stops
 touching forgets it (its TOUCHING flag goes; the row is read only under the flag).
-:func:`transfer_history` carries it from one list to the next by matching (i, j) (the half list
-from :func:`gelgrain._kernels.cells.build_list` lists each pair once, with i < j, so the key is
-unique). Parameters per pair of species are rows of a flat table
-``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t, mu, arm (0: radius, 1: contact
-point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well), HERTZ (0: Hooke normal, 1:
-Hertz), and for the walls' table the
-column WALL_KT: 0 for the law above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
+:func:`transfer_history` carries it from one list to the next by matching the pair {i, j}
+through the renumbering (the half list lists each pair once, so the key is unique; a pair
+listed the other way round has its tangential history negated). Parameters per pair of
+species are rows of a flat table ``params`` (S * S, NPARAM): k_n, k_t, gamma_n, gamma_t,
+mu, arm (0: radius, 1: contact point), k_r, gamma_r, mu_r (rolling), k_att, r_c (the well),
+HERTZ (0: Hooke normal, 1: Hertz), and for the walls' table the column WALL_KT: 0 for the law
+above, 1 for the walls of LAMMPS 22 Jul 2025 (``fix wall/gran
 hooke/history``, through its GranularModel classic path, scales the tangential spring by the
 contact radius a = sqrt(delta R), and rescales the history on slip with the unscaled k_t; its
 ``pair gran/hooke/history`` does not).
@@ -54,7 +57,17 @@ from numba import njit, prange
 
 from .._config import NJIT, NJIT_NP, NJIT_PAR
 from .box import wrap_positions_serial
-from .cells import build_list, pair_rows, shift_table, top_two
+from .cells import (
+    _bin_particles,
+    build_list,
+    build_sorted_half,
+    cell_grid,
+    half_pairs_estimate,
+    pair_rows,
+    perpendicular_widths,
+    shift_table,
+    top_two,
+)
 from .mechanics import pair_uniform
 from .pair import chunk_bounds, pair_terms
 
@@ -91,11 +104,13 @@ NLAW = 15  # scratch columns of a block
 @njit(**NJIT_NP)
 def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr, code, t,
                 hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed, step, r0, r1,
-                jhi, fb, tb, rows, plist):
+                jhi, fb, tb, rows, plist, seen, outl, ids):
     """Add the contact forces and torques of the pairs listed in rows ``r0`` .. ``r1`` to
-    ``f``, ``tq`` (N, 3), those on grains j >= ``jhi`` (the second grain of a pair) to ``fb``,
-    ``tb`` instead (a force chunk's buffers, see :func:`chunked_pair_forces`; ``fb`` = ``f``,
-    ``tb`` = ``tq`` and ``jhi`` = N for one chunk).
+    ``f``, ``tq`` (N, 3), those on grains j outside ``r0`` .. ``jhi`` (the second grain of a
+    pair) to ``fb``, ``tb`` instead (a force chunk's buffers, see
+    :func:`chunked_pair_forces`; each such j listed once in ``outl`` in the order first
+    written, ``seen`` (N,) int8 its mark; ``r0`` = 0 and ``jhi`` = N for one chunk).
+    ``ids`` (N,): each grain's index in the caller's order (the bonds' draws are keyed by it).
 
     ``start``, ``nbr``, ``code``: a half CSR list (image codes, shift table ``t``), ``rows``
     (M,) the row of each entry (:func:`gelgrain._kernels.cells.pair_rows`), ``plist`` (M,)
@@ -104,8 +119,8 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     (M, 3) or (0, 3): where it has a row per entry, the force on i of each entry (0 where not
     touching). ``use_bonds``: bond states on the well pairs (bit BONDED of ``touch``, see the
     module doc), broken at probability ``p_break`` per step while stretched, by the hash of
-    (``seed``, ``step``, i, j). Returns (contacts, the largest j written to ``fb``, or ``jhi``
-    - 1).
+    (``seed``, ``step``, i, j) of the caller's indices. Returns (contacts, the number of grains
+    in ``outl``).
 
     Most entries of a list with a skin are not in contact, and a contact's law is a long
     chain of dependent square roots and divisions: one flat pass over the entries (no branch
@@ -114,7 +129,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     into contiguous columns, go through :func:`_law` (vectorised, several contacts at once)
     grouped by pair of species, and are added to the forces in list order."""
     ncontact = 0
-    jmax = jhi - 1
+    nout = 0
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
     nq = params.shape[0]
     anywell = False
@@ -190,7 +205,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                     if not inwell:
                         bonded = 0
                     elif bonded != 0 and update and p_break > 0.0:
-                        if pair_uniform(seed, step, i, j) < p_break:
+                        a = ids[i]
+                        b = ids[j]
+                        if pair_uniform(seed, step, min(a, b), max(a, b)) < p_break:
                             bonded = 0
                     touch[p] = bonded
                     inwell = inwell and bonded != 0
@@ -202,15 +219,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                     f[i, 0] += fw * delx
                     f[i, 1] += fw * dely
                     f[i, 2] += fw * delz
-                    if j < jhi:
+                    if j >= r0 and j < jhi:
                         f[j, 0] -= fw * delx
                         f[j, 1] -= fw * dely
                         f[j, 2] -= fw * delz
                     else:
+                        nout = _out_row(j, seen, outl, nout)
                         fb[j, 0] -= fw * delx
                         fb[j, 1] -= fw * dely
                         fb[j, 2] -= fw * delz
-                        jmax = max(jmax, j)
                     if record:
                         rec[p, 0] = fw * delx
                         rec[p, 1] = fw * dely
@@ -306,15 +323,15 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             f[i, 0] += fx
             f[i, 1] += fy
             f[i, 2] += fz
-            if j < jhi:
+            if j >= r0 and j < jhi:
                 f[j, 0] -= fx
                 f[j, 1] -= fy
                 f[j, 2] -= fz
             else:
+                nout = _out_row(j, seen, outl, nout)
                 fb[j, 0] -= fx
                 fb[j, 1] -= fy
                 fb[j, 2] -= fz
-                jmax = max(jmax, j)
             if record:
                 rec[p, 0] = fx
                 rec[p, 1] = fy
@@ -338,7 +355,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             tq[i, 0] -= armi * tor1
             tq[i, 1] -= armi * tor2
             tq[i, 2] -= armi * tor3
-            if j < jhi:
+            if j >= r0 and j < jhi:
                 tq[j, 0] -= armj * tor1
                 tq[j, 1] -= armj * tor2
                 tq[j, 2] -= armj * tor3
@@ -366,7 +383,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 tq[i, 0] += t1
                 tq[i, 1] += t2
                 tq[i, 2] += t3
-                if j < jhi:
+                if j >= r0 and j < jhi:
                     tq[j, 0] -= t1
                     tq[j, 1] -= t2
                     tq[j, 2] -= t3
@@ -374,8 +391,18 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                     tb[j, 0] -= t1
                     tb[j, 1] -= t2
                     tb[j, 2] -= t3
-                    jmax = max(jmax, j)
-    return ncontact, jmax
+    return ncontact, nout
+
+
+@njit(**NJIT_NP)
+def _out_row(j, seen, outl, nout):
+    """List grain ``j`` in a chunk's buffered rows ``outl`` (``nout`` so far) unless
+    ``seen``; returns the new count."""
+    if seen[j] == 0:
+        seen[j] = 1
+        outl[nout] = j
+        nout += 1
+    return nout
 
 
 @njit(**NJIT_NP)
@@ -649,38 +676,97 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
 
 
 @njit(**NJIT)
-def transfer_history(start, nbr, hist, touch, start2, nbr2):
+def transfer_history(start, nbr, hist, touch, inv, start2, nbr2):
     """History (M2, NHIST) and touch flags (M2,) of the list (``start2``, ``nbr2``) from those
-    of (``start``, ``nbr``) by matching (i, j): a pair listed in both keeps its history and
-    bond, a new pair starts from zero (a bonded pair is within r_c s, inside every list)."""
+    of (``start``, ``nbr``), whose grain i is grain ``inv[i]`` of the new list (the grains
+    are renumbered at a build), by matching the pair {i, j}: a pair listed in both keeps its
+    history and bond, a new pair starts from zero (a bonded pair is within r_c s, inside every
+    list). A pair listed the other way round, (j, i), gets its tangential history negated
+    (it is odd in (i, j), as v_i - v_j and n are; the rolling history, from (w_i - w_j) x n,
+    is even)."""
     n = start2.shape[0] - 1
     m2 = nbr2.shape[0]
     hist2 = np.zeros((m2, NHIST))
     touch2 = np.zeros(m2, np.int8)
+    # the old entries with a history (about one per contact), bucketed by their lower grain's
+    # new index; src is the entry, negative (-1 - q) where its first grain is the higher
+    cnt = np.zeros(n + 1, np.int64)
     for i in range(n):
-        lo = start[i]
-        hi = start[i + 1]
+        for q in range(start[i], start[i + 1]):
+            if touch[q] != 0:
+                cnt[min(inv[i], inv[nbr[q]]) + 1] += 1
+    for i in range(n):
+        cnt[i + 1] += cnt[i]
+    other = np.empty(cnt[n], np.int64)
+    src = np.empty(cnt[n], np.int64)
+    fill = cnt[:n].copy()
+    for i in range(n):
+        for q in range(start[i], start[i + 1]):
+            if touch[q] != 0:
+                a = inv[i]
+                b = inv[nbr[q]]
+                lo = min(a, b)
+                e = fill[lo]
+                fill[lo] += 1
+                other[e] = max(a, b)
+                src[e] = q if a < b else -1 - q
+    for i in range(n):
         for p in range(start2[i], start2[i + 1]):
             j = nbr2[p]
-            for q in range(lo, hi):
-                if nbr[q] == j:
-                    if touch[q] != 0:
-                        touch2[p] = touch[q]
-                        for c in range(NHIST):
-                            hist2[p, c] = hist[q, c]
+            lo = min(i, j)
+            hi = max(i, j)
+            for e in range(cnt[lo], cnt[lo + 1]):
+                if other[e] == hi:
+                    q = src[e]
+                    flip = (q < 0) != (i > j)
+                    if q < 0:
+                        q = -1 - q
+                    touch2[p] = touch[q]
+                    for c in range(NHIST):
+                        hist2[p, c] = hist[q, c]
+                    if flip:
+                        for c in range(3):
+                            hist2[p, c] = -hist2[p, c]
                     break
     return hist2, touch2
 
 
 @njit(**NJIT)
+def contact_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
+                   start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f, tq, rec,
+                   wrec, use_bonds, p_break, seed, step, fbuf, tbuf, seen, outl, rows, plist,
+                   ids):
+    """Add the walls' and the pair contacts' forces and torques to ``f``, ``tq``. The pairs go
+    through :func:`chunked_pair_forces` with the buffers ``fbuf``, ``tbuf`` (C, N, 3), all
+    zero, ``seen`` (C, N) int8 zero and ``outl`` (C, N) int32 where C > 1; ``rows``,
+    ``plist``, ``ids``: see :func:`pair_forces`. Returns (pair, wall) contact counts."""
+    n = pos.shape[0]
+    nwall = 0
+    if walls.shape[0] > 0:
+        nwall = wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist,
+                            wtouch, dt, update, f, tq, wrec)
+    if fbuf.shape[0] > 1:
+        npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
+                                    start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
+                                    use_bonds, p_break, seed, step, fbuf, tbuf, seen, outl,
+                                    rows, plist, ids)
+    else:
+        npair, _ = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
+                               nbr, code, t, hist, touch, dt, update, f, tq, rec, use_bonds,
+                               p_break, seed, step, 0, n, n, f, tq, rows, plist,
+                               seen[0], outl[0], ids)
+    return npair, nwall
+
+
+@njit(**NJIT)
 def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, update, f,
-               tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf, rows, plist):
-    """``f`` = m g - m drag v, ``tq`` = 0, then the walls and the pair contacts added (one
-    pass over the grains before the pairs; LAMMPS adds pair, gravity, wall: the same terms,
-    summed in another order). The pairs go through :func:`chunked_pair_forces` with the
-    buffers ``fbuf``, ``tbuf`` (C, N, 3), all zero, where C > 1; ``rows``, ``plist``: see
-    :func:`pair_forces`. Returns (pair, wall) contact counts."""
+               tq, rec, wrec, use_bonds, p_break, seed, step, drag, fbuf, tbuf, seen, outl,
+               rows, plist, ids):
+    """``f`` = m g - m drag v, ``tq`` = 0, then the walls and the pair contacts added
+    (:func:`contact_forces`; one pass over the grains before the pairs; LAMMPS adds pair,
+    gravity, wall: the same terms, summed in another order). Returns (pair, wall) contact
+    counts."""
     n = pos.shape[0]
     for i in range(n):
         for a in range(3):
@@ -689,48 +775,41 @@ def all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams
         if drag > 0.0:
             for a in range(3):
                 f[i, a] -= mass[i] * drag * vel[i, a]
-    nwall = 0
-    if walls.shape[0] > 0:
-        nwall = wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist,
-                            wtouch, dt, update, f, tq, wrec)
-    if fbuf.shape[0] > 1:
-        npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
-                                    start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
-                                    use_bonds, p_break, seed, step, fbuf, tbuf, rows, plist)
-    else:
-        npair, _ = pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
-                               nbr, code, t, hist, touch, dt, update, f, tq, rec, use_bonds,
-                               p_break, seed, step, 0, n, n, f, tq, rows, plist)
-    return npair, nwall
+    return contact_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams,
+                          walls, start, nbr, code, t, hist, touch, whist, wtouch, dt, update,
+                          f, tq, rec, wrec, use_bonds, p_break, seed, step, fbuf, tbuf, seen,
+                          outl, rows, plist, ids)
 
 
 @njit(**NJIT_PAR)
 def chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start, nbr,
                         code, t, hist, touch, dt, update, f, tq, rec, use_bonds, p_break, seed,
-                        step, fbuf, tbuf, rows, plist):
+                        step, fbuf, tbuf, seen, outl, rows, plist, ids):
     """:func:`pair_forces` over C = ``fbuf.shape[0]`` chunks of rows with about equal numbers
     of entries, run in parallel: chunk c adds into the rows of ``f``, ``tq`` it owns (its own
-    rows; the list is half with i < j, so no chunk writes a row below its own) and into its
-    buffers ``fbuf[c]``, ``tbuf[c]`` (N, 3, zero on entry) where the second grain of a pair
-    is a later chunk's. The buffers' rows written (from the chunk's end to the largest j it
-    reached, a layer of grains) are then added to ``f``, ``tq`` in chunk order and zeroed.
-    C is fixed by the machine and N (``_config.force_chunks``), never by the thread count,
-    so the result is bitwise the same for any number of threads. Each entry's history
-    belongs to its row's chunk."""
+    rows) and into its buffers ``fbuf[c]``, ``tbuf[c]`` (N, 3, zero on entry) where the second
+    grain of a pair is another chunk's (a layer of grains next to the chunk, and, in a list in
+    cell order, the grains across the periodic faces). Those rows, listed in ``outl[c]`` in
+    the order the chunk first wrote them, are then added to ``f``, ``tq`` in chunk order and
+    zeroed. C is fixed by the machine and N (``_config.force_chunks``), never by the thread
+    count, so the result is bitwise the same for any number of threads. Each entry's
+    history belongs to its row's chunk."""
     nc = fbuf.shape[0]
     bounds = chunk_bounds(start, nc)
     counts = np.zeros(nc, np.int64)
-    reach = np.zeros(nc, np.int64)
+    nout = np.zeros(nc, np.int64)
     for c in prange(nc):
-        counts[c], reach[c] = pair_forces(pos, vel, omega, radius, mass, species, nspecies,
-                                          params, start, nbr, code, t, hist, touch, dt, update,
-                                          f, tq, rec, use_bonds, p_break, seed, step,
-                                          bounds[c], bounds[c + 1], bounds[c + 1], fbuf[c],
-                                          tbuf[c], rows, plist)
+        counts[c], nout[c] = pair_forces(pos, vel, omega, radius, mass, species, nspecies,
+                                         params, start, nbr, code, t, hist, touch, dt, update,
+                                         f, tq, rec, use_bonds, p_break, seed, step, bounds[c],
+                                         bounds[c + 1], bounds[c + 1], fbuf[c], tbuf[c], rows,
+                                         plist, seen[c], outl[c], ids)
     total = 0
     for c in range(nc):
         total += counts[c]
-        for i in range(bounds[c + 1], reach[c] + 1):
+        for k in range(nout[c]):
+            i = outl[c, k]
+            seen[c, i] = 0
             for a in range(3):
                 f[i, a] += fbuf[c, i, a]
                 tq[i, a] += tbuf[c, i, a]
@@ -750,53 +829,174 @@ def z_range_ok(pos, zlo, zhi):
 
 
 @njit(**NJIT)
-def rebuild(pos, images, h, diam, factor, skin, start, nbr, hist, touch, ref, zlo, zhi):
-    """Wrap the grains, build the half list (cutoff ``factor`` (d_i + d_j)/2 + ``skin``,
-    ``factor`` the largest well r_c or 1) and carry the history over; ``ref`` becomes the
-    positions. Returns (start, nbr, code, hist, touch, status)."""
+def _permute(a, order):
+    """The rows of ``a`` in the new order, in place: row q becomes old row ``order[q]``."""
+    b = a.copy()
+    for q in range(order.shape[0]):
+        a[q] = b[order[q]]
+
+
+@njit(**NJIT)
+def _permute_blocks(a, order, w):
+    """:func:`_permute` of the blocks of ``w`` rows of ``a`` (the walls' rows of each grain)."""
+    b = a.copy()
+    for q in range(order.shape[0]):
+        for k in range(w):
+            a[q * w + k] = b[order[q] * w + k]
+
+
+@njit(**NJIT)
+def rebuild(pos, images, vel, omega, f, tq, radius, mass, species, ids, whist, wtouch, h,
+            factor, skin, start, nbr, hist, touch, ref, zlo, zhi):
+    """Wrap the grains, renumber them in cell order, build the half list (cutoff ``factor``
+    (r_i + r_j) + ``skin``, ``factor`` the largest well r_c or 1) and carry the history over;
+    ``ref`` becomes the positions. Returns (start, nbr (int32), code, hist, touch, status).
+
+    The renumbering (grains sorted by cell, so that a grain's neighbours are near it in
+    memory) permutes every per-grain array in place: ``pos``, ``images``, ``vel``, ``omega``,
+    ``f``, ``tq``, ``radius``, ``mass``, ``species``, ``ids`` (the caller's index of each
+    grain) and the walls' history rows ``whist``, ``wtouch`` (W per grain). The list is
+    :func:`gelgrain._kernels.cells.build_sorted_half` (each pair once; a pair across a
+    periodic face may be listed in the row of its higher grain); a box of fewer than 3 cells
+    per direction keeps its order and takes :func:`gelgrain._kernels.cells.build_list`."""
+    n = pos.shape[0]
     wrap_positions_serial(pos, images, h)
     if not z_range_ok(pos, zlo, zhi):
         return start, nbr, np.empty(0, np.int8), hist, touch, STATUS_LEFT_BOX
-    start2, nbr2, code2, status = build_list(pos, diam, h, factor, skin, True)
-    if status != 0:
-        return start, nbr, code2, hist, touch, status
-    hist2, touch2 = transfer_history(start, nbr, hist, touch, start2, nbr2)
-    for i in range(pos.shape[0]):
+    inv = np.arange(n)
+    rmax = (2.0 * factor * np.max(radius) if n > 0 else 0.0) + skin
+    nc = cell_grid(h, rmax)
+    cells = (rmax < 0.5 * np.min(perpendicular_widths(h)) and nc[0] >= 3 and nc[1] >= 3
+             and nc[2] >= 3)
+    if cells:
+        _, cstart, order = _bin_particles(pos, h, nc)
+        for q in range(n):
+            inv[order[q]] = q
+        _permute(pos, order)
+        _permute(vel, order)
+        _permute(omega, order)
+        _permute(f, order)
+        _permute(tq, order)
+        _permute(images, order)
+        _permute(radius, order)
+        _permute(mass, order)
+        _permute(species, order)
+        _permute(ids, order)
+        if n > 0 and wtouch.shape[0] > 0:
+            nw = wtouch.shape[0] // n
+            _permute_blocks(whist, order, nw)
+            _permute_blocks(wtouch, order, nw)
+        xd = np.empty((n, 4))
+        for i in range(n):
+            for a in range(3):
+                xd[i, a] = pos[i, a]
+            xd[i, 3] = radius[i]
+        m = nbr.shape[0]
+        # room for the last list's length and 1/8 more (or 1/4 more than an ideal gas's):
+        # one pass of the builder, without its counting pass
+        cap = m + m // 8 + 1024
+        if m == 0:
+            cap = half_pairs_estimate(xd, n, h, factor, skin) * 5 // 4 + 1024
+        start2, _, nbr2, code2 = build_sorted_half(xd, h, nc, cstart, factor, skin, cap)
+    else:
+        start2, nb, code2, status = build_list(pos, 2.0 * radius, h, factor, skin, True)
+        if status != 0:
+            return start, nbr, code2, hist, touch, status
+        nbr2 = nb.astype(np.int32)
+    hist2, touch2 = transfer_history(start, nbr, hist, touch, inv, start2, nbr2)
+    for i in range(n):
         for a in range(3):
             ref[i, a] = pos[i, a]
     return start2, nbr2, code2, hist2, touch2, 0
 
 
+@njit(**NJIT_PAR)
+def _open_pass(pos, vel, omega, f, tq, ref, mass, dtfm, dtirot, gravity, dt, drag):
+    """The step's first pass: the half kick of v and w, the drift of x, the two largest
+    squared displacements since the build, and f, tq reset to m g - m drag v and 0 for the
+    step's forces. Returns (largest, second largest). In fixed blocks of rows (the result
+    does not depend on the thread count: the top two are exact)."""
+    n = pos.shape[0]
+    nblk = 64
+    part = np.zeros((nblk, 2))
+    for c in prange(nblk):
+        best = 0.0
+        second = 0.0
+        for i in range(c * n // nblk, (c + 1) * n // nblk):
+            for a in range(3):
+                vel[i, a] += dtfm[i] * f[i, a]
+                pos[i, a] += dt * vel[i, a]
+                omega[i, a] += dtirot[i] * tq[i, a]
+                f[i, a] = mass[i] * gravity[a]
+                tq[i, a] = 0.0
+            if drag > 0.0:
+                for a in range(3):
+                    f[i, a] -= mass[i] * drag * vel[i, a]
+            dx = pos[i, 0] - ref[i, 0]
+            dy = pos[i, 1] - ref[i, 1]
+            dz = pos[i, 2] - ref[i, 2]
+            best, second = top_two(dx * dx + dy * dy + dz * dz, best, second)
+        part[c, 0] = best
+        part[c, 1] = second
+    best = 0.0
+    second = 0.0
+    for c in range(nblk):
+        for k in range(2):
+            best, second = top_two(part[c, k], best, second)
+    return best, second
+
+
+@njit(**NJIT_PAR)
+def _close_pass(vel, omega, f, tq, dtfm, dtirot):
+    """The step's closing half kick of v and w."""
+    n = vel.shape[0]
+    nblk = 64
+    for c in prange(nblk):
+        for i in range(c * n // nblk, (c + 1) * n // nblk):
+            for a in range(3):
+                vel[i, a] += dtfm[i] * f[i, a]
+                omega[i, a] += dtirot[i] * tq[i, a]
+
+
 @njit(**NJIT)
-def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, params, wparams,
-              walls, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
-              hist,
-              touch, ref, whist, wtouch, zlo, zhi, drag, record, use_bonds, p_break, seed,
+def _kick_factors(radius, mass, dtf):
+    """dt/2 / m and dt/2 / I of every grain (the same expressions, so the same bits, in every
+    run)."""
+    n = mass.shape[0]
+    dtfm = np.empty(n)
+    dtirot = np.empty(n)
+    for i in range(n):
+        dtfm[i] = dtf / mass[i]
+        dtirot[i] = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
+    return dtfm, dtirot
+
+
+@njit(**NJIT)
+def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, ids, nspecies, params,
+              wparams, walls, gravity, h, factor, skin, dt, n_steps, setup, start, nbr, code,
+              hist, touch, ref, whist, wtouch, zlo, zhi, drag, record, use_bonds, p_break, seed,
               step0, nchunks):
     """``n_steps`` velocity Verlet steps (LAMMPS ``fix nve/sphere``: v and w half kicks from
     f / m and tau / (2/5 m R^2), a drift of x), rebuilding the list when the two largest
-    displacements since the last build add up to ``skin``. ``setup``: first compute the
-    forces of the current state without advancing the history (as LAMMPS does at the start of
-    a run). ``walls`` (W, 9) move by their velocities each step (updated in place).
-    ``drag`` [1/time]: a background damping force -m drag v (0: none). ``record``:
-    keep the pair and wall forces of the last step. Returns (start, nbr, code, hist, touch,
-    status, builds, rec (M, 3) pair forces on i, wrec (N, 3) wall forces; both (0, 3)
-    unless ``record``). ``nchunks``: force chunks of the pair loop (see
+    displacements since the last build add up to ``skin`` (:func:`rebuild`: the grains are
+    renumbered then, every per-grain array permuted in place and ``ids`` with them).
+    ``setup``: first compute the forces of the current state without advancing the history
+    (as LAMMPS does at the start of a run). ``walls`` (W, 9) move by their velocities each
+    step (updated in place). ``drag`` [1/time]: a background damping force -m drag v (0:
+    none). ``record``: keep the pair and wall forces of the last step. Returns (start, nbr,
+    code, hist, touch, status, builds, rec (M, 3) pair forces on i, wrec (N, 3) wall forces;
+    both (0, 3) unless ``record``). ``nchunks``: force chunks of the pair loop (see
     :func:`chunked_pair_forces`)."""
     n = pos.shape[0]
     dtf = 0.5 * dt
     nb = nchunks if nchunks > 1 else 0
     fbuf = np.zeros((max(nb, 1), n if nb else 0, 3))
     tbuf = np.zeros((max(nb, 1), n if nb else 0, 3))
+    seen = np.zeros((max(nb, 1), n if nb else 0), np.int8)
+    outl = np.empty((max(nb, 1), n if nb else 0), np.int32)
     rows = pair_rows(start)
     plist = np.empty(nbr.shape[0], np.int64)
-    # the kicks' factors, once per run (the same expressions, so the same bits, as per step)
-    dtfm = np.empty(n)
-    dtirot = np.empty(n)
-    for i in range(n):
-        dtfm[i] = dtf / mass[i]
-        dtirot[i] = dtf / INERTIA / (radius[i] * radius[i] * mass[i])
-    diam = 2.0 * radius
+    dtfm, dtirot = _kick_factors(radius, mass, dtf)
     t = shift_table(h)
     builds = 0
     rec = np.empty((nbr.shape[0] if record else 0, 3))
@@ -804,32 +1004,26 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
     if setup:
         all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
                    gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, False,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf, rows,
-                   plist)
+                   f, tq, rec, wrec, use_bonds, p_break, seed, step0, 0.0, fbuf, tbuf, seen,
+                   outl, rows, plist, ids)
     skin2 = skin * skin
     for it in range(n_steps):
-        # one pass: the half kick, the drift and the two largest displacements since the
-        # build (the closing half kick stays a pass of its own: merged with the next opening
-        # one, fastmath may sum the two as one and a run in parts would differ in the last bit)
-        best = 0.0
-        second = 0.0
-        for i in range(n):
-            for a in range(3):
-                vel[i, a] += dtfm[i] * f[i, a]
-                pos[i, a] += dt * vel[i, a]
-                omega[i, a] += dtirot[i] * tq[i, a]
-            dx = pos[i, 0] - ref[i, 0]
-            dy = pos[i, 1] - ref[i, 1]
-            dz = pos[i, 2] - ref[i, 2]
-            best, second = top_two(dx * dx + dy * dy + dz * dz, best, second)
+        # one pass: the half kick, the drift, the two largest displacements since the build
+        # and the reset of the forces (the closing half kick stays a pass of its own: merged
+        # with the next opening one, fastmath may sum the two as one and a run in parts would
+        # differ in the last bit)
+        best, second = _open_pass(pos, vel, omega, f, tq, ref, mass, dtfm, dtirot, gravity,
+                                  dt, drag)
         u = np.sqrt(best) + np.sqrt(second)
         if u * u > skin2:
-            start, nbr, code, hist, touch, status = rebuild(pos, images, h, diam, factor, skin,
-                                                            start, nbr, hist, touch, ref, zlo,
-                                                            zhi)
+            start, nbr, code, hist, touch, status = rebuild(pos, images, vel, omega, f, tq,
+                                                            radius, mass, species, ids, whist,
+                                                            wtouch, h, factor, skin, start,
+                                                            nbr, hist, touch, ref, zlo, zhi)
             if status != 0:
                 return start, nbr, code, hist, touch, status, builds, rec, wrec
             builds += 1
+            dtfm, dtirot = _kick_factors(radius, mass, dtf)
             rows = pair_rows(start)
             plist = np.empty(nbr.shape[0], np.int64)
             if record:
@@ -838,12 +1032,9 @@ def run_steps(pos, images, vel, omega, f, tq, radius, mass, species, nspecies, p
         for w in range(walls.shape[0]):
             for a in range(3):
                 walls[w, a] += dt * walls[w, 6 + a]
-        all_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams, walls,
-                   gravity, start, nbr, code, t, hist, touch, whist, wtouch, dt, True,
-                   f, tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, drag, fbuf,
-                   tbuf, rows, plist)
-        for i in range(n):
-            for a in range(3):
-                vel[i, a] += dtfm[i] * f[i, a]
-                omega[i, a] += dtirot[i] * tq[i, a]
+        contact_forces(pos, vel, omega, radius, mass, species, nspecies, params, wparams,
+                       walls, start, nbr, code, t, hist, touch, whist, wtouch, dt, True, f,
+                       tq, rec, wrec, use_bonds, p_break, seed, step0 + it + 1, fbuf, tbuf,
+                       seen, outl, rows, plist, ids)
+        _close_pass(vel, omega, f, tq, dtfm, dtirot)
     return start, nbr, code, hist, touch, 0, builds, rec, wrec
