@@ -542,6 +542,52 @@ def test_same_run_on_any_thread_count():
         np.testing.assert_array_equal(o.omegas, outs[0].omegas)
 
 
+@pytest.mark.parametrize("chunks", ["2", "3"])
+def test_force_chunks_give_the_one_chunk_forces(monkeypatch, chunks):
+    """A force chunk buffers the rows of the grains of other chunks it reaches (in cell order
+    the next layer and the grains across the periodic faces): any chunk count gives the
+    one-chunk forces and torques to rounding."""
+    st = _lattice_state(300, 6.0, 1.02, seed=2, z0=0.6)
+    m = _model(**PARAMS)
+    kw = dict(dt=0.02, gravity=(0, 0, -0.02), floor=0.0)
+    st = run(st, m, n_steps=200, **kw)
+    assert len(st.contacts()[0]) > 300
+    monkeypatch.setenv("GELGRAIN_FORCE_CHUNKS", "1")
+    f1, t1 = contact_forces(st, m, **kw)
+    monkeypatch.setenv("GELGRAIN_FORCE_CHUNKS", chunks)
+    fc, tc = contact_forces(st, m, **kw)
+    assert _rel(fc, f1) < 1e-12
+    assert _rel(tc, t1) < 1e-12
+
+
+def test_grain_order_does_not_show():
+    """The engine renumbers the grains in cell order: a state given in another order runs to
+    the same grains (to rounding), its contacts listed by its own indices (i < j) with the
+    same shear."""
+    st = _lattice_state(300, 6.0, 1.02, seed=2, z0=0.6)
+    m = _model(**PARAMS)
+    kw = dict(dt=0.02, gravity=(0, 0, -0.02), floor=0.0)
+    perm = np.random.default_rng(1).permutation(st.n)
+    other = GranularState(st.box, st.positions[perm], st.diameters[perm], st.typeid[perm],
+                          st.types, st.density, st.velocities[perm], st.omegas[perm],
+                          st.images[perm])
+    a = run(st, m, n_steps=150, **kw)
+    b = run(other, m, n_steps=150, **kw)
+    assert a.list_builds >= 2
+    np.testing.assert_allclose(b.positions, a.positions[perm], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.omegas, a.omegas[perm], rtol=0, atol=1e-12)
+    pa, sa = a.contacts()
+    pb, sb = b.contacts()
+    assert len(pa) > 300 and np.all(pb[:, 0] < pb[:, 1])
+    # b's pairs in a's indices: the same pairs, the shear of (i, j) odd in the order
+    ia, ja = perm[pb[:, 0]], perm[pb[:, 1]]
+    sign = np.where(ia < ja, 1.0, -1.0)[:, None]
+    key = np.stack([np.minimum(ia, ja), np.maximum(ia, ja)], axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    np.testing.assert_array_equal(key[order], pa)
+    np.testing.assert_allclose((sb * sign)[order], sa, rtol=0, atol=1e-12)
+
+
 def test_plate_above_matches_lammps_zplane_hi(tmp_path):
     """A second wall, facing down, over grains pressed against it: as LAMMPS's ``zplane lo
     hi`` (forces of one step to 1e-12, 300 steps to 1e-8)."""

@@ -129,6 +129,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
     into contiguous columns, go through :func:`_law` (vectorised, several contacts at once)
     grouped by pair of species, and are added to the forces in list order."""
     ncontact = 0
+    # unsigned indices: numba emits no negative-index wrap-around for them
+    ur0 = np.uint64(r0)
+    ujhi = np.uint64(jhi)
     nout = 0
     record = rec.shape[0] == nbr.shape[0] and nbr.shape[0] > 0
     nq = params.shape[0]
@@ -155,10 +158,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
         # a pair that stops touching forgets its history: its flag goes (by a product: a
         # select here compiles to a branch on the outcome, which mispredicts); its row is
         # stale until it touches again, and read only under the flag
-        for p in range(p0, p1):
-            i = rows[p]
-            j = nbr[p]
-            kk = code[p]
+        for p in range(np.uint64(p0), np.uint64(p1)):
+            i = np.uint64(rows[p])
+            j = np.uint64(nbr[p])
+            kk = np.uint64(code[p])
             delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
             dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
             delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
@@ -175,9 +178,9 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 rec[p, 2] = 0.0
     # with wells: every entry, the well's force and the bond of those apart
     for p in range(p0, p1 if anywell else p0):
-        i = rows[p]
-        j = nbr[p]
-        kk = code[p]
+        i = np.uint64(rows[p])
+        j = np.uint64(nbr[p])
+        kk = np.uint64(code[p])
         delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
         dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
         delz = pos[i, 2] - (pos[j, 2] + t[kk, 2])
@@ -219,7 +222,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                     f[i, 0] += fw * delx
                     f[i, 1] += fw * dely
                     f[i, 2] += fw * delz
-                    if j >= r0 and j < jhi:
+                    if j >= ur0 and j < ujhi:
                         f[j, 0] -= fw * delx
                         f[j, 1] -= fw * dely
                         f[j, 2] -= fw * delz
@@ -249,7 +252,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             for q in range(nq + 1):
                 qstart[q] = 0
             for u in range(nb):
-                p = plist[b0 + u]
+                p = np.uint64(plist[b0 + u])
                 q = species[rows[p]] * nspecies + species[nbr[p]]
                 qof[u] = q
                 qstart[q + 1] += 1
@@ -263,11 +266,11 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 qstart[q] = qstart[q - 1]
             qstart[0] = 0
         for u in range(nb):
-            p = plist[b0 + u]
+            p = np.uint64(plist[b0 + u])
             s = slot[u]
-            i = rows[p]
-            j = nbr[p]
-            kk = code[p]
+            i = np.uint64(rows[p])
+            j = np.uint64(nbr[p])
+            kk = np.uint64(code[p])
             radi = radius[i]
             radj = radius[j]
             buf[0, s] = pos[i, 0] - (pos[j, 0] + t[kk, 0])
@@ -298,10 +301,10 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             if uniform:
                 break
         for u in range(nb):
-            p = plist[b0 + u]
+            p = np.uint64(plist[b0 + u])
             s = slot[u]
-            i = rows[p]
-            j = nbr[p]
+            i = np.uint64(rows[p])
+            j = np.uint64(nbr[p])
             ncontact += 1
             fresh = (touch[p] & TOUCHING) == 0
             touch[p] = TOUCHING
@@ -323,7 +326,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             f[i, 0] += fx
             f[i, 1] += fy
             f[i, 2] += fz
-            if j >= r0 and j < jhi:
+            if j >= ur0 and j < ujhi:
                 f[j, 0] -= fx
                 f[j, 1] -= fy
                 f[j, 2] -= fz
@@ -355,7 +358,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
             tq[i, 0] -= armi * tor1
             tq[i, 1] -= armi * tor2
             tq[i, 2] -= armi * tor3
-            if j >= r0 and j < jhi:
+            if j >= ur0 and j < ujhi:
                 tq[j, 0] -= armj * tor1
                 tq[j, 1] -= armj * tor2
                 tq[j, 2] -= armj * tor3
@@ -370,7 +373,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 if fresh:
                     for c in range(3, NHIST):
                         hist[p, c] = 0.0
-                kk = code[p]
+                kk = np.uint64(code[p])
                 rinv = 1.0 / r
                 delx = pos[i, 0] - (pos[j, 0] + t[kk, 0])
                 dely = pos[i, 1] - (pos[j, 1] + t[kk, 1])
@@ -383,7 +386,7 @@ def pair_forces(pos, vel, omega, radius, mass, species, nspecies, params, start,
                 tq[i, 0] += t1
                 tq[i, 1] += t2
                 tq[i, 2] += t3
-                if j >= r0 and j < jhi:
+                if j >= ur0 and j < ujhi:
                     tq[j, 0] -= t1
                     tq[j, 1] -= t2
                     tq[j, 2] -= t3
