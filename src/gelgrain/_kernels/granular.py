@@ -678,6 +678,27 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
     return ncontact
 
 
+@njit(**NJIT_PAR)
+def parallel_wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, wtouch,
+                         dt, update, f, tq, rec):
+    """:func:`wall_forces` in parallel over fixed blocks of grains (a grain's wall terms are
+    its own: the result does not depend on the thread count)."""
+    n = pos.shape[0]
+    nw = walls.shape[0]
+    record = rec.shape[0] == n and n > 0
+    nblk = 16
+    counts = np.zeros(nblk, np.int64)
+    for c in prange(nblk):
+        i0 = c * n // nblk
+        i1 = (c + 1) * n // nblk
+        rc = rec[i0:i1] if record else rec[0:0]
+        counts[c] = wall_forces(pos[i0:i1], vel[i0:i1], omega[i0:i1], radius[i0:i1],
+                                mass[i0:i1], species[i0:i1], walls, wparams,
+                                whist[i0 * nw:i1 * nw], wtouch[i0 * nw:i1 * nw], dt, update,
+                                f[i0:i1], tq[i0:i1], rc)
+    return np.sum(counts)
+
+
 @njit(**NJIT)
 def transfer_history(start, nbr, hist, touch, inv, start2, nbr2):
     """History (M2, NHIST) and touch flags (M2,) of the list (``start2``, ``nbr2``) from those
@@ -746,8 +767,8 @@ def contact_forces(pos, vel, omega, radius, mass, species, nspecies, params, wpa
     n = pos.shape[0]
     nwall = 0
     if walls.shape[0] > 0:
-        nwall = wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist,
-                            wtouch, dt, update, f, tq, wrec)
+        nwall = parallel_wall_forces(pos, vel, omega, radius, mass, species, walls, wparams,
+                                     whist, wtouch, dt, update, f, tq, wrec)
     if fbuf.shape[0] > 1:
         npair = chunked_pair_forces(pos, vel, omega, radius, mass, species, nspecies, params,
                                     start, nbr, code, t, hist, touch, dt, update, f, tq, rec,
