@@ -932,12 +932,15 @@ def bond_well_pairs(state: GranularState, model: HookeHistory) -> GranularState:
     out = state.copy()
     e = out._engine
     pair, _ = model.tables(state.types, state.type_masses())
-    rows = np.repeat(np.arange(state.n), np.diff(e["start"]))
+    # the list is in the engine's (cell) order: its grain k is grain perm[k] of the state
+    perm = _perm(e, state.n)
+    rows = perm[np.repeat(np.arange(state.n), np.diff(e["start"]))]
+    nbr = perm[np.asarray(e["nbr"])]
     t = shift_table(state.box.to_matrix())
-    d = out.positions[e["nbr"]] + t[e["code"]] - out.positions[rows]
+    d = out.positions[nbr] + t[e["code"]] - out.positions[rows]
     r = np.linalg.norm(d, axis=1)
-    s = 0.5 * (state.diameters[rows] + state.diameters[e["nbr"]])
-    q = state.typeid[rows] * len(state.types) + state.typeid[e["nbr"]]
+    s = 0.5 * (state.diameters[rows] + state.diameters[nbr])
+    q = state.typeid[rows] * len(state.types) + state.typeid[nbr]
     sel = (pair[q, _kg.KA] > 0) & (r < pair[q, _kg.RC] * s)
     e["touch"][sel] |= _kg.BONDED
     return out
