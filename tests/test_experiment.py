@@ -1,7 +1,6 @@
 """``gelgrain experiment``: the configuration file, the thresholds computed from rows, and the
 command end to end at a tiny size (every file with its metadata, resume, refusals)."""
 
-import csv
 import json
 import math
 
@@ -11,26 +10,13 @@ import pytest
 from gelgrain import __version__
 from gelgrain.cli import main
 from gelgrain.io.gsd import read_packing
+from gelgrain.io.tables import read_csv
 from gelgrain.mixture import get_mixture
 from gelgrain.studies.experiment import OUTPUTS, ConfigError, read_config, resolve, to_toml
 from gelgrain.studies.experiment import thresholds as th
 from gelgrain.studies.thresholds import BETA_C_LEVEL, BETA_R_LEVEL
 
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def read_table(path):
-    """(header dict, rows) of a gelgrain CSV with ``# key: value`` comment lines."""
-    hdr, lines = {}, []
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("# "):
-                k, v = line[2:].split(": ", 1)
-                hdr[k] = json.loads(v)
-            else:
-                lines.append(line)
-    return hdr, list(csv.DictReader(lines))
-
 
 # --------------------------------------------------------------------------- configuration
 
@@ -191,7 +177,7 @@ def test_command_writes_every_file_with_metadata(tiny):
     assert cfg["experiment"]["n"] == 110 and cfg["experiment"]["seeds"] == [1, 2]
     for name in OUTPUTS:
         if name.endswith(".csv"):
-            hdr, rows = read_table(out / name)
+            hdr, rows = read_csv(out / name)
             assert hdr["gelgrain_version"] == __version__, name
             assert hdr["seeds"] == [1, 2] and hdr["config"]["experiment"]["n"] == 110, name
             assert rows, name
@@ -209,7 +195,7 @@ def test_command_writes_every_file_with_metadata(tiny):
         assert section in text, section
     # the thresholds table: number fractions are the mixture's conversion of the mass ones
     mix = get_mixture("experiment")
-    _, trows = read_table(out / "thresholds.csv")
+    _, trows = read_csv(out / "thresholds.csv")
     for r in trows:
         m = float(r["gelgrain_mean"])
         if r["unit"] == "mass fraction" and math.isfinite(m):
@@ -218,7 +204,7 @@ def test_command_writes_every_file_with_metadata(tiny):
     from gelgrain.cli.labdata import read_simulation_table
 
     a, e, err = read_simulation_table(out / "e_alpha.csv")
-    _, rows = read_table(out / "e_alpha.csv")
+    _, rows = read_csv(out / "e_alpha.csv")
     assert a.tolist() == [float(r["alpha"]) for r in rows]
     assert np.array_equal(np.isnan(e), [r["E"] == "nan" for r in rows]) and err is not None
 

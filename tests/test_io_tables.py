@@ -1,11 +1,11 @@
-"""io.tables.write_csv: the one CSV writer (plain tables, and tables with a header)."""
+"""io.tables: the one CSV writer (plain tables, and tables with a header) and its reader."""
 
 import csv
 import json
 import math
 
 from gelgrain import __version__
-from gelgrain.io.tables import write_csv
+from gelgrain.io.tables import read_csv, write_csv
 
 
 def test_plain_table_columns_and_formats(tmp_path):
@@ -34,3 +34,15 @@ def test_header_lines_and_exact_floats(tmp_path):
     assert float(got[0]["x"]) == 0.1 + 0.2  # repr: exact
     assert got[1] == {"x": "1.0", "y": "2"}
     assert not list(tmp_path.glob(".*"))  # no temporary file left
+
+
+def test_read_csv_returns_what_write_csv_wrote(tmp_path):
+    """The header's JSON values and the rows come back; a value holding ': ' or a comma
+    survives (csv quoting, a header split on its first separator only)."""
+    rows = [{"a": 1.5, "b": "x, y: z"}, {"a": 2.0, "b": ""}]
+    hdr = {"command": "gelgrain test", "note": "a: b", "params": {"k": [1, 2]}}
+    p = write_csv(tmp_path / "r.csv", rows, header=hdr)
+    got_hdr, got = read_csv(p)
+    assert got_hdr == {"gelgrain_version": __version__, **hdr}
+    assert got == [{"a": "1.5", "b": "x, y: z"}, {"a": "2.0", "b": ""}]
+    assert read_csv(write_csv(tmp_path / "plain.csv", rows)) == ({}, got)

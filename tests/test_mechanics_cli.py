@@ -1,8 +1,6 @@
 """Simulated laboratory tests end to end: the CLI commands (CSV, PNG, GSD), fractions and
 mixtures, checkpoints that resume bit for bit, and the sweep path against the in-process path."""
 
-import csv
-import json
 import math
 import subprocess
 import sys
@@ -12,26 +10,13 @@ import pytest
 
 from gelgrain.cli import main
 from gelgrain.io.gsd import read_packing, write_packing
+from gelgrain.io.tables import read_csv
 from gelgrain.mechanics import MechanicsParams, compress, make_sample, slump
 from gelgrain.mixture import get_mixture, preset
 from gelgrain.protocols import paper_protocol
 from gelgrain.studies.mechanical_tests import alpha_columns, bulk_packing, coated_sample
 
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def read_table(path):
-    """(header dict, rows) of a gelgrain CSV with ``# key: value`` comment lines."""
-    hdr, lines = {}, []
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("# "):
-                k, v = line[2:].split(": ", 1)
-                hdr[k] = json.loads(v)
-            else:
-                lines.append(line)
-    return hdr, list(csv.DictReader(lines))
-
 
 def n_frames(path):
     import gsd.hoomd
@@ -63,7 +48,7 @@ def test_shear_cli_end_to_end(tmp_path, bulk_file):
     rc = main(["shear", "--n", "120", "--alphas", "0.3,1.0", "--rate", "1e-3", "--bulk",
                str(bulk_file), "--out", str(tmp_path), "--quiet"])
     assert rc == 0
-    hdr, rows = read_table(tmp_path / "shear.csv")
+    hdr, rows = read_csv(tmp_path / "shear.csv")
     assert hdr["command"] == "gelgrain shear" and hdr["fraction"] == "number"
     assert hdr["gelgrain_version"]
     assert {"alpha_number", "n_coated", "failed", "bonds_lost", "beta_initial",
@@ -75,7 +60,7 @@ def test_shear_cli_end_to_end(tmp_path, bulk_file):
     assert float(hi["beta_final"]) > 0.9
     assert 0.0 < float(hi["bonds_lost"]) < 0.5
     assert float(lo["beta_initial"]) < 0.9
-    _, curves = read_table(tmp_path / "shear_curves.csv")
+    _, curves = read_csv(tmp_path / "shear_curves.csv")
     s = [float(c["strain"]) for c in curves if float(c["alpha_number"]) == 1.0]
     assert s[0] == 0.0 and s[-1] == pytest.approx(0.15, rel=1e-6)
     assert is_png(tmp_path / "shear.png")
@@ -98,7 +83,7 @@ def test_rate_cli_bond_lifetime(tmp_path, bulk_file):
                "--bond-tau", "30", "--max-strain", "0.04", "--bulk",
                str(bulk_file), "--out", str(tmp_path), "--quiet"])
     assert rc == 0
-    hdr, rows = read_table(tmp_path / "rate.csv")
+    hdr, rows = read_csv(tmp_path / "rate.csv")
     assert hdr["bond_tau"] == 30.0 and hdr["speeds"] == [1e-4, 3e-4, 1e-3, 1e-2]
     E = {(r["tau"], float(r["v"])): float(r["E"]) for r in rows}
     assert len(E) == 8
@@ -107,7 +92,7 @@ def test_rate_cli_bond_lifetime(tmp_path, bulk_file):
     assert not math.isfinite(slow) or slow < 0.3 * E[("inf", 1e-4)]  # outlasts the bonds
     assert E[("30", 1e-2)] > 0.7 * E[("inf", 1e-2)]  # the bonds outlast the loading
     assert all(math.isfinite(float(r["inertial_number"])) for r in rows)
-    _, br = read_table(tmp_path / "rate_branches.csv")
+    _, br = read_csv(tmp_path / "rate_branches.csv")
     assert {"tau", "v", "E2", "v_t", "v_t_in_range", "tau_est", "tau_est_over_tau",
             "tau_est_window"} <= set(br[0])
     assert len(br) == 8
@@ -209,7 +194,7 @@ def test_slump_cli_mass_fraction_toml(tmp_path, bulk_file):
                str(toml), "--duration", "0.3", "--bulk", str(bulk_file), "--out", str(out),
                "--quiet"])
     assert rc == 0
-    hdr, rows = read_table(out / "slump.csv")
+    hdr, rows = read_csv(out / "slump.csv")
     assert hdr["fraction"] == "mass" and hdr["mixture"] == "dens"
     assert "alpha_mass" in hdr["alpha_columns"]
     x = get_mixture(str(toml)).convert(0.5, "mass", "number")
@@ -217,7 +202,7 @@ def test_slump_cli_mass_fraction_toml(tmp_path, bulk_file):
     assert float(r["alpha_mass"]) == 0.5 and float(r["alpha_number"]) == pytest.approx(x)
     assert int(r["n_coated"]) == round(x * int(r["n"]))
     assert r["verdict"] in ("keeps shape", "partial", "collapsed")
-    _, h = read_table(out / "slump_heights.csv")
+    _, h = read_csv(out / "slump_heights.csv")
     assert {"alpha_mass", "alpha_number", "time", "height"} <= set(h[0])
     assert is_png(out / "shape_retention.png")
     assert n_frames(out / "slump_alpha0.5.gsd") >= 2
@@ -231,7 +216,7 @@ def test_slump_cli_friction_option(tmp_path, bulk_file):
         out = tmp_path / f"f{f}"
         assert main(["slump", "--n", "120", "--alphas", "0", "--friction", f, "--duration",
                      "20", "--bulk", str(bulk_file), "--out", str(out), "--quiet"]) == 0
-        hdr, rows = read_table(out / "slump.csv")
+        hdr, rows = read_csv(out / "slump.csv")
         assert hdr["params"]["friction"] == float(f)
         assert hdr["params"]["mu"] == 0.5 and hdr["params"]["mu_roll"] == 0.3
         ratio[f] = float(rows[0]["ratio"])
@@ -307,14 +292,14 @@ def test_sweep_path_same_table_and_skips(tmp_path, bulk_file):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main([*args, "--out", str(a)]) == 0
     assert main([*args, "--out", str(b), "--workers", "0"]) == 0
-    ta, tb = read_table(a / "compress.csv"), read_table(b / "compress.csv")
+    ta, tb = read_csv(a / "compress.csv"), read_csv(b / "compress.csv")
     assert ta == tb
-    assert read_table(a / "compress_curves.csv") == read_table(b / "compress_curves.csv")
+    assert read_csv(a / "compress_curves.csv") == read_csv(b / "compress_curves.csv")
     store = sorted((b / "store" / "compress").rglob("*.json"))
     assert store
     before = {p: p.stat().st_mtime_ns for p in store}
     assert main([*args, "--out", str(b), "--workers", "0"]) == 0
-    assert read_table(b / "compress.csv") == tb
+    assert read_csv(b / "compress.csv") == tb
     tasks = [p for p in before if p.name not in ("summary.json",) and "task" in str(p)]
     assert all(p.stat().st_mtime_ns == before[p] for p in tasks)
 
@@ -346,8 +331,8 @@ def test_compress_cli_sigkill_resume(tmp_path, bulk_file):
     proc.wait()
     assert list(ck.glob("*.ckpt.gsd")) and not (out / "compress.csv").exists()
     assert main([*args, "--out", str(out), "--checkpoint", "2000"]) == 0
-    assert read_table(out / "compress.csv") == read_table(ref / "compress.csv")
-    assert read_table(out / "compress_curves.csv") == read_table(ref / "compress_curves.csv")
+    assert read_csv(out / "compress.csv") == read_csv(ref / "compress.csv")
+    assert read_csv(out / "compress_curves.csv") == read_csv(ref / "compress_curves.csv")
     assert not list(ck.glob("*.ckpt.gsd"))
 
 
@@ -359,8 +344,8 @@ def test_sweep_local_cluster_same_table(tmp_path, bulk_file):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main([*args, "--out", str(a)]) == 0
     assert main([*args, "--out", str(b), "--workers", "2"]) == 0
-    assert read_table(a / "shear.csv") == read_table(b / "shear.csv")
-    assert read_table(a / "shear_curves.csv") == read_table(b / "shear_curves.csv")
+    assert read_csv(a / "shear.csv") == read_csv(b / "shear.csv")
+    assert read_csv(a / "shear_curves.csv") == read_csv(b / "shear_curves.csv")
 
 
 def test_cli_modules_do_not_import_matplotlib():

@@ -49,6 +49,20 @@ def write_csv(path, rows, columns=None, *, header: dict | None = None,
     return path
 
 
+def read_csv(path) -> tuple[dict, list[dict]]:
+    """Read a table of :func:`write_csv`: (its ``# key: value`` header lines as a dict of
+    JSON values, its rows as dicts of strings)."""
+    hdr, lines = {}, []
+    with open(path, newline="") as fh:
+        for line in fh:
+            if line.startswith("# "):
+                k, v = line[2:].split(": ", 1)
+                hdr[k] = json.loads(v)
+            else:
+                lines.append(line)
+    return hdr, list(csv.DictReader(lines))
+
+
 def _float_cell(v: float, float_format, nonfinite):
     if nonfinite is not None and not math.isfinite(v):
         return nonfinite
