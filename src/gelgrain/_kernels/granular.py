@@ -575,6 +575,25 @@ def _slider(h1, h2, h3, v1, v2, v3, k, kslip, kcheck, g, crit, hmag):
 
 
 @njit(**NJIT_NP)
+def _turn_into_plane(h1, h2, h3, n1, n2, n3, k, crit):
+    """A history vector h turned into the plane normal to the unit n at constant length,
+    where its normal part matters (|h . n| k > EPSILON crit, LAMMPS gran_sub_mod's rule for
+    the rolling history and linear_history's frame); h as it is otherwise."""
+    hn = h1 * n1 + h2 * n2 + h3 * n3
+    if abs(hn) * k > EPSILON * crit:
+        hmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+        h1 -= hn * n1
+        h2 -= hn * n2
+        h3 -= hn * n3
+        prjmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
+        sc = hmag / prjmag if prjmag > 0.0 else 0.0
+        h1 *= sc
+        h2 *= sc
+        h3 *= sc
+    return h1, h2, h3
+
+
+@njit(**NJIT_NP)
 def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
     """Rolling resistance of one contact (LAMMPS ``pair granular ... rolling sds``): the
     rolling velocity v_r = R_eff (w_i - w_j) x n accumulates in the history columns 3..5
@@ -588,17 +607,7 @@ def _rolling(hist, p, n1, n2, n3, reff, w1, w2, w3, kr, gr, frcrit, dt, update):
     h2 = hist[p, 4]
     h3 = hist[p, 5]
     if update:
-        rolldotn = h1 * n1 + h2 * n2 + h3 * n3
-        if abs(rolldotn) * kr > EPSILON * frcrit:
-            rollmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
-            h1 -= rolldotn * n1
-            h2 -= rolldotn * n2
-            h3 -= rolldotn * n3
-            prjmag = np.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
-            sc = rollmag / prjmag if prjmag > 0.0 else 0.0
-            h1 *= sc
-            h2 *= sc
-            h3 *= sc
+        h1, h2, h3 = _turn_into_plane(h1, h2, h3, n1, n2, n3, kr, frcrit)
         h1 += dt * vr1
         h2 += dt * vr2
         h3 += dt * vr3
@@ -745,17 +754,7 @@ def wall_forces(pos, vel, omega, radius, mass, species, walls, wparams, whist, w
             if wparams[si, TANG] != 0.0:
                 # linear_history's frame (see _law)
                 if update:
-                    rsht = s1 * n1 + s2 * n2 + s3 * n3
-                    if abs(rsht) * ks > EPSILON * fscrit:
-                        hmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-                        s1 -= rsht * n1
-                        s2 -= rsht * n2
-                        s3 -= rsht * n3
-                        prjmag = np.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-                        sp = hmag / prjmag if prjmag > 0.0 else 0.0
-                        s1 *= sp
-                        s2 *= sp
-                        s3 *= sp
+                    s1, s2, s3 = _turn_into_plane(s1, s2, s3, n1, n2, n3, ks, fscrit)
                     s1 += dt * vtr1
                     s2 += dt * vtr2
                     s3 += dt * vtr3

@@ -30,10 +30,11 @@ __all__ = ["DEFAULTS", "HELP", "LAB_DEFAULTS", "ConfigError", "model_defaults", 
 PAPER_ALPHAS = (0.0, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 
 #: the ``[experiment]`` table at its defaults (see :data:`HELP`). The size: per-task CPU times
-#: at n = 600 (one core each, this engine) are about 16 s per slump (its bulk packing
-#: included), 4 s per held compression, 1 s per shear, 1-4 s per rate compression and 0.2 s
-#: per rigidity measure, so the 153 tasks cost about 650 CPU seconds: 5-6 minutes on 2
-#: cores, plus numba's first compilation (1-3 minutes), within the ~15 minutes asked for
+#: at n = 600 on the frictional engine (one core each; 2026-12-24, 2-core EPYC VM) are about
+#: 10 s per slump (its bulk packing included), 28 s per held compression, 6 s per rate
+#: compression and per shear, 0.02 s per rigidity measure: the 153 tasks cost about 1490 CPU
+#: seconds, 12-13 minutes on 2 cores plus numba's first compilation, about the 15 minutes
+#: asked for
 DEFAULTS = {
     "n": 600,
     "shape": "cylinder",

@@ -153,9 +153,10 @@ def write_report(path, cfg, res, mix, command=None, workers=0) -> None:
     L.append(f"After the loading the plates are held still for {e['hold_time']:g} time units "
              f"({e['hold_time'] * res['units']['time_s']:.3g} s in the unit map below; the "
              f"paper's samples stand for {PAPER_LAB['stands_s']:g} s). A held sample stands "
-             f"still when its creep speed (rms speed of the grains over the second "
-             f"half of the hold) is below {e['still_ratio']:g} of the loading speed. One "
-             "piece: the largest coated cluster keeps at least half its grains.\n")
+             f"still when its creep speed (the grains' rms drift over the second half "
+             f"of the hold, over its duration) is below {e['still_ratio']:g} of the "
+             "loading speed. One piece: the largest coated cluster keeps at least half its "
+             "grains.\n")
     L.append("| test | alpha | one piece (seeds) | bonds lost | creep / loading speed | "
              "stands still (seeds) |")
     L.append("|---|---|---|---|---|---|")

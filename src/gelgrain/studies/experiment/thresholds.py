@@ -231,8 +231,8 @@ def threshold_table(exp, rig, fits, units, mix, e):
     mean +- sd interval). Rate thresholds come in laboratory units (``units``, :mod:`.units`)
     with the reduced value beside them; rigidity rows follow the experimental ones."""
     labels = {
-        "slump_partial_from": "shape partly kept from (H/H0 >= 0.5)",
-        "slump_kept_from": "shape kept from (H/H0 >= 0.9)",
+        "slump_partial_from": "shape partly kept from (H/H0 above the heap at the repose angle)",
+        "slump_kept_from": f"shape kept from (H/H0 >= {KEEP:g})",
         "heap_angle": "heap angle of the collapsed samples [deg]",
         "compress_stands_from": "stands under compression from (below: collapses)",
         "E_jump": "Young's modulus jump between",
