@@ -15,6 +15,7 @@ from collections import defaultdict
 import numpy as np
 
 from ..._version import __version__
+from .thresholds import KEEP
 
 __all__ = ["figure1", "figure2", "figure3", "save", "side_view"]
 
@@ -110,8 +111,10 @@ def figure1(views, slump_rows, thresholds, meta, paper):
                alpha=0.7)
     a, m, s = _by_alpha(slump_rows, "ratio")
     h.errorbar(a, m, s, color="k", lw=1, capsize=2)
-    h.axhline(0.9, ls=":", c="tab:green")
-    h.axhline(0.5, ls=":", c="tab:red")
+    h.axhline(KEEP, ls=":", c="tab:green")
+    levels = [r["collapse_level"] for r in slump_rows if "collapse_level" in r]
+    if levels:  # the height of the sample as a heap at the repose angle
+        h.axhline(float(np.mean(levels)), ls=":", c="tab:red")
     for nm, c in (("slump_partial_from", "tab:orange"), ("slump_kept_from", "tab:green")):
         t = thresholds.get(nm, {})
         if math.isfinite(t.get("mean", math.nan)):
