@@ -10,8 +10,9 @@ standard deviation over seeds (ddof = 1; n/a with one seed):
   in each row);
 * ``slump_kept_from``: H/H0 first reaches the keep level 0.9;
 * ``heap_angle``: the pile's angle, mean over the collapsed samples [degrees];
-* ``compress_stands_from``: a compression first gives a modulus (below: the sample collapses
-  under the plate);
+* ``compress_stands_from``: E (0 where the plate force never rose, a collapse) first departs
+  from ~0: rises by ``MODULUS_LEVEL`` (0.05) of its range over the grid
+  (:func:`gelgrain.studies.thresholds.modulus_onset`, as the rigidity study's moduli);
 * ``E_jump``: middle of the grid interval with the largest rise of log E (over the samples
   that stand);
 * ``one_piece_compress_from``, ``one_piece_shear_from``: the largest coated cluster first
@@ -33,7 +34,14 @@ from collections import defaultdict
 import numpy as np
 
 from ..paper_values import PAPER_LAB
-from ..thresholds import BETA_C_LEVEL, BETA_R_LEVEL, crossing, modulus_jump
+from ..thresholds import (
+    BETA_C_LEVEL,
+    BETA_R_LEVEL,
+    MODULUS_LEVEL,
+    crossing,
+    modulus_jump,
+    modulus_onset,
+)
 
 __all__ = ["CRITERIA", "KEEP", "criterion_sentence", "e_alpha_table",
            "experimental_thresholds", "paper_text", "per_seed", "rate_fits",
@@ -103,8 +111,11 @@ def experimental_thresholds(slump, compress, shear) -> dict:
         ang = [a for a in ang if math.isfinite(a)]
         per["heap_angle"][s] = float(np.mean(ang)) if ang else None
     for s, rs in per_seed(compress).items():
-        per["compress_stands_from"][s] = _crossing(rs, [0.0 if collapsed(r) else 1.0
-                                                        for r in rs], 0.5)
+        # frictional grains give a plate force even where nothing holds them together: the
+        # sample stands where E departs from ~0 (the rigidity study's rule; no modulus = 0)
+        per["compress_stands_from"][s] = modulus_onset(
+            [r["alpha"] for r in rs], [0.0 if collapsed(r) else max(_f(r["E"]), 0.0)
+                                       for r in rs])
         ok = [r for r in rs if not collapsed(r)]
         per["E_jump"][s] = modulus_jump([r["alpha"] for r in ok], [_f(r["E"]) for r in ok])
         if all("one_piece" in r for r in rs):
@@ -234,7 +245,8 @@ def threshold_table(exp, rig, fits, units, mix, e):
         "slump_partial_from": "shape partly kept from (H/H0 above the heap at the repose angle)",
         "slump_kept_from": f"shape kept from (H/H0 >= {KEEP:g})",
         "heap_angle": "heap angle of the collapsed samples [deg]",
-        "compress_stands_from": "stands under compression from (below: collapses)",
+        "compress_stands_from": f"stands under compression from (E rises by {MODULUS_LEVEL:g} "
+                                "of its range)",
         "E_jump": "Young's modulus jump between",
         "one_piece_compress_from": f"one piece to strain {e['max_strain']:g} in compression "
                                    "from",
