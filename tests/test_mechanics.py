@@ -254,3 +254,22 @@ def test_bad_input(bulk):
         MechanicsParams(friction=-0.5)
     with pytest.raises(ValueError, match="restitution"):
         MechanicsParams(restitution=0.0)
+
+
+def test_modulus_is_rate_independent_and_a_bond_lifetime_makes_it_rate_dependent():
+    """A fully coated cylinder with permanent bonds: E the same within 10% at v = 1e-4
+    (quasi-static, I < 1e-3) and ten times faster (measured 0.0595 and 0.0581). With a bond
+    lifetime tau = 1000, E rises across v ~ <d> / tau = 1e-3: a loading 5 tau long (v = 1e-4)
+    leaves a network of about exp(-5) of its bonds, E about a third of the permanent one
+    (measured 0.35; with NUMBA_CPU_NAME=haswell and 3 force chunks no linear window at all);
+    one of 0.17 tau (v = 3e-3) keeps it (0.97)."""
+    s = make_sample(300, alpha=1.0, seed=1, bulk=paper_protocol(500, seed=3))
+    slow = compress(s, MechanicsParams(seed=1), v=1e-4, max_strain=0.1)
+    fast = compress(s, MechanicsParams(seed=1), v=1e-3, max_strain=0.1)
+    assert slow.inertial_number < 1e-3 and slow.fit is not None and fast.fit is not None
+    assert abs(fast.E - slow.E) < 0.1 * slow.E
+    aged = compress(s, MechanicsParams(seed=1, tau=1000.0), v=1e-4, max_strain=0.1)
+    brief = compress(s, MechanicsParams(seed=1, tau=1000.0), v=3e-3, max_strain=0.1)
+    # no modulus at all (the curve lost its linear window with the network) counts as 0
+    assert (aged.E if math.isfinite(aged.E) else 0.0) < 0.5 * slow.E
+    assert brief.E > 0.9 * slow.E
